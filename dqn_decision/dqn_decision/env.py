@@ -1,0 +1,220 @@
+"""Gymnasium environment: physics + PD + reward + action set, with the timing the ROS 2 nodes use."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+
+from joint_executor.pd import PDController, PDGains
+from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
+from sim_bridge.reward import RewardConfig, compute_reward, sample_physics
+
+from .actions import ACTION_SETS, ActionSetConfig, make_action_set
+from .gait import TrotConfig
+from .metrics import GaitRecorder
+from .observation import OBSERVATIONS, build_observation, observation_size
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Task and timing of one episode; shared by the env, the trainer and the nodes."""
+
+    action_set: str = "phase_stride"
+    """Discrete action set: phase_stride (rates × strides over a trot generator) or paper (12 poses)."""
+    observation: str = "paper"
+    """Observation: paper ([a_t, a_{t−1}], 24-D) or extended (adds IMU, joint states, gait phase)."""
+    decision_period_s: float = 0.05
+    """Time between two decisions (targets are held in between)."""
+    episode_s: float = 10.0
+    """Episode length; reaching it truncates the episode."""
+    fall_height_m: float = 0.40
+    """The dog has fallen when the torso is lower than this."""
+    fall_angle_rad: float = 0.7
+    """... or when |roll| or |pitch| exceeds this."""
+    reset_joint_noise_rad: float = 0.02
+    """Half-width of uniform noise on the home joint angles at reset."""
+    push_force_n: float = 0.0
+    """Peak horizontal force of random pushes on the torso (0 = no pushes)."""
+    push_duration_s: float = 0.1
+    """How long each push lasts."""
+    push_interval_s: float = 2.0
+    """Mean time between pushes."""
+    pd: PDGains = field(default_factory=PDGains)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    trot: TrotConfig = field(default_factory=TrotConfig)
+    actions: ActionSetConfig = field(default_factory=ActionSetConfig)
+
+    def __post_init__(self) -> None:
+        if self.action_set not in ACTION_SETS:
+            raise ValueError(f"action_set must be one of {ACTION_SETS}, got {self.action_set!r}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
+        for name in ("decision_period_s", "episode_s", "fall_height_m", "fall_angle_rad", "push_duration_s", "push_interval_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        for name in ("reset_joint_noise_rad", "push_force_n"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+    def substeps(self, physics_dt_s: float) -> int:
+        """Physics steps per decision period; the period must be a whole number of physics steps."""
+        n = round(self.decision_period_s / physics_dt_s)
+        if n < 1 or abs(n * physics_dt_s - self.decision_period_s) > 1e-9:
+            raise ValueError(f"decision_period_s={self.decision_period_s} is not a multiple of the physics step {physics_dt_s}")
+        return n
+
+
+class BionicDogEnv(gym.Env):
+    """The Bionic Dog walking task with a discrete action set and the paper's reward."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None, record: bool = False, **overrides) -> None:
+        config = config or EnvConfig()
+        if overrides:
+            config = EnvConfig(**{**config.__dict__, **overrides})
+        self.config = config
+        self.render_mode = render_mode
+        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=config.reset_joint_noise_rad))
+        self.pd = PDController(config.pd, self.physics.joint_lower_rad, self.physics.joint_upper_rad)
+        self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s)
+        self.n_substeps = config.substeps(self.physics.dt_s)
+        self.max_decisions = int(round(config.episode_s / config.decision_period_s))
+        self.action_space = gym.spaces.Discrete(self.actions.n)
+        size = observation_size(config.observation)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
+        self.recorder = GaitRecorder() if record else None
+        self._renderer = None
+        self._decision = 0
+        self._targets = self.physics.home_joint_positions_rad.copy()
+        self._prev_targets = self._targets.copy()
+        self._push_rng = np.random.default_rng()
+        self._push_until_s = -1.0
+        self._next_push_s = math.inf
+
+    # --------------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        physics_seed = int(self.np_random.integers(2**31))
+        self.physics.reset(physics_seed)
+        self.actions.reset()
+        self._decision = 0
+        self._targets = self.physics.home_joint_positions_rad.copy()
+        self._prev_targets = self._targets.copy()
+        self._push_rng = np.random.default_rng(int(self.np_random.integers(2**31)))
+        self.physics.data.xfrc_applied[:] = 0.0
+        self._push_until_s = -1.0
+        self._next_push_s = self._draw_push_time(0.0)
+        if self.recorder is not None:
+            self.recorder.clear()
+            self.recorder.record(self.physics)
+        return self._observation(), self._info()
+
+    def step(self, action):
+        start = sample_physics(self.physics)
+        self._prev_targets = self._targets
+        self._targets = self.pd.validate_targets(self.actions.targets(action))
+        physics, pd, targets = self.physics, self.pd, self._targets
+        q, qd, ctrl = physics.joint_positions_view, physics.joint_velocities_view, physics.ctrl_view
+        diverged = False
+        try:
+            for _ in range(self.n_substeps):
+                if self.config.push_force_n > 0.0:
+                    self._update_push()
+                pd.compute(targets, q, qd, out=ctrl)
+                physics.step()
+                if self.recorder is not None:
+                    self.recorder.record(physics)
+        except SimulationDiverged:
+            diverged = True
+        self._decision += 1
+        if diverged:
+            info = self._info()
+            info.update(diverged=True, fell=True)
+            return self._observation(), 0.0, True, False, info
+        terms = compute_reward(start, sample_physics(physics), self.config.reward)
+        fell = self._fallen()
+        truncated = not fell and self._decision >= self.max_decisions
+        info = self._info()
+        info.update(terms._asdict())
+        info["fell"] = fell
+        return self._observation(), float(terms.r_total), fell, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.physics.model, height=540, width=960)
+        self._renderer.update_scene(self.physics.data, camera="track")
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --------------------------------------------------------------------- helpers
+    @property
+    def targets_rad(self) -> np.ndarray:
+        """The joint targets applied in the last decision period."""
+        return self._targets.copy()
+
+    @property
+    def decision(self) -> int:
+        """Decisions taken so far in this episode."""
+        return self._decision
+
+    def trot_action(self) -> int:
+        """The open-loop trot's action for the next decision."""
+        return self.actions.trot_action(self._decision)
+
+    def _fallen(self) -> bool:
+        roll, pitch, _ = self.physics.rpy_rad
+        limit = self.config.fall_angle_rad
+        return self.physics.torso_height_m < self.config.fall_height_m or abs(roll) > limit or abs(pitch) > limit
+
+    def _observation(self) -> np.ndarray:
+        p = self.physics
+        return build_observation(
+            self.config.observation,
+            self._targets,
+            self._prev_targets,
+            p.imu_orientation_wxyz,
+            p.imu_angular_velocity_radps,
+            p.joint_positions_view,
+            p.joint_velocities_view,
+            self.actions.phase,
+            self.actions.stride_m,
+        )
+
+    def _info(self) -> dict:
+        p = self.physics
+        roll, pitch, yaw = p.rpy_rad
+        x, y, z = p.data.qpos[0:3]
+        return {"time_s": p.time_s, "x_m": float(x), "y_m": float(y), "torso_height_m": float(z),
+                "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw, "diverged": False}
+
+    def _draw_push_time(self, now_s: float) -> float:
+        if self.config.push_force_n <= 0.0:
+            return math.inf
+        return now_s + self._push_rng.uniform(0.5, 1.5) * self.config.push_interval_s
+
+    def _update_push(self) -> None:
+        now = self.physics.data.time
+        torso = self.physics.torso_body_id
+        if now >= self._next_push_s:
+            heading = self._push_rng.uniform(0.0, 2.0 * math.pi)
+            force = self.config.push_force_n * self._push_rng.uniform(0.5, 1.0)
+            self.physics.data.xfrc_applied[torso, 0:2] = force * math.cos(heading), force * math.sin(heading)
+            self._push_until_s = now + self.config.push_duration_s
+            self._next_push_s = self._draw_push_time(now)
+        elif self._push_until_s >= 0.0 and now >= self._push_until_s:
+            self.physics.data.xfrc_applied[torso, :] = 0.0
+            self._push_until_s = -1.0

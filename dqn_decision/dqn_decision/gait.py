@@ -1,0 +1,69 @@
+"""Trot generator: a phase oscillator, swing/stance foot trajectories and leg inverse kinematics; no ROS."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_bridge import robot
+
+LEG_PHASE_OFFSETS = (0.0, 0.5, 0.5, 0.0)
+"""Trot: diagonal pairs (fl, hr) and (fr, hl) half a cycle apart, in leg order."""
+
+
+@dataclass(frozen=True)
+class TrotConfig:
+    """Shape of the hand-tuned trot."""
+
+    frequency_hz: float = 2.0
+    """Gait cycles per second at phase rate 1."""
+    stride_m: float = 0.2
+    """Fore-aft sweep of each foot relative to its hip (the foot moves from +stride/2 to −stride/2 in stance)."""
+    swing_height_m: float = 0.08
+    """Peak toe lift during swing."""
+    duty_factor: float = 0.5
+    """Fraction of the cycle each foot is in stance."""
+    stance_height_m: float = robot.HOME_TORSO_HEIGHT_M - robot.TOE_RADIUS_M
+    """Vertical hip-to-toe-centre distance in stance."""
+    foot_x_offset_m: float = 0.0
+    """Fore-aft offset of the stride centre from the hip."""
+
+    def __post_init__(self) -> None:
+        checks = {
+            "frequency_hz": self.frequency_hz > 0,
+            "stride_m": 0 <= self.stride_m <= 0.5,
+            "swing_height_m": 0 <= self.swing_height_m <= 0.2,
+            "duty_factor": 0.2 <= self.duty_factor <= 0.8,
+            "stance_height_m": 0.3 <= self.stance_height_m < robot.THIGH_LENGTH_M + robot.SHANK_LENGTH_M + robot.FOOT_LENGTH_M,
+            "foot_x_offset_m": abs(self.foot_x_offset_m) <= 0.2,
+        }
+        for name, ok in checks.items():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and ok):
+                raise ValueError(f"TrotConfig.{name}={value!r} is out of range")
+
+
+def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[float, float]:
+    """Toe (x, z) relative to the hip for a leg at `leg_phase` in [0, 1): stance first, then swing."""
+    duty = config.duty_factor
+    half = 0.5 * stride_m
+    if leg_phase < duty:
+        s = leg_phase / duty
+        x = half - stride_m * s
+        z = 0.0
+    else:
+        s = (leg_phase - duty) / (1.0 - duty)
+        x = -half + stride_m * (0.5 - 0.5 * math.cos(math.pi * s))
+        z = config.swing_height_m * math.sin(math.pi * s)
+    return x + config.foot_x_offset_m, z - config.stance_height_m
+
+
+def trot_targets(phase: float, stride_m: float, config: TrotConfig) -> np.ndarray:
+    """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`."""
+    targets = np.empty(robot.NUM_JOINTS)
+    for leg, offset in enumerate(LEG_PHASE_OFFSETS):
+        x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
+        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x, z)
+    return targets

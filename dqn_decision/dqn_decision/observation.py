@@ -1,0 +1,52 @@
+"""Policy observations built from plain arrays, so the env and the decision node build them the same way."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sim_bridge.physics import quat_to_rpy
+
+OBSERVATIONS = ("paper", "extended")
+
+JOINT_VELOCITY_SCALE = 0.1
+"""Joint velocities are multiplied by this in the extended observation (rad/s → order 1)."""
+
+
+def observation_size(kind: str) -> int:
+    """Length of the observation vector of `kind`."""
+    if kind == "paper":
+        return 24
+    if kind == "extended":
+        return 24 + 2 + 3 + 12 + 12 + 3
+    raise ValueError(f"unknown observation {kind!r}; choose one of {OBSERVATIONS}")
+
+
+def build_observation(
+    kind: str,
+    targets_now_rad: np.ndarray,
+    targets_prev_rad: np.ndarray,
+    imu_orientation_wxyz=None,
+    imu_angular_velocity_radps=None,
+    joint_positions_rad=None,
+    joint_velocities_radps=None,
+    phase: float = 0.0,
+    stride_m: float = 0.0,
+) -> np.ndarray:
+    """`paper`: [a_t, a_{t−1}] (24); `extended` adds roll, pitch, gyro, joint positions and velocities, phase, stride."""
+    parts = [targets_now_rad, targets_prev_rad]
+    if kind == "extended":
+        w, x, y, z = imu_orientation_wxyz
+        roll, pitch, _ = quat_to_rpy(w, x, y, z)
+        angle = 2.0 * math.pi * phase
+        parts += [
+            (roll, pitch),
+            imu_angular_velocity_radps,
+            joint_positions_rad,
+            np.asarray(joint_velocities_radps) * JOINT_VELOCITY_SCALE,
+            (math.sin(angle), math.cos(angle), stride_m),
+        ]
+    elif kind != "paper":
+        raise ValueError(f"unknown observation {kind!r}; choose one of {OBSERVATIONS}")
+    return np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts]).astype(np.float32)

@@ -1,0 +1,215 @@
+"""MuJoCo physics of the Bionic Dog with named read-outs; no task, no reward, no ROS."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from . import robot
+
+
+class SimulationDiverged(RuntimeError):
+    """The MuJoCo state became non-finite or unstable; the episode must be reset."""
+
+
+class InvalidEfforts(ValueError):
+    """An effort vector that is not 12 finite numbers."""
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Settings of the simulated dog."""
+
+    reset_joint_noise_rad: float = 0.0
+    """Half-width of the uniform noise added to each home joint angle at reset (0 = exact home pose)."""
+    reset_height_noise_m: float = 0.0
+    """Half-width of the uniform noise added to the home torso height at reset."""
+
+    def __post_init__(self) -> None:
+        for name in ("reset_joint_noise_rad", "reset_height_noise_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def quat_to_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad, intrinsic Z-Y-X) of a unit quaternion."""
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class DogPhysics:
+    """The simulated dog: reset, apply efforts, step, and read named quantities."""
+
+    def __init__(self, config: PhysicsConfig = PhysicsConfig(), model_file: str | None = None) -> None:
+        self.config = config
+        self.model = mujoco.MjModel.from_xml_path(str(model_file or robot.model_path()))
+        self.data = mujoco.MjData(self.model)
+        names = tuple(self.model.actuator(i).name for i in range(self.model.nu))
+        if names != robot.JOINT_NAMES:
+            raise ValueError(f"model actuators {names} do not follow robot.JOINT_NAMES")
+        self.dt_s = float(self.model.opt.timestep)
+        self._key = self.model.keyframe(robot.HOME_KEYFRAME)
+        self.home_joint_positions_rad = np.array(self._key.qpos[7:], dtype=np.float64)
+        self.joint_lower_rad = np.array(self.model.jnt_range[1:, 0], dtype=np.float64)
+        self.joint_upper_rad = np.array(self.model.jnt_range[1:, 1], dtype=np.float64)
+        self.torque_limit_nm = np.array(self.model.actuator_ctrlrange[:, 1], dtype=np.float64)
+        self._foot_site_ids = np.array([self.model.site(s).id for s in robot.FOOT_SITES])
+        self._toe_geom_ids = {self.model.geom(f"{leg}_toe").id: i for i, leg in enumerate(robot.LEGS)}
+        self._floor_geom_id = self.model.geom("floor").id
+        self.torso_body_id = self.model.body(robot.TORSO_BODY).id
+        # Views into MuJoCo's own arrays; they stay valid for the life of self.data.
+        self.joint_positions_view = self.data.qpos[7:]
+        self.joint_velocities_view = self.data.qvel[6:]
+        self.ctrl_view = self.data.ctrl
+        self._sensor = {
+            name: slice(self.model.sensor(name).adr[0], self.model.sensor(name).adr[0] + self.model.sensor(name).dim[0])
+            for name in ("imu_orientation", "imu_gyro", "imu_accel")
+        }
+        self._last_time_s = 0.0
+        self.diverged = False
+        self.reset()
+
+    # ----------------------------------------------------------------- episode control
+    def reset(self, seed: int | None = None) -> None:
+        """Put the dog in the home pose (plus the configured noise, drawn from `seed`), at rest, time 0."""
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self._key.id)
+        rng = np.random.default_rng(seed)
+        if self.config.reset_joint_noise_rad > 0.0:
+            noise = rng.uniform(-1.0, 1.0, robot.NUM_JOINTS) * self.config.reset_joint_noise_rad
+            self.data.qpos[7:] = np.clip(self.data.qpos[7:] + noise, self.joint_lower_rad, self.joint_upper_rad)
+        if self.config.reset_height_noise_m > 0.0:
+            self.data.qpos[2] += rng.uniform(-1.0, 1.0) * self.config.reset_height_noise_m
+        self.data.ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self._last_time_s = float(self.data.time)
+        self.diverged = False
+
+    def set_efforts(self, efforts_nm) -> None:
+        """Validate, clamp and apply 12 joint efforts (N·m); on bad input raise and keep the previous ones."""
+        efforts = np.asarray(efforts_nm, dtype=np.float64)
+        if efforts.shape != (robot.NUM_JOINTS,):
+            raise InvalidEfforts(f"expected {robot.NUM_JOINTS} efforts, got shape {efforts.shape}")
+        if not math.isfinite(float(efforts.sum())):
+            bad = [robot.JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(efforts))]
+            raise InvalidEfforts(f"non-finite efforts for {', '.join(bad)}")
+        np.clip(efforts, -self.torque_limit_nm, self.torque_limit_nm, out=self.ctrl_view)
+
+    def step(self, efforts_nm=None) -> None:
+        """Advance one physics step, applying `efforts_nm` first if given (else the last applied efforts)."""
+        if self.diverged:
+            raise SimulationDiverged("the simulation diverged earlier; call reset() first")
+        if efforts_nm is not None:
+            self.set_efforts(efforts_nm)
+        mujoco.mj_step(self.model, self.data)
+        # MuJoCo answers a bad qpos/qvel/qacc by resetting the data, which rewinds time: catch that here.
+        if self.data.time <= self._last_time_s:
+            self._report_divergence()
+        self._last_time_s = self.data.time
+
+    def _report_divergence(self) -> None:
+        self.diverged = True
+        counts = {
+            w.name: int(self.data.warning[int(w)].number)
+            for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+        }
+        raise SimulationDiverged(f"simulation diverged at t={self._last_time_s:.4f} s (MuJoCo warnings: {counts})")
+
+    # ----------------------------------------------------------------- read-outs
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def torso_position_m(self) -> np.ndarray:
+        """Torso centre in the world frame (x forward at start, z up)."""
+        return self.data.qpos[0:3].copy()
+
+    @property
+    def torso_height_m(self) -> float:
+        return float(self.data.qpos[2])
+
+    @property
+    def torso_quat_wxyz(self) -> np.ndarray:
+        return self.data.qpos[3:7].copy()
+
+    @property
+    def rpy_rad(self) -> tuple[float, float, float]:
+        """Torso roll, pitch, yaw in the world frame."""
+        q = self.data.qpos
+        return quat_to_rpy(q[3], q[4], q[5], q[6])
+
+    @property
+    def roll_rad(self) -> float:
+        return self.rpy_rad[0]
+
+    @property
+    def pitch_rad(self) -> float:
+        return self.rpy_rad[1]
+
+    @property
+    def yaw_rad(self) -> float:
+        return self.rpy_rad[2]
+
+    @property
+    def linear_velocity_world_mps(self) -> np.ndarray:
+        return self.data.qvel[0:3].copy()
+
+    @property
+    def angular_velocity_body_radps(self) -> np.ndarray:
+        return self.data.qvel[3:6].copy()
+
+    @property
+    def joint_positions_rad(self) -> np.ndarray:
+        return self.joint_positions_view.copy()
+
+    @property
+    def joint_velocities_radps(self) -> np.ndarray:
+        return self.joint_velocities_view.copy()
+
+    @property
+    def applied_efforts_nm(self) -> np.ndarray:
+        return self.ctrl_view.copy()
+
+    @property
+    def foot_positions_world_m(self) -> np.ndarray:
+        """Toe-centre positions (4 × 3) in the world frame, in leg order."""
+        return self.data.site_xpos[self._foot_site_ids].copy()
+
+    @property
+    def hip_positions_world_m(self) -> np.ndarray:
+        """Hip joint positions (4 × 3) in the world frame, in leg order."""
+        rot = self.data.xmat[self.torso_body_id].reshape(3, 3)
+        return self.data.xpos[self.torso_body_id] + robot.HIP_OFFSETS_M @ rot.T
+
+    @property
+    def foot_contacts(self) -> np.ndarray:
+        """Whether each toe touches the floor, in leg order."""
+        touching = np.zeros(len(robot.LEGS), dtype=bool)
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 == self._floor_geom_id and g2 in self._toe_geom_ids:
+                touching[self._toe_geom_ids[g2]] = True
+            elif g2 == self._floor_geom_id and g1 in self._toe_geom_ids:
+                touching[self._toe_geom_ids[g1]] = True
+        return touching
+
+    @property
+    def imu_orientation_wxyz(self) -> np.ndarray:
+        return self.data.sensordata[self._sensor["imu_orientation"]].copy()
+
+    @property
+    def imu_angular_velocity_radps(self) -> np.ndarray:
+        """Gyro reading in the IMU (torso) frame."""
+        return self.data.sensordata[self._sensor["imu_gyro"]].copy()
+
+    @property
+    def imu_linear_acceleration_mps2(self) -> np.ndarray:
+        """Accelerometer reading (specific force, includes gravity) in the IMU frame."""
+        return self.data.sensordata[self._sensor["imu_accel"]].copy()

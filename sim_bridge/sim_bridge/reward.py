@@ -1,0 +1,124 @@
+"""The paper's reward: forward progress, roll and pitch stability, and stride regularity; no ROS."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights and thresholds of r_total = k1·r_forward + k2·(r_roll + r_pitch) + k3·r_step."""
+
+    k_forward: float = 0.4
+    """k1: weight of the forward-progress term."""
+    k_stability: float = 0.2
+    """k2: weight of the roll and pitch terms."""
+    k_step: float = 0.1
+    """k3: weight of the stride-regularity term."""
+    forward_scale: float = 3.0
+    """r_forward = forward_scale · Δx (m)."""
+    angle_threshold_rad: float = 0.05
+    """|Δθ| up to this earns (threshold − |Δθ|)·angle_scale, beyond it the angle penalty."""
+    angle_scale: float = 20.0
+    """Slope of the roll/pitch reward inside the threshold."""
+    angle_penalty: float = -1.0
+    """Roll/pitch term when |Δθ| exceeds the threshold."""
+    stride_min_m: float = 0.08
+    """Lower end of the rewarded stride band."""
+    stride_max_m: float = 0.15
+    """Upper end of the rewarded stride band."""
+    stride_scale: float = 6.0
+    """r_step = stride_scale · Δq inside the band."""
+    stride_penalty: float = -1.0
+    """r_step outside the band."""
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not math.isfinite(value):
+                raise ValueError(f"RewardConfig.{name} must be finite, got {value!r}")
+        if self.angle_threshold_rad <= 0:
+            raise ValueError("angle_threshold_rad must be > 0")
+        if not 0 <= self.stride_min_m <= self.stride_max_m:
+            raise ValueError("need 0 <= stride_min_m <= stride_max_m")
+
+
+class RewardSample(NamedTuple):
+    """What the reward needs of the dog at one instant."""
+
+    torso_x_m: float
+    roll_rad: float
+    pitch_rad: float
+    foot_x_m: np.ndarray
+    """World-frame x of each toe, in leg order."""
+
+
+class RewardTerms(NamedTuple):
+    """The reward of one decision period, each term unweighted, plus the quantities behind them."""
+
+    r_forward: float
+    r_roll: float
+    r_pitch: float
+    r_step: float
+    r_total: float
+    dx_m: float
+    droll_rad: float
+    dpitch_rad: float
+    stride_m: float
+
+
+TERM_NAMES = ("r_forward", "r_roll", "r_pitch", "r_step", "r_total")
+"""The labelled reward terms, in the order they are published."""
+
+
+def angle_term(delta_rad: float, config: RewardConfig) -> float:
+    """r_roll / r_pitch for an angle change of `delta_rad` over one decision period."""
+    magnitude = abs(delta_rad)
+    if magnitude <= config.angle_threshold_rad:
+        return (config.angle_threshold_rad - magnitude) * config.angle_scale
+    return config.angle_penalty
+
+
+def step_term(stride_m: float, config: RewardConfig) -> float:
+    """r_step for a stride of `stride_m`."""
+    if config.stride_min_m <= stride_m <= config.stride_max_m:
+        return stride_m * config.stride_scale
+    return config.stride_penalty
+
+
+def total_reward(r_forward: float, r_roll: float, r_pitch: float, r_step: float, config: RewardConfig) -> float:
+    """The weighted sum k1·r_forward + k2·(r_roll + r_pitch) + k3·r_step."""
+    return config.k_forward * r_forward + config.k_stability * (r_roll + r_pitch) + config.k_step * r_step
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Angle wrapped to [−π, π)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def stride_length(start: RewardSample, end: RewardSample) -> float:
+    """Δq: the largest forward world-frame displacement of any toe over the decision period (m)."""
+    return float(np.max(np.asarray(end.foot_x_m) - np.asarray(start.foot_x_m)))
+
+
+def compute_reward(start: RewardSample, end: RewardSample, config: RewardConfig = RewardConfig()) -> RewardTerms:
+    """The paper's reward for the decision period from `start` to `end`."""
+    dx = end.torso_x_m - start.torso_x_m
+    droll = wrap_angle(end.roll_rad - start.roll_rad)
+    dpitch = wrap_angle(end.pitch_rad - start.pitch_rad)
+    stride = stride_length(start, end)
+    r_forward = config.forward_scale * dx
+    r_roll = angle_term(droll, config)
+    r_pitch = angle_term(dpitch, config)
+    r_step = step_term(stride, config)
+    total = total_reward(r_forward, r_roll, r_pitch, r_step, config)
+    return RewardTerms(r_forward, r_roll, r_pitch, r_step, total, dx, droll, dpitch, stride)
+
+
+def sample_physics(physics) -> RewardSample:
+    """The reward sample of a DogPhysics (or anything with the same read-outs)."""
+    roll, pitch, _ = physics.rpy_rad
+    return RewardSample(float(physics.data.qpos[0]), roll, pitch, physics.foot_positions_world_m[:, 0])

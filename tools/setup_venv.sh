@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Create .venv (if missing) with the pinned dependencies and the three packages installed editable.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=.venv
+STAMP=$VENV/.installed
+inputs=(requirements.txt tools/setup_venv.sh sim_bridge/setup.py joint_executor/setup.py dqn_decision/setup.py
+        tools/ros2cli_shim/ros2 tools/ros2cli_shim/ros2_shim.py)
+if [ -f "$STAMP" ]; then
+  fresh=1
+  for f in "${inputs[@]}"; do [ ! -e "$f" ] || [ "$f" -ot "$STAMP" ] || fresh=0; done
+  [ "$fresh" = 1 ] && exit 0
+fi
+
+# Offscreen rendering (figures, videos) needs OSMesa from Debian.
+if ! ldconfig -p 2>/dev/null | grep -q libOSMesa; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "setup: installing libosmesa6 for offscreen rendering"
+    (apt-get install -y -q libosmesa6 >/dev/null 2>&1 || { apt-get update -q >/dev/null 2>&1 && apt-get install -y -q libosmesa6 >/dev/null 2>&1; }) \
+      || echo "setup: could not install libosmesa6; offscreen rendering (dog-video) will not work"
+  else
+    echo "setup: libosmesa6 is missing and cannot be installed here (need root + apt-get); offscreen rendering (dog-video) will not work"
+  fi
+fi
+
+[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+echo "setup: installing pinned dependencies into $VENV"
+"$VENV/bin/python" -m pip install -q --upgrade pip 2>&1 | { grep -v "is ignored: it is neither" || true; }
+"$VENV/bin/python" -m pip install -q -r requirements.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }
+"$VENV/bin/python" -m pip install -q --no-deps --no-build-isolation -e sim_bridge -e joint_executor -e dqn_decision 2>&1 \
+  | { grep -v "is ignored: it is neither" || true; }
+if [ -f tools/ros2cli_shim/ros2 ]; then
+  install -m 755 tools/ros2cli_shim/ros2 "$VENV/bin/ros2"
+  install -m 644 tools/ros2cli_shim/ros2_shim.py "$VENV/bin/ros2_shim.py"
+fi
+touch "$STAMP"
+echo "setup: $VENV is ready"
