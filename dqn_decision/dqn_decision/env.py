@@ -69,6 +69,16 @@ class EnvConfig:
         return n
 
 
+def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
+    """(physics reset seed, push seed) of an episode, drawn from the env's generator; the sim node draws the same."""
+    return int(rng.integers(2**31)), int(rng.integers(2**31))
+
+
+def episode_seeds(seed: int) -> tuple[int, int]:
+    """The seeds `BionicDogEnv.reset(seed=seed)` uses, for reproducing its first episode elsewhere."""
+    return draw_episode_seeds(gym.utils.seeding.np_random(seed)[0])
+
+
 class BionicDogEnv(gym.Env):
     """The Bionic Dog walking task with a discrete action set and the paper's reward."""
 
@@ -100,13 +110,13 @@ class BionicDogEnv(gym.Env):
     # --------------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        physics_seed = int(self.np_random.integers(2**31))
+        physics_seed, push_seed = draw_episode_seeds(self.np_random)
         self.physics.reset(physics_seed)
         self.actions.reset()
         self._decision = 0
         self._targets = self.physics.home_joint_positions_rad.copy()
         self._prev_targets = self._targets.copy()
-        self._push_rng = np.random.default_rng(int(self.np_random.integers(2**31)))
+        self._push_rng = np.random.default_rng(push_seed)
         self.physics.data.xfrc_applied[:] = 0.0
         self._push_until_s = -1.0
         self._next_push_s = self._draw_push_time(0.0)
