@@ -27,7 +27,7 @@ fi
 echo "setup: installing pinned dependencies into $VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip 2>&1 | { grep -v "is ignored: it is neither" || true; }
 "$VENV/bin/python" -m pip install -q -r requirements.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }
-"$VENV/bin/python" -m pip install -q --no-deps --no-build-isolation -e sim_bridge -e joint_executor -e dqn_decision 2>&1 \
+PYTHONWARNINGS=ignore "$VENV/bin/python" -m pip install -q --no-deps --no-build-isolation --config-settings editable_mode=compat -e sim_bridge -e joint_executor -e dqn_decision 2>&1 \
   | { grep -v "is ignored: it is neither" || true; }
 if [ -f tools/ros2cli_shim/ros2 ]; then
   install -m 755 tools/ros2cli_shim/ros2 "$VENV/bin/ros2"

@@ -71,7 +71,11 @@ class DogPhysics:
             name: slice(self.model.sensor(name).adr[0], self.model.sensor(name).adr[0] + self.model.sensor(name).dim[0])
             for name in ("imu_orientation", "imu_gyro", "imu_accel")
         }
-        self._last_time_s = 0.0
+        self._bad_state_warnings = tuple(
+            self.data.warning[int(w)]
+            for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+        )
+        self._bad_state_count = 0
         self.diverged = False
         self.reset()
 
@@ -87,7 +91,7 @@ class DogPhysics:
             self.data.qpos[2] += rng.uniform(-1.0, 1.0) * self.config.reset_height_noise_m
         self.data.ctrl[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
-        self._last_time_s = float(self.data.time)
+        self._bad_state_count = self._count_bad_state()
         self.diverged = False
 
     def set_efforts(self, efforts_nm) -> None:
@@ -106,19 +110,18 @@ class DogPhysics:
             raise SimulationDiverged("the simulation diverged earlier; call reset() first")
         if efforts_nm is not None:
             self.set_efforts(efforts_nm)
+        time_before = self.data.time
         mujoco.mj_step(self.model, self.data)
-        # MuJoCo answers a bad qpos/qvel/qacc by resetting the data, which rewinds time: catch that here.
-        if self.data.time <= self._last_time_s:
-            self._report_divergence()
-        self._last_time_s = self.data.time
+        # MuJoCo answers a bad qpos/qvel/qacc by counting a warning and silently resetting the data.
+        if self._count_bad_state() != self._bad_state_count:
+            self.diverged = True
+            names = ("qpos", "qvel", "qacc")
+            counts = ", ".join(f"bad {n}: {w.number}" for n, w in zip(names, self._bad_state_warnings))
+            raise SimulationDiverged(f"simulation diverged in the step from t={time_before:.4f} s ({counts}); MuJoCo reset its state")
 
-    def _report_divergence(self) -> None:
-        self.diverged = True
-        counts = {
-            w.name: int(self.data.warning[int(w)].number)
-            for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
-        }
-        raise SimulationDiverged(f"simulation diverged at t={self._last_time_s:.4f} s (MuJoCo warnings: {counts})")
+    def _count_bad_state(self) -> int:
+        w = self._bad_state_warnings
+        return w[0].number + w[1].number + w[2].number
 
     # ----------------------------------------------------------------- read-outs
     @property
@@ -200,16 +203,24 @@ class DogPhysics:
                 touching[self._toe_geom_ids[g1]] = True
         return touching
 
+    # The IMU site sits at the torso origin, axes aligned: orientation and gyro are read from the current
+    # state (MuJoCo's sensordata is computed before integration, so it lags qpos/qvel by one step).
     @property
     def imu_orientation_wxyz(self) -> np.ndarray:
-        return self.data.sensordata[self._sensor["imu_orientation"]].copy()
+        """IMU orientation (world → torso) now."""
+        return self.data.qpos[3:7].copy()
 
     @property
     def imu_angular_velocity_radps(self) -> np.ndarray:
-        """Gyro reading in the IMU (torso) frame."""
-        return self.data.sensordata[self._sensor["imu_gyro"]].copy()
+        """Gyro reading in the IMU (torso) frame now."""
+        return self.data.qvel[3:6].copy()
 
     @property
     def imu_linear_acceleration_mps2(self) -> np.ndarray:
-        """Accelerometer reading (specific force, includes gravity) in the IMU frame."""
+        """Accelerometer (specific force, includes gravity) in the IMU frame, over the last step."""
         return self.data.sensordata[self._sensor["imu_accel"]].copy()
+
+    @property
+    def imu_sensor_orientation_wxyz(self) -> np.ndarray:
+        """MuJoCo's framequat sensor at the IMU site (as of the start of the last step)."""
+        return self.data.sensordata[self._sensor["imu_orientation"]].copy()

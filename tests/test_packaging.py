@@ -1,0 +1,63 @@
+"""Package layout: ament_python packages, pip-installable, rclpy only in node.py, no constant defined twice."""
+
+import ast
+import configparser
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("sim_bridge", "dqn_decision", "joint_executor")
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_ament_python_layout(pkg):
+    base = ROOT / pkg
+    tree = ET.parse(base / "package.xml")
+    assert tree.findtext("name") == pkg
+    assert tree.find("export/build_type").text == "ament_python"
+    assert (base / "resource" / pkg).is_file()
+    cfg = configparser.ConfigParser()
+    cfg.read(base / "setup.cfg")
+    assert cfg["install"]["install_scripts"] == f"$base/lib/{pkg}"
+    assert (base / pkg / "__init__.py").is_file()
+    assert f'package_name = "{pkg}"' in (base / "setup.py").read_text()
+
+
+def imported_modules(path):
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            yield node.module
+
+
+def test_rclpy_only_in_node_modules():
+    offenders = []
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg / pkg).rglob("*.py"):
+            if path.name == "node.py":
+                continue
+            if any(m == "rclpy" or m.startswith("rclpy.") for m in imported_modules(path)):
+                offenders.append(str(path.relative_to(ROOT)))
+    assert offenders == []
+
+
+def test_pure_core_imports_without_ros():
+    import subprocess
+    import sys
+
+    code = ("import sys; import sim_bridge.physics, sim_bridge.reward, joint_executor.pd, dqn_decision.env, "
+            "dqn_decision.actions, dqn_decision.metrics; assert 'rclpy' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_joint_order_defined_once():
+    hits = []
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg / pkg).rglob("*.py"):
+            if "fl_hip" in path.read_text() and path.name != "robot.py":
+                hits.append(path.name)
+    assert hits == []

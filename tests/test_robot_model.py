@@ -1,0 +1,87 @@
+"""The MJCF model: units, joints, actuators, home keyframe, sensors, and the leg kinematics."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from sim_bridge import robot
+from sim_bridge.physics import DogPhysics
+
+
+@pytest.fixture(scope="module")
+def model():
+    return mujoco.MjModel.from_xml_path(str(robot.model_path()))
+
+
+def test_model_ships_as_package_data():
+    assert robot.model_path().is_file()
+    assert robot.model_path().parent.parent.name == "sim_bridge"
+
+
+def test_joint_ranges_are_radians(model):
+    hip = model.joint("fl_hip")
+    assert np.allclose(hip.range, [-1.5, 1.5])
+    assert model.jnt_limited[hip.id]
+
+
+def test_twelve_torque_actuators_in_joint_order(model):
+    assert model.nu == 12
+    names = tuple(model.actuator(i).name for i in range(model.nu))
+    assert names == robot.JOINT_NAMES
+    for i in range(model.nu):
+        assert model.actuator_trntype[i] == mujoco.mjtTrn.mjTRN_JOINT
+        assert model.joint(model.actuator_trnid[i, 0]).name == robot.JOINT_NAMES[i]
+        assert model.actuator_gaintype[i] == mujoco.mjtGain.mjGAIN_FIXED
+        assert model.actuator_biastype[i] == mujoco.mjtBias.mjBIAS_NONE
+        assert model.actuator_gainprm[i, 0] == 1.0
+        assert np.allclose(model.actuator_ctrlrange[i], [-robot.TORQUE_LIMIT_NM, robot.TORQUE_LIMIT_NM])
+
+
+def test_mass_and_geometry(model):
+    assert 15.0 <= model.body_subtreemass[model.body("torso").id] <= 30.0
+    for i, leg in enumerate(robot.LEGS):
+        assert np.allclose(model.body(f"{leg}_thigh").pos, robot.HIP_OFFSETS_M[i])
+        assert model.site(f"{leg}_foot").id >= 0
+    assert model.opt.timestep == robot.PHYSICS_DT_S
+
+
+def test_imu_sensors(model):
+    for name in ("imu_orientation", "imu_gyro", "imu_accel"):
+        assert model.sensor(name).dim[0] in (3, 4)
+
+
+def test_home_keyframe_is_the_ik_stand(model):
+    key = model.keyframe(robot.HOME_KEYFRAME)
+    assert key.qpos[2] == pytest.approx(robot.HOME_TORSO_HEIGHT_M)
+    expected = robot.leg_ik(0.0, -(robot.HOME_TORSO_HEIGHT_M - robot.TOE_RADIUS_M))
+    for leg in range(4):
+        assert np.allclose(key.qpos[7 + 3 * leg: 10 + 3 * leg], expected, atol=1e-3)
+
+
+def test_home_toes_touch_the_floor():
+    physics = DogPhysics()
+    assert np.allclose(physics.foot_positions_world_m[:, 2], robot.TOE_RADIUS_M, atol=2e-3)
+
+
+@pytest.mark.parametrize("x,z", [(0.0, -0.675), (0.15, -0.675), (-0.15, -0.6), (0.1, -0.55)])
+def test_leg_ik_fk_round_trip(x, z):
+    angles = robot.leg_ik(x, z)
+    assert robot.leg_fk(*angles) == pytest.approx((x, z), abs=1e-9)
+    assert sum(angles) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_leg_ik_matches_simulated_foot():
+    physics = DogPhysics()
+    angles = robot.leg_ik(0.12, -0.62)
+    physics.data.qpos[7:10] = angles
+    mujoco.mj_forward(physics.model, physics.data)
+    foot = physics.foot_positions_world_m[0] - physics.hip_positions_world_m[0]
+    assert foot[0] == pytest.approx(0.12, abs=1e-9)
+    assert foot[2] == pytest.approx(-0.62, abs=1e-9)
+
+
+def test_leg_ik_out_of_reach_is_clamped():
+    angles = robot.leg_ik(0.0, -2.0)
+    assert all(math.isfinite(a) for a in angles)
