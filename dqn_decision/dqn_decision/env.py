@@ -10,7 +10,7 @@ import numpy as np
 
 from joint_executor.pd import PDController, PDGains
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
-from sim_bridge.reward import RewardConfig, compute_reward, sample_physics
+from sim_bridge.reward import RewardConfig, RewardSample, compute_reward, sample_physics
 
 from .actions import ACTION_SETS, ActionSetConfig, make_action_set
 from .gait import TrotConfig
@@ -123,23 +123,30 @@ class BionicDogEnv(gym.Env):
         if self.recorder is not None:
             self.recorder.clear()
             self.recorder.record(self.physics)
+        self._sample = sample_physics(self.physics)
         return self._observation(), self._info()
 
     def step(self, action):
-        start = sample_physics(self.physics)
+        start = self._sample
         self._prev_targets = self._targets
         self._targets = self.pd.validate_targets(self.actions.targets(action))
-        physics, pd, targets = self.physics, self.pd, self._targets
+        physics, targets = self.physics, self._targets
         q, qd, ctrl = physics.joint_positions_view, physics.joint_velocities_view, physics.ctrl_view
+        compute, advance = self.pd.compute, physics.step
         diverged = False
         try:
-            for _ in range(self.n_substeps):
-                if self.config.push_force_n > 0.0:
-                    self._update_push()
-                pd.compute(targets, q, qd, out=ctrl)
-                physics.step()
-                if self.recorder is not None:
-                    self.recorder.record(physics)
+            if self.recorder is None and self.config.push_force_n == 0.0:
+                for _ in range(self.n_substeps):
+                    compute(targets, q, qd, out=ctrl)
+                    advance()
+            else:
+                for _ in range(self.n_substeps):
+                    if self.config.push_force_n > 0.0:
+                        self._update_push()
+                    compute(targets, q, qd, out=ctrl)
+                    advance()
+                    if self.recorder is not None:
+                        self.recorder.record(physics)
         except SimulationDiverged:
             diverged = True
         self._decision += 1
@@ -147,10 +154,13 @@ class BionicDogEnv(gym.Env):
             info = self._info()
             info.update(diverged=True, fell=True)
             return self._observation(), 0.0, True, False, info
-        terms = compute_reward(start, sample_physics(physics), self.config.reward)
-        fell = self._fallen()
+        rpy = physics.rpy_rad
+        end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0])
+        terms = compute_reward(start, end, self.config.reward)
+        limit = self.config.fall_angle_rad
+        fell = physics.data.qpos[2] < self.config.fall_height_m or abs(rpy[0]) > limit or abs(rpy[1]) > limit
         truncated = not fell and self._decision >= self.max_decisions
-        info = self._info()
+        info = self._info(rpy)
         info.update(terms._asdict())
         info["fell"] = fell
         return self._observation(), float(terms.r_total), fell, truncated, info
@@ -185,11 +195,6 @@ class BionicDogEnv(gym.Env):
         """The open-loop trot's action for the next decision."""
         return self.actions.trot_action(self._decision)
 
-    def _fallen(self) -> bool:
-        roll, pitch, _ = self.physics.rpy_rad
-        limit = self.config.fall_angle_rad
-        return self.physics.torso_height_m < self.config.fall_height_m or abs(roll) > limit or abs(pitch) > limit
-
     def _observation(self) -> np.ndarray:
         p = self.physics
         return build_observation(
@@ -204,11 +209,11 @@ class BionicDogEnv(gym.Env):
             self.actions.stride_m,
         )
 
-    def _info(self) -> dict:
+    def _info(self, rpy: tuple[float, float, float] | None = None) -> dict:
         p = self.physics
-        roll, pitch, yaw = p.rpy_rad
-        x, y, z = p.data.qpos[0:3]
-        return {"time_s": p.time_s, "x_m": float(x), "y_m": float(y), "torso_height_m": float(z),
+        roll, pitch, yaw = rpy or p.rpy_rad
+        x, y, z = p.data.qpos[0:3].tolist()
+        return {"time_s": p.data.time, "x_m": x, "y_m": y, "torso_height_m": z,
                 "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw, "diverged": False}
 
     def _draw_push_time(self, now_s: float) -> float:

@@ -59,6 +59,7 @@ class PDController:
         self.kp = gains.vector("kp_nm_per_rad")
         self.kd = gains.vector("kd_nms_per_rad")
         self.limit = gains.vector("torque_limit_nm")
+        self._neg_limit = -self.limit
         self.lower = np.asarray(joint_lower_rad, dtype=np.float64).copy()
         self.upper = np.asarray(joint_upper_rad, dtype=np.float64).copy()
         if self.lower.shape != (NUM_JOINTS,) or self.upper.shape != (NUM_JOINTS,) or np.any(self.lower > self.upper):
@@ -68,14 +69,17 @@ class PDController:
 
     def validate_targets(self, targets) -> np.ndarray:
         """12 finite target angles, clamped to the joint ranges; raises InvalidCommand otherwise."""
-        return np.clip(validate_joint_vector(targets, "joint targets"), self.lower, self.upper)
+        return np.minimum(np.maximum(validate_joint_vector(targets, "joint targets"), self.lower), self.upper)
 
     def compute(self, targets_rad: np.ndarray, q_rad: np.ndarray, qd_radps: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Efforts τ = Kp·(q* − q) − Kd·q̇, clamped; `targets_rad` must already be validated."""
         if out is None:
             out = np.empty(NUM_JOINTS)
-        np.subtract(targets_rad, q_rad, out=self._err)
-        self._err *= self.kp
+        err = self._err
+        np.subtract(targets_rad, q_rad, out=err)
+        err *= self.kp
         np.multiply(self.kd, qd_radps, out=self._damp)
-        self._err -= self._damp
-        return np.clip(self._err, -self.limit, self.limit, out=out)
+        err -= self._damp
+        # maximum/minimum ufuncs: np.clip costs several times more on a 12-vector.
+        np.maximum(err, self._neg_limit, out=err)
+        return np.minimum(err, self.limit, out=out)

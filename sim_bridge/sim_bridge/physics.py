@@ -11,6 +11,9 @@ import numpy as np
 from . import robot
 
 
+_mj_step = mujoco.mj_step
+
+
 class SimulationDiverged(RuntimeError):
     """The MuJoCo state became non-finite or unstable; the episode must be reset."""
 
@@ -106,18 +109,20 @@ class DogPhysics:
 
     def step(self, efforts_nm=None) -> None:
         """Advance one physics step, applying `efforts_nm` first if given (else the last applied efforts)."""
-        if self.diverged:
-            raise SimulationDiverged("the simulation diverged earlier; call reset() first")
-        if efforts_nm is not None:
+        if efforts_nm is not None or self.diverged:
+            if self.diverged:
+                raise SimulationDiverged("the simulation diverged earlier; call reset() first")
             self.set_efforts(efforts_nm)
-        time_before = self.data.time
-        mujoco.mj_step(self.model, self.data)
+        _mj_step(self.model, self.data)
         # MuJoCo answers a bad qpos/qvel/qacc by counting a warning and silently resetting the data.
-        if self._count_bad_state() != self._bad_state_count:
-            self.diverged = True
-            names = ("qpos", "qvel", "qacc")
-            counts = ", ".join(f"bad {n}: {w.number}" for n, w in zip(names, self._bad_state_warnings))
-            raise SimulationDiverged(f"simulation diverged in the step from t={time_before:.4f} s ({counts}); MuJoCo reset its state")
+        w0, w1, w2 = self._bad_state_warnings
+        if w0.number + w1.number + w2.number != self._bad_state_count:
+            self._diverge()
+
+    def _diverge(self) -> None:
+        self.diverged = True
+        counts = ", ".join(f"bad {n}: {x.number}" for n, x in zip(("qpos", "qvel", "qacc"), self._bad_state_warnings))
+        raise SimulationDiverged(f"simulation diverged in a step before t={self.data.time:.4f} s ({counts}); MuJoCo reset its state")
 
     def _count_bad_state(self) -> int:
         w = self._bad_state_warnings

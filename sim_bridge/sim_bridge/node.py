@@ -1,0 +1,349 @@
+"""sim_bridge node (Perception): the MuJoCo dog over DDS; publishes state, reward and /clock, applies joint efforts."""
+
+from __future__ import annotations
+
+import array
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from . import robot
+from .node_config import EpisodeConfig, SimNodeConfig
+from .physics import DogPhysics, PhysicsConfig, SimulationDiverged
+from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
+from .ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step, step_to_stamp
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""joint_states, imu, odom: reliable so that lockstep loses no state; best-effort subscribers match it too."""
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""joint_efforts, joint_targets: reliable, only the newest command matters."""
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""reward, reward_terms: reliable with a deep queue so that a learner misses no period."""
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""/clock: newest only; rclpy's best-effort time source matches it."""
+
+REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
+"""Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
+
+
+def episode_rng(seed: int) -> np.random.Generator:
+    """The generator gymnasium's Env.reset(seed=seed) creates (gymnasium.utils.seeding.np_random)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
+
+
+def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
+    """(physics seed, push seed) of the next episode, drawn as BionicDogEnv.reset draws them."""
+    return int(rng.integers(2**31)), int(rng.integers(2**31))
+
+
+def as_doubles(values: np.ndarray) -> array.array:
+    """A float64 numpy vector as the array.array rclpy stores double sequences in (no per-element checks)."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return (specs_from_dataclass(SimNodeConfig, live=("realtime_factor", "status_period_s"))
+            + specs_from_dataclass(EpisodeConfig)
+            + specs_from_dataclass(RewardConfig, prefix="reward.", read_only=False))
+
+
+def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
+    """Declare every spec with its description; return {name: value}."""
+    values = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    return values
+
+
+class SimBridgeNode(Node):
+    """Perception: steps the MuJoCo dog (lockstep or realtime) and publishes what its sensors see."""
+
+    def __init__(self, **kwargs) -> None:
+        kwargs.setdefault("namespace", "dog")
+        super().__init__("sim_bridge", **kwargs)
+        self.specs = parameter_specs()
+        self.values = declare_parameters(self, self.specs)
+        self.config, self.episode_config, self.reward_config = self._configs(self.values)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad))
+        if abs(self.physics.dt_s - robot.PHYSICS_DT_S) > 1e-12:
+            raise ValueError(f"model timestep {self.physics.dt_s} differs from robot.PHYSICS_DT_S")
+        self.lockstep = self.config.mode == "lockstep"
+        self.steps_per_decision = decision_steps(self.episode_config.decision_period_s)
+        self.max_steps = int(round(self.episode_config.episode_s / robot.PHYSICS_DT_S))
+        self._rng = episode_rng(self.config.seed)
+
+        self._pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
+        self._pub_imu = self.create_publisher(Imu, "imu", STATE_QOS)
+        self._pub_odom = self.create_publisher(Odometry, "odom", STATE_QOS)
+        self._pub_reward = self.create_publisher(Float32, "reward", EVENT_QOS)
+        self._pub_terms = self.create_publisher(Float64MultiArray, "reward_terms", EVENT_QOS)
+        self._pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS)
+        self.create_service(Trigger, "reset", self._on_reset)
+        self._make_messages()
+
+        self.episode = -1
+        self.step = 0
+        self.finished = False
+        """The episode ended and no auto reset: the sim waits for the reset service."""
+        self.rejected_efforts = 0
+        self.stale_efforts = 0
+        self.dropped_steps = 0
+        self.total_steps = 0
+        self.episode_return = 0.0
+        self.last_reward = 0.0
+        self.falls = 0
+        self._last_publish_wall = 0.0
+        self._next_tick_wall = 0.0
+        self._next_status_step = 0
+        self._start_episode()
+        self.get_logger().info(
+            f"{self.config.mode} mode, seed {self.config.seed}, {self.steps_per_decision} physics steps per decision, "
+            f"episodes of {self.episode_config.episode_s} s, auto_reset={self.config.auto_reset}")
+
+    # ----------------------------------------------------------------- parameters
+    def _configs(self, values: dict):
+        return (dataclass_from_values(SimNodeConfig, values), dataclass_from_values(EpisodeConfig, values),
+                dataclass_from_values(RewardConfig, values, prefix="reward."))
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        values = dict(self.values)
+        values.update({p.name: p.value for p in params})
+        try:
+            configs = self._configs(values)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.values = values
+        self.config, _, self.reward_config = configs
+        return SetParametersResult(successful=True)
+
+    # ----------------------------------------------------------------- messages
+    def _make_messages(self) -> None:
+        cfg = self.config
+        self._joint_msg = JointState()
+        self._joint_msg.name = list(robot.JOINT_NAMES)
+        self._imu_msg = Imu()
+        self._imu_msg.header.frame_id = cfg.imu_frame
+        self._odom_msg = Odometry()
+        self._odom_msg.header.frame_id = cfg.odom_frame
+        self._odom_msg.child_frame_id = cfg.base_frame
+        self._clock_msg = Clock()
+        self._terms_msg = Float64MultiArray()
+        self._terms_msg.layout.dim = [MultiArrayDimension(label=",".join(REWARD_TERM_LABELS), size=len(REWARD_TERM_LABELS),
+                                                          stride=len(REWARD_TERM_LABELS))]
+
+    def publish_state(self) -> None:
+        """Publish joint states, IMU, odometry and /clock of the current step, all stamped with its sim time."""
+        p = self.physics
+        sec, nanosec = step_to_stamp(self.step)
+        js = self._joint_msg
+        js.header.stamp.sec, js.header.stamp.nanosec = sec, nanosec
+        js.position = as_doubles(p.joint_positions_view)
+        js.velocity = as_doubles(p.joint_velocities_view)
+        js.effort = as_doubles(p.ctrl_view)
+        imu = self._imu_msg
+        imu.header.stamp.sec, imu.header.stamp.nanosec = sec, nanosec
+        w, x, y, z = p.imu_orientation_wxyz.tolist()
+        o = imu.orientation
+        o.w, o.x, o.y, o.z = w, x, y, z
+        gx, gy, gz = p.imu_angular_velocity_radps.tolist()
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gx, gy, gz
+        ax, ay, az = p.imu_linear_acceleration_mps2.tolist()
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = ax, ay, az
+        od = self._odom_msg
+        od.header.stamp.sec, od.header.stamp.nanosec = sec, nanosec
+        qpos = p.data.qpos
+        pose = od.pose.pose
+        pose.position.x, pose.position.y, pose.position.z = float(qpos[0]), float(qpos[1]), float(qpos[2])
+        pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (float(v) for v in qpos[3:7])
+        rot = p.data.xmat[p.torso_body_id].reshape(3, 3)
+        vx, vy, vz = (rot.T @ p.data.qvel[0:3]).tolist()
+        twist = od.twist.twist
+        twist.linear.x, twist.linear.y, twist.linear.z = vx, vy, vz
+        wx, wy, wz = p.data.qvel[3:6].tolist()
+        twist.angular.x, twist.angular.y, twist.angular.z = wx, wy, wz
+        self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = sec, nanosec
+        self._pub_clock.publish(self._clock_msg)
+        self._pub_imu.publish(imu)
+        self._pub_odom.publish(od)
+        self._pub_joints.publish(js)
+        self._last_publish_wall = time.perf_counter()
+
+    def _publish_reward(self, terms, fell: bool, truncated: bool) -> None:
+        self._pub_reward.publish(Float32(data=float(terms[4])))
+        msg = self._terms_msg
+        msg.layout.data_offset = self.step
+        msg.data = array.array("d", [float(v) for v in terms[:5]] + [float(fell), float(truncated)])
+        self._pub_terms.publish(msg)
+
+    # ----------------------------------------------------------------- episodes and stepping
+    def _start_episode(self) -> None:
+        physics_seed, _push_seed = draw_episode_seeds(self._rng)
+        self.physics.reset(physics_seed)
+        self.episode += 1
+        self.step = 0
+        self.finished = False
+        self.episode_return = 0.0
+        self._period_start = sample_physics(self.physics)
+        self._next_status_step = 0
+        self._next_tick_wall = time.perf_counter()
+        self.publish_state()
+
+    def _fallen(self) -> bool:
+        roll, pitch, _ = self.physics.rpy_rad
+        limit = self.episode_config.fall_angle_rad
+        return self.physics.torso_height_m < self.episode_config.fall_height_m or abs(roll) > limit or abs(pitch) > limit
+
+    def _end_episode(self, reason: str) -> None:
+        self.get_logger().info(f"episode {self.episode} ended ({reason}) at t={self.step * robot.PHYSICS_DT_S:.2f} s, "
+                               f"x={self.physics.torso_position_m[0]:.3f} m, return {self.episode_return:.2f}")
+        if self.config.auto_reset:
+            self._start_episode()
+        else:
+            self.finished = True
+
+    def advance(self, efforts=None) -> None:
+        """One physics step (with `efforts` if given, else the efforts held), then the period's reward and the state."""
+        try:
+            self.physics.step(efforts)
+        except SimulationDiverged as exc:
+            self.get_logger().error(f"{exc}; ending the episode as a fall")
+            self.step += 1
+            self.total_steps += 1
+            self.falls += 1
+            self._publish_reward((0.0, 0.0, 0.0, 0.0, 0.0), True, False)
+            self._end_episode("diverged")
+            return
+        self.step += 1
+        self.total_steps += 1
+        if self.step % self.steps_per_decision == 0:
+            end = sample_physics(self.physics)
+            terms = compute_reward(self._period_start, end, self.reward_config)
+            self._period_start = end
+            fell = self._fallen()
+            truncated = not fell and self.step >= self.max_steps
+            self.last_reward = float(terms.r_total)
+            self.episode_return += self.last_reward
+            self._publish_reward(terms, fell, truncated)
+            self.publish_state()
+            self._log_status()
+            if fell or truncated:
+                self.falls += int(fell)
+                self._end_episode("fell" if fell else "time limit")
+            return
+        self.publish_state()
+
+    def _log_status(self) -> None:
+        period = self.config.status_period_s
+        if period <= 0 or self.step < self._next_status_step:
+            return
+        self._next_status_step = self.step + max(1, round(period / robot.PHYSICS_DT_S))
+        x, y, z = self.physics.torso_position_m.tolist()
+        self.get_logger().info(f"episode {self.episode} t={self.step * robot.PHYSICS_DT_S:6.2f} s  x={x:7.3f} m  "
+                               f"height={z:.3f} m  reward={self.last_reward:6.3f}  return={self.episode_return:8.2f}")
+
+    # ----------------------------------------------------------------- callbacks
+    def _on_efforts(self, msg: Float64MultiArray) -> None:
+        data = msg.data
+        efforts = np.frombuffer(data, dtype=np.float64) if isinstance(data, array.array) else np.asarray(data, dtype=np.float64)
+        if efforts.shape != (robot.NUM_JOINTS,) or not math.isfinite(float(efforts.sum())):
+            self.rejected_efforts += 1
+            self.get_logger().warning(
+                f"rejected joint_efforts ({efforts.size} values{'' if efforts.size != robot.NUM_JOINTS else ', non-finite'}); "
+                f"keeping the last valid efforts ({self.rejected_efforts} rejected so far)", throttle_duration_sec=1.0)
+            return
+        if self.finished:
+            return
+        if not self.lockstep:
+            self.physics.set_efforts(efforts)
+            return
+        if msg.layout.data_offset != self.step:
+            self.stale_efforts += 1
+            return
+        self.advance(efforts)
+
+    def _on_reset(self, request, response):
+        self._start_episode()
+        response.success = True
+        response.message = f"episode {self.episode} started"
+        return response
+
+    # ----------------------------------------------------------------- driving
+    def poll(self) -> float:
+        """Do what is due now (realtime ticks, lockstep resends); return the seconds until the next thing is due."""
+        now = time.perf_counter()
+        if self.lockstep:
+            wait = self._last_publish_wall + self.config.lockstep_resend_s - now
+            if wait <= 0.0:
+                if not self.finished:
+                    self.publish_state()
+                return self.config.lockstep_resend_s
+            return wait
+        tick_s = robot.PHYSICS_DT_S / self.config.realtime_factor
+        taken = 0
+        while now >= self._next_tick_wall and not self.finished:
+            if taken == self.config.max_catch_up_steps:
+                lag = int((now - self._next_tick_wall) / tick_s) + 1
+                self.dropped_steps += lag
+                self._next_tick_wall += lag * tick_s
+                break
+            self.advance()
+            self._next_tick_wall += tick_s
+            taken += 1
+        return max(0.0, self._next_tick_wall - time.perf_counter())
+
+
+def make_executor(kind: str, context=None):
+    """The executor `kind` names (events or single), for driving with spin_once."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimBridgeNode()
+        executor = make_executor(node.config.executor)
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=min(node.poll(), 0.1))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f"sim_bridge: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,71 @@
+"""Settings of the sim_bridge node (ROS-free); its ROS parameters are generated from these dataclasses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """Task timing and termination as the sim runs them; defaults equal dqn_decision.env.EnvConfig's."""
+
+    decision_period_s: float = 0.05
+    """Length of one decision period: the reward is published once per period (whole physics steps)."""
+    episode_s: float = 10.0
+    """Episode length in sim seconds; reaching it ends the episode (truncation)."""
+    fall_height_m: float = 0.40
+    """The dog has fallen when the torso is lower than this at the end of a decision period."""
+    fall_angle_rad: float = 0.7
+    """... or when |roll| or |pitch| exceeds this."""
+    reset_joint_noise_rad: float = 0.02
+    """Half-width of uniform noise on the home joint angles at reset."""
+
+    def __post_init__(self) -> None:
+        for name in ("decision_period_s", "episode_s", "fall_height_m", "fall_angle_rad"):
+            check_positive(name, getattr(self, name))
+        check_positive("reset_joint_noise_rad", self.reset_joint_noise_rad, allow_zero=True)
+        decision_steps(self.decision_period_s)
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """How the sim_bridge node runs."""
+
+    mode: str = "lockstep"
+    """lockstep: step only when the efforts computed from the latest published state arrived; realtime: wall-clock pace, latest efforts held."""
+    seed: int = 0
+    """Seed of the episode sequence: episode i uses the seeds of the env's reset(seed=seed) followed by i plain reset() calls."""
+    auto_reset: bool = True
+    """Start the next episode by itself after a fall or the time limit (false: wait for the reset service)."""
+    realtime_factor: float = 1.0
+    """realtime: sim seconds per wall second."""
+    max_catch_up_steps: int = 5
+    """realtime: most physics steps taken back to back after a stall; older lag is dropped (and counted)."""
+    lockstep_resend_s: float = 0.1
+    """lockstep: republish the current state when its efforts have not come for this long (wall seconds)."""
+    status_period_s: float = 1.0
+    """Log time, distance and reward every this many sim seconds (0 = never)."""
+    executor: str = "events"
+    """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""
+    odom_frame: str = "odom"
+    """frame_id of the odometry (world-fixed, the start pose's frame)."""
+    base_frame: str = "base_link"
+    """child_frame_id of the odometry (the torso)."""
+    imu_frame: str = "imu_link"
+    """frame_id of the IMU messages."""
+
+    def __post_init__(self) -> None:
+        check_choice("mode", self.mode, TIMINGS)
+        check_choice("executor", self.executor, EXECUTORS)
+        check_positive("realtime_factor", self.realtime_factor)
+        check_positive("lockstep_resend_s", self.lockstep_resend_s)
+        check_positive("status_period_s", self.status_period_s, allow_zero=True)
+        if self.max_catch_up_steps < 1:
+            raise ValueError(f"max_catch_up_steps must be >= 1, got {self.max_catch_up_steps}")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"seed must be >= 0, got {self.seed}")
+        for name in ("odom_frame", "base_frame", "imu_frame"):
+            if not getattr(self, name):
+                raise ValueError(f"{name} must not be empty")

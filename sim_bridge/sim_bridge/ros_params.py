@@ -1,0 +1,151 @@
+"""ROS-free helpers shared by the three nodes: parameters generated from frozen dataclasses, and the step tags."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import math
+import textwrap
+from dataclasses import dataclass
+from functools import lru_cache
+
+from . import robot
+
+PHYSICS_DT_NS = round(robot.PHYSICS_DT_S * 1e9)
+"""The physics step in integer nanoseconds; message stamps are whole multiples of it."""
+
+EXECUTORS = ("events", "single")
+"""rclpy executors a node can be driven by (each through a spin_once loop)."""
+
+TIMINGS = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default (its type fixes the parameter type), description, whether fixed at start."""
+
+    name: str
+    default: object
+    description: str
+    read_only: bool = False
+    field: str = ""
+    """The dataclass field behind the parameter."""
+
+
+@lru_cache(maxsize=None)
+def field_docs(cls) -> dict[str, str]:
+    """The docstring written under each field of dataclass `cls` (field name → text)."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        body = tree.body[0].body
+        for node, after in zip(body, body[1:]):
+            if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                if isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str):
+                    docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def _ros_default(value):
+    """A dataclass default as a ROS parameter value (tuples become lists)."""
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+def specs_from_dataclass(cls, prefix: str = "", fields: tuple[str, ...] | None = None, read_only: bool = True,
+                         live: tuple[str, ...] = (), instance=None) -> list[ParamSpec]:
+    """One ParamSpec per (scalar) field of `cls`, named prefix + field, described by the field's docstring.
+
+    Fields in `live` may be changed while the node runs; the others are read-only unless read_only is False.
+    """
+    docs = field_docs(cls)
+    source = instance if instance is not None else cls()
+    specs = []
+    for f in dataclasses.fields(cls):
+        if fields is not None and f.name not in fields:
+            continue
+        value = getattr(source, f.name)
+        if dataclasses.is_dataclass(value):
+            continue
+        description = docs.get(f.name, f.name)
+        specs.append(ParamSpec(prefix + f.name, _ros_default(value), description, read_only and f.name not in live, f.name))
+    return specs
+
+
+def _coerce(value, like):
+    """`value` (a ROS parameter value) converted to the type of the dataclass default `like`."""
+    if isinstance(like, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"expected true or false, got {value!r}")
+        return value
+    if isinstance(like, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"expected a number, got {value!r}")
+        return float(value)
+    if isinstance(like, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"expected an integer, got {value!r}")
+        return int(value)
+    if isinstance(like, tuple):
+        return tuple(value)
+    return value
+
+
+def dataclass_from_values(cls, values: dict, prefix: str = "", base=None):
+    """An instance of `cls` from {parameter name: value}; raises ValueError with the parameter named on bad input."""
+    base = base if base is not None else cls()
+    changes = {}
+    for f in dataclasses.fields(cls):
+        key = prefix + f.name
+        if key in values:
+            try:
+                changes[f.name] = _coerce(values[key], getattr(base, f.name))
+            except ValueError as exc:
+                raise ValueError(f"parameter {key}: {exc}") from None
+    try:
+        return dataclasses.replace(base, **changes)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"invalid parameters {sorted(prefix + k for k in changes)}: {exc}") from None
+
+
+def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    """Raise ValueError unless `value` is one of `choices`."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+
+
+def check_positive(name: str, value: float, allow_zero: bool = False) -> None:
+    """Raise ValueError unless `value` is finite and > 0 (or >= 0)."""
+    if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+        raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")
+
+
+def step_to_stamp(step: int) -> tuple[int, int]:
+    """(sec, nanosec) of the header stamp of the state at physics step `step` of the episode."""
+    total_ns = step * PHYSICS_DT_NS
+    return total_ns // 1_000_000_000, total_ns % 1_000_000_000
+
+
+def stamp_to_step(sec: int, nanosec: int) -> int:
+    """The episode's physics step of a header stamp written by step_to_stamp."""
+    return round((sec * 1_000_000_000 + nanosec) / PHYSICS_DT_NS)
+
+
+def decision_steps(decision_period_s: float) -> int:
+    """Physics steps per decision period; the period must be a whole number of physics steps."""
+    n = round(decision_period_s / robot.PHYSICS_DT_S)
+    if n < 1 or abs(n * robot.PHYSICS_DT_S - decision_period_s) > 1e-9:
+        raise ValueError(f"decision_period_s={decision_period_s} is not a multiple of the physics step {robot.PHYSICS_DT_S}")
+    return n
+
+
+def markdown_table(specs: list[ParamSpec]) -> str:
+    """The parameters as a markdown table (name, default, description)."""
+    rows = ["| parameter | default | description |", "|---|---|---|"]
+    for s in specs:
+        rows.append(f"| `{s.name}` | `{s.default!r}` | {s.description}{'' if s.read_only else ' (changeable at run time)'} |")
+    return "\n".join(rows)
