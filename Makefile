@@ -9,7 +9,7 @@ venv:
 	@bash tools/setup_venv.sh
 
 demo: venv
-	$(PY) -m dqn_decision.demo
+	bash ros_ws/run_dog.sh
 
 test: venv
 	$(PY) -m pytest -q tests

@@ -54,3 +54,14 @@ def test_bad_vectors_rejected(bad):
 def test_bad_gains_rejected(kwargs):
     with pytest.raises(ValueError):
         PDGains(**kwargs)
+
+
+def test_hold_latches_then_settles_to_the_stance():
+    from joint_executor.hold import hold_targets
+
+    latched, stance = np.zeros(12), np.ones(12)
+    assert np.array_equal(hold_targets(latched, stance, 0.0, 0.2), latched)
+    assert np.allclose(hold_targets(latched, stance, 0.1, 0.2), 0.5)
+    assert np.allclose(hold_targets(latched, stance, 0.2, 0.2), stance)
+    assert np.allclose(hold_targets(latched, stance, 5.0, 0.2), stance)
+    assert np.array_equal(hold_targets(latched, stance, 5.0, 0.0), latched)

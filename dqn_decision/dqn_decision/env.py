@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from joint_executor.pd import PDController, PDGains
+from sim_bridge.node_config import EpisodeConfig
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from sim_bridge.reward import RewardConfig, RewardSample, compute_reward, sample_physics
 
@@ -16,6 +17,10 @@ from .actions import ACTION_SETS, ActionSetConfig, make_action_set
 from .gait import TrotConfig
 from .metrics import GaitRecorder
 from .observation import OBSERVATIONS, build_observation, observation_size
+
+
+_EPISODE = EpisodeConfig()
+"""Episode timing and termination defaults, shared with the sim_bridge node."""
 
 
 @dataclass(frozen=True)
@@ -26,15 +31,15 @@ class EnvConfig:
     """Discrete action set: phase_stride (rates × strides over a trot generator) or paper (12 poses)."""
     observation: str = "paper"
     """Observation: paper ([a_t, a_{t−1}], 24-D) or extended (adds IMU, joint states, gait phase)."""
-    decision_period_s: float = 0.05
+    decision_period_s: float = _EPISODE.decision_period_s
     """Time between two decisions (targets are held in between)."""
-    episode_s: float = 10.0
+    episode_s: float = _EPISODE.episode_s
     """Episode length; reaching it truncates the episode."""
-    fall_height_m: float = 0.40
+    fall_height_m: float = _EPISODE.fall_height_m
     """The dog has fallen when the torso is lower than this."""
-    fall_angle_rad: float = 0.7
+    fall_angle_rad: float = _EPISODE.fall_angle_rad
     """... or when |roll| or |pitch| exceeds this."""
-    reset_joint_noise_rad: float = 0.02
+    reset_joint_noise_rad: float = _EPISODE.reset_joint_noise_rad
     """Half-width of uniform noise on the home joint angles at reset."""
     push_force_n: float = 0.0
     """Peak horizontal force of random pushes on the torso (0 = no pushes)."""

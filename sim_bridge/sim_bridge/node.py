@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import array
 import math
+import os
 import sys
 import time
 
@@ -24,7 +25,8 @@ from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig
 from .physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
-from .ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step, step_to_stamp
+from .ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
+                         step_to_stamp, write_stats)
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
@@ -116,6 +118,12 @@ class SimBridgeNode(Node):
         self.falls = 0
         self._last_publish_wall = 0.0
         self._next_tick_wall = 0.0
+        self.round_trip = LatencyLog()
+        """lockstep: state published → its efforts received, at steps without a new decision."""
+        self.decision_round_trip = LatencyLog()
+        """lockstep: the same at decision steps (includes the decision node)."""
+        self.lateness = LatencyLog()
+        """realtime: how late each physics step ran against the wall-clock schedule."""
         self._next_status_step = 0
         self._start_episode()
         self.get_logger().info(
@@ -184,11 +192,11 @@ class SimBridgeNode(Node):
         wx, wy, wz = p.data.qvel[3:6].tolist()
         twist.angular.x, twist.angular.y, twist.angular.z = wx, wy, wz
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = sec, nanosec
-        self._pub_clock.publish(self._clock_msg)
         self._pub_imu.publish(imu)
-        self._pub_odom.publish(od)
-        self._pub_joints.publish(js)
         self._last_publish_wall = time.perf_counter()
+        self._pub_joints.publish(js)
+        self._pub_odom.publish(od)
+        self._pub_clock.publish(self._clock_msg)
 
     def _publish_reward(self, terms, fell: bool, truncated: bool) -> None:
         self._pub_reward.publish(Float32(data=float(terms[4])))
@@ -206,7 +214,7 @@ class SimBridgeNode(Node):
         self.finished = False
         self.episode_return = 0.0
         self._period_start = sample_physics(self.physics)
-        self._next_status_step = 0
+        self._next_status_step = max(1, round(self.config.status_period_s / robot.PHYSICS_DT_S))
         self._next_tick_wall = time.perf_counter()
         self.publish_state()
 
@@ -281,7 +289,16 @@ class SimBridgeNode(Node):
         if msg.layout.data_offset != self.step:
             self.stale_efforts += 1
             return
+        log = self.decision_round_trip if self.step % self.steps_per_decision == 0 else self.round_trip
+        log.add(time.perf_counter() - self._last_publish_wall)
         self.advance(efforts)
+
+    def stats(self) -> dict:
+        """Timing statistics of this run."""
+        return {"mode": self.config.mode, "executor": self.config.executor, "total_steps": self.total_steps,
+                "dropped_steps": self.dropped_steps, "round_trip": self.round_trip.summary(),
+                "decision_round_trip": self.decision_round_trip.summary(), "realtime_lateness": self.lateness.summary(),
+                "rejected_efforts": self.rejected_efforts}
 
     def _on_reset(self, request, response):
         self._start_episode()
@@ -308,6 +325,7 @@ class SimBridgeNode(Node):
                 self.dropped_steps += lag
                 self._next_tick_wall += lag * tick_s
                 break
+            self.lateness.add(now - self._next_tick_wall)
             self.advance()
             self._next_tick_wall += tick_s
             taken += 1
@@ -324,6 +342,7 @@ def make_executor(kind: str, context=None):
 
 
 def main(args=None) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rclpy.init(args=args)
     node = None
     code = 0
@@ -338,8 +357,13 @@ def main(args=None) -> int:
     except (ValueError, ParameterException) as exc:
         print(f"sim_bridge: {exc}", file=sys.stderr)
         code = 2
+    except Exception:
+        # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
+            write_stats(node.config.stats_path, node.stats())
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -9,7 +9,7 @@ from .ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decisi
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """Task timing and termination as the sim runs them; defaults equal dqn_decision.env.EnvConfig's."""
+    """Task timing and termination as the sim runs them; dqn_decision.env.EnvConfig takes its defaults from here."""
 
     decision_period_s: float = 0.05
     """Length of one decision period: the reward is published once per period (whole physics steps)."""
@@ -55,6 +55,8 @@ class SimNodeConfig:
     """child_frame_id of the odometry (the torso)."""
     imu_frame: str = "imu_link"
     """frame_id of the IMU messages."""
+    stats_path: str = ""
+    """Write timing statistics (JSON: effort round trip, realtime lateness) here at shutdown; empty = none."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, TIMINGS)

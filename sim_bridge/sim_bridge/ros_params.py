@@ -149,3 +149,38 @@ def markdown_table(specs: list[ParamSpec]) -> str:
     for s in specs:
         rows.append(f"| `{s.name}` | `{s.default!r}` | {s.description}{'' if s.read_only else ' (changeable at run time)'} |")
     return "\n".join(rows)
+
+
+class LatencyLog:
+    """The last `capacity` samples of a duration (s), for percentiles in the benchmark's statistics files."""
+
+    def __init__(self, capacity: int = 20000) -> None:
+        import numpy as np
+
+        self._values = np.zeros(capacity)
+        self._count = 0
+
+    def add(self, seconds: float) -> None:
+        self._values[self._count % len(self._values)] = seconds
+        self._count += 1
+
+    def summary(self) -> dict:
+        """count, p50, p99 and max in milliseconds."""
+        import numpy as np
+
+        values = self._values[: min(self._count, len(self._values))]
+        if values.size == 0:
+            return {"count": 0}
+        p50, p99 = np.percentile(values, [50, 99])
+        return {"count": int(self._count), "p50_ms": float(p50 * 1e3), "p99_ms": float(p99 * 1e3), "max_ms": float(values.max() * 1e3)}
+
+
+def write_stats(path: str, stats: dict) -> None:
+    """Write `stats` as JSON to `path` (nothing when path is empty)."""
+    if not path:
+        return
+    import json
+    from pathlib import Path
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(stats, indent=2) + "\n")

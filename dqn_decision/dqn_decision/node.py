@@ -1,0 +1,338 @@
+"""dqn_decision node (Decision): the gait policy over DDS; joint targets once per decision period, online learning."""
+
+from __future__ import annotations
+
+import array
+import dataclasses
+import math
+import os
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
+
+from joint_executor.pd import PDController
+from sim_bridge import robot
+from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
+
+from . import checkpoint as ckpt
+from .actions import make_action_set
+from .env import EnvConfig
+from .node_config import AUTO, DecisionNodeConfig
+from .observation import build_observation
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+TERM_INDEX = {"r_total": 4, "fell": 5, "truncated": 6}
+"""Positions in reward_terms (see sim_bridge.node.REWARD_TERM_LABELS)."""
+
+
+def as_vector(data) -> np.ndarray:
+    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
+    if isinstance(data, array.array) and data.typecode == "d":
+        return np.frombuffer(data, dtype=np.float64)
+    return np.asarray(data, dtype=np.float64)
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(EnvConfig, fields=("decision_period_s",))
+
+
+def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
+    """Declare every spec with its description; return {name: value}."""
+    values = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    return values
+
+
+def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
+    """(greedy policy or None for the trot, EnvConfig it acts in); refuses a checkpoint whose contract differs."""
+    def env_for(observation: str, action_set: str) -> EnvConfig:
+        return dataclasses.replace(base, observation=base.observation if observation == AUTO else observation,
+                                   action_set=base.action_set if action_set == AUTO else action_set)
+
+    if config.policy == "trot":
+        return None, env_for(config.observation, config.action_set)
+    path = ckpt.default_policy_path() if config.policy == "shipped" else Path(config.policy)
+    policy = ckpt.load_policy(path)
+    have = policy.contract
+    env_config = env_for(have.observation if config.observation == AUTO else config.observation,
+                         have.action_set if config.action_set == AUTO else config.action_set)
+    problems = have.mismatches(ckpt.policy_contract(env_config))
+    if problems:
+        raise ckpt.PolicyContractError(f"{path}: policy contract mismatch: " + "; ".join(problems))
+    return policy, env_config
+
+
+class DecisionNode(Node):
+    """Decision: builds the policy's observation from joint states and IMU, publishes joint targets each period."""
+
+    def __init__(self, **kwargs) -> None:
+        kwargs.setdefault("namespace", "dog")
+        super().__init__("dqn_decision", **kwargs)
+        values = declare_parameters(self, parameter_specs())
+        self.config = dataclass_from_values(DecisionNodeConfig, values)
+        base = dataclass_from_values(EnvConfig, {"decision_period_s": values["decision_period_s"]})
+        self.policy, self.env_config = resolve_policy(self.config, base)
+        cfg = self.env_config
+        self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s)
+        self.steps_per_decision = decision_steps(cfg.decision_period_s)
+        model = mujoco.MjModel.from_xml_path(str(robot.model_path()))
+        self.home_rad = np.array(model.keyframe(robot.HOME_KEYFRAME).qpos[7:])
+        self.pd = PDController(cfg.pd, model.jnt_range[1:, 0], model.jnt_range[1:, 1])
+
+        self._pub = self.create_publisher(Float64MultiArray, "joint_targets", COMMAND_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
+        self.create_subscription(Imu, "imu", self._on_imu, STATE_QOS)
+        self._msg = Float64MultiArray()
+        self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
+        self._imu: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._imu_newest = -1
+        self.state = None
+        """Newest joint state: (step, q, qd)."""
+        self.last_step = -1
+        self.last_q = np.full(robot.NUM_JOINTS, np.nan)
+        self.decided_step = -1
+        self.decisions = 0
+        self.rejected_states = 0
+        self._new_episode()
+
+        self.trainer = None
+        if self.config.mode == "train":
+            self.trainer = OnlineTrainer(self)
+            self.create_subscription(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS)
+        name = "open-loop trot" if self.policy is None else f"policy {self.config.policy}"
+        self.get_logger().info(f"{self.config.mode} mode, {name}, observation {cfg.observation}, action set {cfg.action_set}")
+
+    def _new_episode(self) -> None:
+        self.actions.reset()
+        self.targets_now = self.home_rad.copy()
+        self.targets_prev = self.home_rad.copy()
+        self.next_decision_step = 0
+        self.decided_step = -1
+        self._imu.clear()
+        self._imu_newest = -1
+        if getattr(self, "trainer", None) is not None:
+            self.trainer.new_episode()
+
+    # ----------------------------------------------------------------- inputs
+    def _on_joint_states(self, msg: JointState) -> None:
+        q, qd = as_vector(msg.position), as_vector(msg.velocity)
+        if tuple(msg.name) != robot.JOINT_NAMES or q.shape != (robot.NUM_JOINTS,) or qd.shape != (robot.NUM_JOINTS,) \
+                or not math.isfinite(float(q.sum() + qd.sum())):
+            self.rejected_states += 1
+            self.get_logger().warning("ignored joint_states that are not 12 finite values in the documented joint order",
+                                      throttle_duration_sec=1.0)
+            return
+        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if step == self.last_step and np.array_equal(q, self.last_q):
+            if self.decided_step == step:
+                self._pub.publish(self._msg)
+            return
+        if step <= self.last_step:
+            self._new_episode()
+        if self.last_step < 0 or step < self.last_step:
+            self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
+        self.last_step = step
+        self.last_q = q.copy()
+        self.state = (step, q.copy(), qd.copy())
+        self._try_decide()
+
+    def _on_imu(self, msg: Imu) -> None:
+        o, w = msg.orientation, msg.angular_velocity
+        quat = np.array([o.w, o.x, o.y, o.z])
+        gyro = np.array([w.x, w.y, w.z])
+        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(gyro))):
+            self.get_logger().warning("ignored a non-finite imu message", throttle_duration_sec=1.0)
+            return
+        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if len(self._imu) > 8:
+            self._imu.clear()
+        self._imu[step] = (quat, gyro)
+        self._imu_newest = step
+        self._try_decide()
+
+    # ----------------------------------------------------------------- deciding
+    def _try_decide(self) -> None:
+        if self.state is None:
+            return
+        step, q, qd = self.state
+        if step < self.next_decision_step:
+            return
+        imu = self._imu.get(step)
+        if imu is None:
+            if self._imu_newest < step:
+                return
+            imu = self._imu[self._imu_newest]
+        self._decide(step, q, qd, imu)
+
+    def _decide(self, step: int, q: np.ndarray, qd: np.ndarray, imu) -> None:
+        decision = step // self.steps_per_decision
+        obs = build_observation(self.env_config.observation, self.targets_now, self.targets_prev, imu[0], imu[1], q, qd,
+                                self.actions.phase, self.actions.stride_m)
+        if self.trainer is not None:
+            action = self.trainer.act(step, obs)
+        elif self.policy is None:
+            action = self.actions.trot_action(decision)
+        else:
+            action = self.policy(obs)
+        self.targets_prev = self.targets_now
+        self.targets_now = self.pd.validate_targets(self.actions.targets(action))
+        self._msg.data = array.array("d", self.targets_now.tobytes())
+        self._msg.layout.data_offset = step
+        self._pub.publish(self._msg)
+        self.decided_step = step
+        self.decisions += 1
+        self.next_decision_step = (decision + 1) * self.steps_per_decision
+
+    def poll(self) -> float:
+        """Nothing is time-driven here; return how long the spin loop may block."""
+        return 0.1
+
+
+class OnlineTrainer:
+    """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
+
+    def __init__(self, node: DecisionNode) -> None:
+        from .agent import DQNAgent, preset
+        from .observation import observation_size
+
+        self.node = node
+        cfg = node.config
+        self.out = Path(cfg.train_output_dir)
+        self.dqn = preset(cfg.train_preset, episodes=cfg.train_episodes, observation=node.env_config.observation)
+        self.agent = DQNAgent(observation_size(node.env_config.observation), node.actions.n, self.dqn, seed=cfg.train_seed)
+        self.contract = ckpt.policy_contract(node.env_config, cfg.train_preset)
+        if cfg.train_resume:
+            latest = ckpt.latest_valid_checkpoint(self.out / "checkpoints")
+            if latest is not None:
+                self.agent.load(latest, self.contract)
+                node.get_logger().info(f"resumed training from {latest} (episode {self.agent.episodes})")
+        self.reset_client = node.create_client(Trigger, "reset")
+        self.open: dict[int, tuple[np.ndarray, int]] = {}
+        """Decisions waiting for their period's end: end step → (observation, action)."""
+        self.obs_at: dict[int, np.ndarray] = {}
+        self.reward_at: dict[int, tuple[float, bool, bool]] = {}
+        self.episode_return = 0.0
+        self.done = self.agent.episodes >= cfg.train_episodes
+        self.ended = False
+
+    def new_episode(self) -> None:
+        self.open.clear()
+        self.obs_at.clear()
+        self.reward_at.clear()
+        self.episode_return = 0.0
+        self.ended = False
+
+    def act(self, step: int, obs: np.ndarray) -> int:
+        self.obs_at[step] = obs
+        self._complete(step)
+        action = self.agent.act(obs, epsilon=0.0 if self.done else None)
+        if not self.ended:
+            self.open[step + self.node.steps_per_decision] = (obs, action)
+        return action
+
+    def on_reward_terms(self, msg: Float64MultiArray) -> None:
+        data = as_vector(msg.data)
+        if data.shape != (7,) or not np.all(np.isfinite(data)):
+            self.node.get_logger().warning("ignored malformed reward_terms", throttle_duration_sec=1.0)
+            return
+        step = int(msg.layout.data_offset)
+        self.reward_at[step] = (float(data[TERM_INDEX["r_total"]]), bool(data[TERM_INDEX["fell"]]),
+                                bool(data[TERM_INDEX["truncated"]]))
+        self._complete(step)
+
+    def _complete(self, step: int) -> None:
+        if step not in self.open or step not in self.obs_at or step not in self.reward_at:
+            return
+        obs, action = self.open.pop(step)
+        next_obs = self.obs_at.pop(step)
+        reward, fell, truncated = self.reward_at.pop(step)
+        self.episode_return += reward
+        if not self.done:
+            self.agent.remember(obs, action, reward, next_obs, fell, truncated)
+            self.agent.update()
+        if fell or truncated:
+            self._end_episode(fell)
+
+    def _end_episode(self, fell: bool) -> None:
+        self.ended = True
+        agent, cfg, log = self.agent, self.node.config, self.node.get_logger()
+        if self.done:
+            log.info(f"greedy episode: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}")
+            self._reset_sim()
+            return
+        agent.end_episode()
+        log.info(f"train episode {agent.episodes}: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}, "
+                 f"epsilon {agent.epsilon:.2f}, {agent.steps} steps, {agent.updates} updates")
+        if agent.episodes % cfg.train_checkpoint_every == 0 or agent.episodes >= cfg.train_episodes:
+            agent.save(self.out / "checkpoints" / ckpt.checkpoint_name(agent.episodes), self.contract,
+                       {"episodes": agent.episodes, "source": "dqn_decision node"})
+            ckpt.save_policy(agent, self.out / ckpt.POLICY_FILE, self.contract, {"episodes": agent.episodes})
+        if agent.episodes >= cfg.train_episodes:
+            self.done = True
+            log.info(f"trained {agent.episodes} episodes; acting greedily from now on")
+        self._reset_sim()
+
+    def _reset_sim(self) -> None:
+        if self.reset_client.service_is_ready():
+            self.reset_client.call_async(Trigger.Request())
+        else:
+            self.node.get_logger().warning("the sim's reset service is not available; waiting for the sim to reset by itself")
+
+
+def make_executor(kind: str, context=None):
+    """The executor `kind` names (events or single), for driving with spin_once."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def main(args=None) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = DecisionNode()
+        executor = make_executor(node.config.executor)
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=node.poll())
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f"dqn_decision: {exc}", file=sys.stderr)
+        code = 2
+    except Exception:
+        # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""Settings of the dqn_decision node (ROS-free); its ROS parameters are generated from these dataclasses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sim_bridge.ros_params import EXECUTORS, check_choice
+
+from .actions import ACTION_SETS
+from .observation import OBSERVATIONS
+
+DECISION_MODES = ("run", "train")
+AUTO = "auto"
+"""observation / action_set value meaning: whatever the loaded policy was trained with."""
+
+
+@dataclass(frozen=True)
+class DecisionNodeConfig:
+    """How the dqn_decision node runs."""
+
+    mode: str = "run"
+    """run: act with the policy; train: learn online from reward_terms (ε-greedy, replay, target network), resetting through the sim's service."""
+    policy: str = "shipped"
+    """trot (the open-loop trot: the action set's trot action), shipped (the policy in the package's data/), or the path of a policy or training checkpoint."""
+    observation: str = AUTO
+    """Policy observation (paper or extended); auto takes the policy's; any other value must match the policy's contract."""
+    action_set: str = AUTO
+    """Discrete action set (phase_stride or paper); auto takes the policy's; any other value must match the policy's contract."""
+    executor: str = "events"
+    """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""
+    train_preset: str = "tuned"
+    """train: DQN hyperparameter preset (dqn_decision.agent.PRESETS)."""
+    train_episodes: int = 400
+    """train: episodes to learn for (the ε schedule spans them); afterwards the node acts greedily."""
+    train_seed: int = 0
+    """train: seed of the network initialisation and of exploration."""
+    train_output_dir: str = "runs/ros_train"
+    """train: folder for the atomic training checkpoints (checkpoints/) and the greedy policy (policy.safetensors)."""
+    train_checkpoint_every: int = 10
+    """train: write a training checkpoint every this many episodes."""
+    train_resume: bool = True
+    """train: continue from the newest valid training checkpoint in train_output_dir/checkpoints when there is one."""
+
+    def __post_init__(self) -> None:
+        check_choice("mode", self.mode, DECISION_MODES)
+        check_choice("executor", self.executor, EXECUTORS)
+        check_choice("observation", self.observation, (AUTO,) + OBSERVATIONS)
+        check_choice("action_set", self.action_set, (AUTO,) + ACTION_SETS)
+        if not self.policy:
+            raise ValueError("policy must be trot, shipped or a checkpoint path")
+        if self.train_episodes < 1 or self.train_checkpoint_every < 1 or self.train_seed < 0:
+            raise ValueError("train_episodes and train_checkpoint_every must be >= 1 and train_seed >= 0")
+        if not self.train_output_dir:
+            raise ValueError("train_output_dir must not be empty")

@@ -1,0 +1,290 @@
+"""joint_executor node (Execution): joint efforts by the core's PD law from joint targets and joint states."""
+
+from __future__ import annotations
+
+import array
+import math
+import os
+import sys
+import time
+
+import mujoco
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from sim_bridge import robot
+from sim_bridge.ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
+                                  stamp_to_step, write_stats)
+
+from .hold import hold_targets
+from .node_config import ExecutorNodeConfig
+from .pd import InvalidCommand, PDController, PDGains
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+
+
+def as_doubles(values: np.ndarray) -> array.array:
+    """A float64 numpy vector as the array.array rclpy stores double sequences in."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def as_vector(data) -> np.ndarray:
+    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
+    if isinstance(data, array.array) and data.typecode == "d":
+        return np.frombuffer(data, dtype=np.float64)
+    return np.asarray(data, dtype=np.float64)
+
+
+def model_joint_ranges() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower and upper joint limits and the home stance (rad) of the shipped model, in robot.JOINT_NAMES order."""
+    model = mujoco.MjModel.from_xml_path(str(robot.model_path()))
+    home = np.array(model.keyframe(robot.HOME_KEYFRAME).qpos[7:])
+    return np.array(model.jnt_range[1:, 0]), np.array(model.jnt_range[1:, 1]), home
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s",))
+            + specs_from_dataclass(PDGains, read_only=False))
+
+
+def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
+    """Declare every spec with its description; return {name: value}."""
+    values = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    return values
+
+
+class JointExecutorNode(Node):
+    """Execution: one efforts message per joint state, by PD towards the newest valid targets (or a held pose)."""
+
+    def __init__(self, **kwargs) -> None:
+        kwargs.setdefault("namespace", "dog")
+        super().__init__("joint_executor", **kwargs)
+        self.values = declare_parameters(self, parameter_specs())
+        self.config, gains = self._configs(self.values)
+        self.lower_rad, self.upper_rad, self.stance_rad = model_joint_ranges()
+        self.pd = PDController(gains, self.lower_rad, self.upper_rad)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.lockstep = self.config.mode == "lockstep"
+        self.steps_per_decision = decision_steps(self.config.decision_period_s)
+
+        self._pub = self.create_publisher(Float64MultiArray, "joint_efforts", COMMAND_QOS)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
+        self.create_subscription(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS)
+        self._msg = Float64MultiArray()
+        self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
+        self._efforts = np.zeros(robot.NUM_JOINTS)
+        self._names: list[str] = list(robot.JOINT_NAMES)
+        self._order: np.ndarray | None = None
+
+        self.targets_rad = np.zeros(robot.NUM_JOINTS)
+        self.targets_step = -1
+        """Step tag of the targets in use; -1 before the first valid targets of the episode."""
+        self.last_target_wall = 0.0
+        self.timed_out = False
+        """No valid targets for target_timeout_s: the measured pose is held (and lockstep stops waiting)."""
+        self.hold_pose_rad: np.ndarray | None = None
+        self.hold_start_step = 0
+        """Physics step at which the pose was latched (the settle to the stance is timed from it)."""
+        self.pending = None
+        """lockstep: (step, q, qd, since) of a decision-boundary state waiting for its targets."""
+        self.last_step = -1
+        self.last_q = np.full(robot.NUM_JOINTS, np.nan)
+        self.last_sent_step = -1
+        self.rejected_targets = 0
+        self.rejected_states = 0
+        self.efforts_sent = 0
+        self.decision_latency = LatencyLog()
+        """lockstep: a decision step's state received → its targets received."""
+        self.get_logger().info(f"{self.config.mode} mode, target timeout {self.config.target_timeout_s} s")
+
+    # ----------------------------------------------------------------- parameters
+    def _configs(self, values: dict):
+        return dataclass_from_values(ExecutorNodeConfig, values), dataclass_from_values(PDGains, values)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        values = dict(self.values)
+        values.update({p.name: p.value for p in params})
+        try:
+            config, gains = self._configs(values)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.values, self.config = values, config
+        self.pd = PDController(gains, self.lower_rad, self.upper_rad)
+        return SetParametersResult(successful=True)
+
+    # ----------------------------------------------------------------- state handling
+    @property
+    def holding(self) -> bool:
+        """Whether the efforts now hold the measured pose instead of tracking targets."""
+        return self.targets_step < 0 or self.timed_out
+
+    def _joint_vectors(self, msg: JointState):
+        """(q, qd) in robot.JOINT_NAMES order, or None (logged) when the message is unusable."""
+        if msg.name != self._names:
+            try:
+                self._order = np.array([list(msg.name).index(n) for n in robot.JOINT_NAMES])
+                self._names = list(msg.name)
+            except ValueError:
+                return self._reject_state(f"joint names {list(msg.name)} lack some of {list(robot.JOINT_NAMES)}")
+        q, qd = as_vector(msg.position), as_vector(msg.velocity)
+        if q.shape != (len(self._names),) or qd.shape != (len(self._names),):
+            return self._reject_state(f"{q.size} positions and {qd.size} velocities for {len(self._names)} names")
+        if not math.isfinite(float(q.sum() + qd.sum())):
+            return self._reject_state("non-finite positions or velocities")
+        if self._order is not None:
+            q, qd = q[self._order], qd[self._order]
+        return q, qd
+
+    def _reject_state(self, why: str):
+        self.rejected_states += 1
+        self.get_logger().warning(f"ignored joint_states: {why} ({self.rejected_states} so far)", throttle_duration_sec=1.0)
+        return None
+
+    def _new_episode(self) -> None:
+        self.targets_step = -1
+        self.timed_out = False
+        self.hold_pose_rad = None
+        self.pending = None
+        self.last_sent_step = -1
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        vectors = self._joint_vectors(msg)
+        if vectors is None:
+            return
+        q, qd = vectors
+        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if step == self.last_step:
+            if np.array_equal(q, self.last_q):
+                if self.last_sent_step == step:
+                    self._pub.publish(self._msg)
+                return
+            self._new_episode()
+        elif step < self.last_step:
+            self._new_episode()
+        self.last_step = step
+        self.last_q = q.copy()
+        if self.hold_pose_rad is None:
+            self.hold_pose_rad = q.copy()
+            self.hold_start_step = step
+        if self.lockstep and step % self.steps_per_decision == 0 and not self.timed_out:
+            if self.targets_step != step:
+                self.pending = (step, q.copy(), qd.copy(), time.perf_counter())
+                return
+            self.decision_latency.add(0.0)
+        self.pending = None
+        self._send(step, q, qd)
+
+    def _send(self, step: int, q: np.ndarray, qd: np.ndarray) -> None:
+        if self.holding:
+            elapsed_s = (step - self.hold_start_step) * robot.PHYSICS_DT_S
+            targets = hold_targets(self.hold_pose_rad, self.stance_rad, elapsed_s, self.config.hold_settle_s)
+        else:
+            targets = self.targets_rad
+        self.pd.compute(targets, q, qd, out=self._efforts)
+        self._msg.data = as_doubles(self._efforts)
+        self._msg.layout.data_offset = step
+        self._pub.publish(self._msg)
+        self.last_sent_step = step
+        self.efforts_sent += 1
+
+    def _on_targets(self, msg: Float64MultiArray) -> None:
+        try:
+            targets = self.pd.validate_targets(as_vector(msg.data))
+        except InvalidCommand as exc:
+            self.rejected_targets += 1
+            self.get_logger().warning(f"rejected {exc}; keeping the last valid targets ({self.rejected_targets} rejected so far)",
+                                      throttle_duration_sec=1.0)
+            return
+        self.targets_rad = targets
+        self.targets_step = int(msg.layout.data_offset)
+        self.last_target_wall = time.perf_counter()
+        if self.timed_out:
+            self.timed_out = False
+            self.get_logger().info("valid joint_targets again: tracking them")
+        if self.pending is not None and self.pending[0] == self.targets_step:
+            step, q, qd, since = self.pending
+            self.decision_latency.add(self.last_target_wall - since)
+            self.pending = None
+            self._send(step, q, qd)
+
+    def _time_out(self, q: np.ndarray) -> None:
+        self.timed_out = True
+        self.hold_pose_rad = q.copy()
+        self.hold_start_step = self.last_step
+        self.get_logger().warning(f"no valid joint_targets for {self.config.target_timeout_s} s: holding the measured pose")
+
+    # ----------------------------------------------------------------- driving
+    def poll(self) -> float:
+        """Apply the target timeout; return the seconds until the next check is due."""
+        now = time.perf_counter()
+        timeout = self.config.target_timeout_s
+        if self.pending is not None:
+            step, q, qd, since = self.pending
+            if now - since < timeout:
+                return since + timeout - now
+            self.pending = None
+            self._time_out(q)
+            self._send(step, q, qd)
+            return timeout
+        if not self.lockstep and not self.timed_out and self.targets_step >= 0 and self.last_step >= 0:
+            if now - self.last_target_wall >= timeout:
+                self._time_out(self.last_q)
+                return timeout
+            return self.last_target_wall + timeout - now
+        return timeout
+
+
+def make_executor(kind: str, context=None):
+    """The executor `kind` names (events or single), for driving with spin_once."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def main(args=None) -> int:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = JointExecutorNode()
+        executor = make_executor(node.config.executor)
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=min(node.poll(), 0.1))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f"joint_executor: {exc}", file=sys.stderr)
+        code = 2
+    except Exception:
+        # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
+        if rclpy.ok():
+            raise
+    finally:
+        if node is not None:
+            write_stats(node.config.stats_path, {"decision_latency": node.decision_latency.summary(),
+                                                 "efforts_sent": node.efforts_sent, "rejected_targets": node.rejected_targets})
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

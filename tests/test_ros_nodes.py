@@ -1,0 +1,144 @@
+"""The three nodes in one process over DDS (private Context + executor): walking, parity with the env, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from test_ros_harness import InProcessDog
+
+SIM_10S = {"auto_reset": False, "episode_s": 10.0}
+
+
+def test_walks_under_the_default_policy_for_10_sim_seconds():
+    with InProcessDog(sim=SIM_10S) as dog:
+        assert dog.spin_until(lambda: dog.sim.finished, 120.0), f"stopped at step {dog.sim.step}"
+        dog.spin(0.2)
+        sim, probe = dog.sim, dog.probe
+        x, _, z = sim.physics.torso_position_m
+        assert sim.step == 5000 and sim.falls == 0
+        assert x >= 2.0, f"walked only {x:.2f} m in 10 sim-seconds"
+        assert len(probe.rewards) == 200 and all(math.isfinite(r) for r in probe.rewards)
+        tags, values, label = probe.reward_terms[-1]
+        assert tags == 5000 and label.split(",") == ["r_forward", "r_roll", "r_pitch", "r_step", "r_total", "fell", "truncated"]
+        assert values[5] == 0.0 and values[6] == 1.0
+        assert len({t.tobytes() for _, t in probe.targets}) > 10, "the targets never changed"
+        assert [tag for tag, _ in probe.targets[:3]] == [0, 25, 50]
+        assert dog.executor.rejected_targets == 0 and sim.rejected_efforts == 0
+        assert probe.joint_names == tuple(__import__("sim_bridge.robot", fromlist=["x"]).JOINT_NAMES)
+        assert probe.imu_frame == "imu_link" and probe.clock_s > 0
+
+
+@pytest.mark.parametrize("seed", [3])
+def test_lockstep_trajectory_equals_the_gymnasium_env(seed):
+    from dqn_decision.env import BionicDogEnv
+    from dqn_decision.policies import OpenLoopTrot
+
+    with InProcessDog(sim={**SIM_10S, "seed": seed}, probe=False) as dog:
+        assert dog.spin_until(lambda: dog.sim.finished, 120.0)
+        ros_xyz = dog.sim.physics.torso_position_m
+        ros_q = dog.sim.physics.joint_positions_rad
+        decision = dog.decision
+        env = BionicDogEnv(config=dataclasses.replace(decision.env_config, episode_s=10.0))
+        policy = OpenLoopTrot(env) if decision.policy is None else decision.policy
+    obs, _ = env.reset(seed=seed)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        done = terminated or truncated
+    assert env.decision == 200
+    env_xyz = env.physics.torso_position_m
+    assert np.max(np.abs(ros_xyz - env_xyz)) < 1e-3, f"DDS {ros_xyz} vs env {env_xyz}"
+    assert np.max(np.abs(ros_q - env.physics.joint_positions_rad)) < 1e-6
+
+
+BAD_VECTORS = [[0.0] * 11, [0.0] * 13, [], [math.nan] + [0.0] * 11, [math.inf] + [0.0] * 11, [0.0] * 11 + [-math.inf]]
+
+
+def test_malformed_commands_are_rejected_and_nothing_crashes(capfd):
+    with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0}) as dog:
+        sim, ex, probe = dog.sim, dog.executor, dog.probe
+        assert dog.spin_until(lambda: sim.step >= 500, 60.0)
+        good_targets = ex.targets_rad.copy()
+        x_before = sim.physics.torso_position_m[0]
+        for i in range(1000):
+            bad = BAD_VECTORS[i % len(BAD_VECTORS)]
+            probe.publish(probe.pub_targets, bad, tag=sim.step)
+            probe.publish(probe.pub_efforts, bad, tag=sim.step)
+            if i % 50 == 0:
+                dog.spin(0.01)
+        assert dog.spin_until(lambda: sim.step >= 2500, 60.0)
+        assert ex.rejected_targets > 0 and sim.rejected_efforts > 0
+        assert np.all(np.isfinite(ex.targets_rad)) and ex.targets_step > 0
+        assert np.all(np.isfinite(sim.physics.applied_efforts_nm))
+        assert sim.falls == 0 and sim.physics.torso_position_m[0] > x_before + 1.0
+        assert good_targets.shape == (12,)
+    err = capfd.readouterr().err
+    assert 1 <= err.count("rejected joint targets") <= 20, "rejections must be logged, at most once per second"
+    assert 1 <= err.count("rejected joint_efforts") <= 20
+
+
+def test_executor_holds_the_measured_pose_before_the_first_target_and_resumes():
+    with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0}, nodes=("sim", "executor")) as dog:
+        sim, ex, probe = dog.sim, dog.executor, dog.probe
+        q0 = sim.physics.joint_positions_rad
+        assert dog.spin_until(lambda: sim.step >= 1000, 60.0), "the sim must keep running on held efforts"
+        assert ex.holding and np.array_equal(ex.hold_pose_rad, q0)
+        assert sim.physics.torso_height_m > 0.6 and sim.falls == 0
+        assert probe.efforts and np.any(np.abs(probe.efforts[-1]) > 0.1), "holding is never zero effort"
+        target = sim.physics.home_joint_positions_rad + 0.05
+        probe.publish(probe.pub_targets, target, tag=sim.step)
+        assert dog.spin_until(lambda: not ex.holding, 10.0)
+        assert np.allclose(ex.targets_rad, np.clip(target, ex.lower_rad, ex.upper_rad))
+
+
+def test_realtime_executor_times_out_to_a_hold_and_resumes():
+    with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0},
+                      executor={"mode": "realtime", "target_timeout_s": 0.3}, nodes=("sim", "executor")) as dog:
+        sim, ex, probe = dog.sim, dog.executor, dog.probe
+        assert dog.spin_until(lambda: sim.step > 50, 10.0)
+        home = sim.physics.home_joint_positions_rad
+        probe.publish(probe.pub_targets, home, tag=sim.step)
+        assert dog.spin_until(lambda: not ex.holding, 5.0)
+        assert dog.spin_until(lambda: ex.timed_out, 5.0), "no targets for the timeout must hold the pose"
+        held = ex.hold_pose_rad.copy()
+        assert np.all(np.isfinite(held))
+        dog.spin(0.3)
+        assert sim.physics.torso_height_m > 0.6
+        probe.publish(probe.pub_targets, home, tag=sim.step)
+        assert dog.spin_until(lambda: not ex.holding, 5.0)
+
+
+def test_bad_parameters_are_refused_clearly():
+    with pytest.raises(ValueError, match="mode must be one of"):
+        InProcessDog(sim={"mode": "warp"}, nodes=("sim",), probe=False)
+    with pytest.raises(ValueError, match="decision_period_s"):
+        InProcessDog(executor={"decision_period_s": 0.0031}, nodes=("executor",), probe=False)
+    from rclpy.parameter import Parameter
+
+    with InProcessDog(nodes=("sim", "executor"), probe=False) as dog:
+        result = dog.executor.set_parameters([Parameter("target_timeout_s", value=-1.0)])[0]
+        assert not result.successful and "target_timeout_s" in result.reason
+        result = dog.executor.set_parameters([Parameter("kp_nm_per_rad", value=-5.0)])[0]
+        assert not result.successful and "kp_nm_per_rad" in result.reason
+        assert dog.executor.set_parameters([Parameter("kp_nm_per_rad", value=250.0)])[0].successful
+        assert dog.executor.pd.kp[0] == 250.0
+        assert not dog.sim.set_parameters([Parameter("mode", value="realtime")])[0].successful
+        assert not dog.sim.set_parameters([Parameter("reward.angle_threshold_rad", value=0.0)])[0].successful
+
+
+def test_reset_service_starts_a_new_episode():
+    from std_srvs.srv import Trigger
+
+    with InProcessDog(sim={"auto_reset": False}) as dog:
+        assert dog.spin_until(lambda: dog.sim.step >= 300, 60.0)
+        client = dog.probe.node.create_client(Trigger, "reset")
+        assert dog.spin_until(client.service_is_ready, 10.0)
+        future = client.call_async(Trigger.Request())
+        assert dog.spin_until(future.done, 10.0) and future.result().success
+        assert dog.sim.episode == 1
+        assert dog.spin_until(lambda: dog.sim.step >= 100 and dog.decision.decisions > 12, 30.0)
+        assert dog.decision.last_step < 300 and dog.sim.falls == 0
