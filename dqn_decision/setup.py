@@ -18,5 +18,13 @@ setup(
     maintainer_email="maintainers@bionic-dog.invalid",
     description="Decision: DQN gait policy for the Bionic Dog; trainer, evaluator, report; publishes joint targets.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["dqn_decision = dqn_decision.node:main"]},
+    entry_points={
+        "console_scripts": [
+            "dqn_decision = dqn_decision.node:main",
+            "dog-train = dqn_decision.train:main",
+            "dog-eval = dqn_decision.evaluate:main",
+            "dog-report = dqn_decision.report:main",
+            "dog-video = dqn_decision.video:main",
+        ]
+    },
 )

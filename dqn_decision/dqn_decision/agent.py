@@ -1,0 +1,325 @@
+"""The DQN agent: Q-network, replay buffer, ε schedule, target sync and loss; pure torch/numpy, no ROS."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+LOSSES = ("mse", "huber")
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Hyperparameters of one DQN run."""
+
+    observation: str = "extended"
+    """Observation the network reads: paper ([a_t, a_{t-1}], 24-D) or extended (+ IMU, joint states, phase; 56-D)."""
+    episodes: int = 400
+    """Training episodes; the ε schedule is laid over them."""
+    learning_rate: float = 1e-3
+    """Adam step size."""
+    gamma: float = 0.97
+    """Discount factor."""
+    buffer_size: int = 50_000
+    """Replay buffer capacity (transitions)."""
+    batch_size: int = 32
+    """Transitions per gradient update."""
+    learning_starts: int = 1000
+    """Environment steps before the first gradient update."""
+    train_freq: int = 2
+    """Environment steps per gradient update."""
+    target_update_episodes: int = 5
+    """Copy the online network into the target network every this many episodes."""
+    epsilon_start: float = 0.9
+    """Exploration rate at the first episode."""
+    epsilon_end: float = 0.1
+    """Exploration rate at the end of the decay."""
+    exploration_fraction: float = 0.5
+    """Fraction of the episodes over which ε decays linearly from start to end."""
+    loss: str = "huber"
+    """TD loss: mse (the paper's) or huber."""
+    max_grad_norm: float = 0.0
+    """Gradient-norm clip (0 = no clipping)."""
+    double_dqn: bool = True
+    """Pick the next action with the online network and value it with the target network."""
+    dueling: bool = False
+    """Dueling head: Q = V + A − mean(A)."""
+    n_step: int = 3
+    """Steps of reward summed before bootstrapping."""
+    bootstrap_timeouts: bool = True
+    """Treat the episode time limit as non-terminal (bootstrap from the last state)."""
+    hidden_sizes: tuple[int, ...] = (128, 128)
+    """Widths of the hidden ReLU layers."""
+
+    def __post_init__(self) -> None:
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
+        for name in ("episodes", "buffer_size", "batch_size", "train_freq", "target_update_episodes", "n_step"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.learning_starts < 0 or not self.hidden_sizes or min(self.hidden_sizes) < 1:
+            raise ValueError("learning_starts must be >= 0 and hidden_sizes non-empty and positive")
+        for name in ("learning_rate", "gamma", "epsilon_start", "epsilon_end", "exploration_fraction", "max_grad_norm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not (self.gamma <= 1 and self.epsilon_start <= 1 and self.epsilon_end <= 1 and self.learning_rate > 0):
+            raise ValueError("need 0 < learning_rate, gamma <= 1, epsilons <= 1")
+
+
+PRESETS: dict[str, DQNConfig] = {
+    # The paper's table, exactly: MSE, lr 0.01, γ 0.9, replay 2000, batch 32, target every 30 episodes,
+    # ε 0.9 → 0.1 over all 400 episodes; its 24-D state; nothing the paper does not name.
+    "paper": DQNConfig(
+        observation="paper", episodes=400, learning_rate=0.01, gamma=0.9, buffer_size=2000, batch_size=32,
+        learning_starts=32, train_freq=1, target_update_episodes=30, epsilon_start=0.9, epsilon_end=0.1,
+        exploration_fraction=1.0, loss="mse", max_grad_norm=0.0, double_dqn=False, dueling=False, n_step=1,
+        bootstrap_timeouts=False,
+    ),
+    # Measured on this robot (docs/dqn.md): Huber, lr 1e-3, Double DQN, target every 5 episodes, ε decayed over the
+    # first half, timeouts bootstrapped, γ 0.97 with 3-step returns (fewer falls), one update per 2 decisions.
+    "tuned": DQNConfig(),
+}
+DEFAULT_PRESET = "tuned"
+
+
+def preset(name: str, **overrides) -> DQNConfig:
+    """The preset called `name`, with `overrides` replacing some of its values."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose one of {tuple(PRESETS)}")
+    return dataclasses.replace(PRESETS[name], **overrides)
+
+
+class QNetwork(nn.Module):
+    """MLP obs → hidden ReLU layers → one Q-value per action (optionally a dueling head)."""
+
+    def __init__(self, obs_size: int, n_actions: int, hidden_sizes=(128, 128), dueling: bool = False) -> None:
+        super().__init__()
+        layers, width = [], obs_size
+        for size in hidden_sizes:
+            layers += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        self.body = nn.Sequential(*layers)
+        self.dueling = dueling
+        self.head = nn.Linear(width, n_actions)
+        self.value = nn.Linear(width, 1) if dueling else None
+
+        self._linears = [m for m in self.body if isinstance(m, nn.Linear)]
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        # Same maths as self.body(obs), without the per-module call overhead (it dominates at this size).
+        h = obs
+        for layer in self._linears:
+            h = torch.relu(F.linear(h, layer.weight, layer.bias))
+        q = F.linear(h, self.head.weight, self.head.bias)
+        if self.value is not None:
+            q = F.linear(h, self.value.weight, self.value.bias) + q - q.mean(dim=-1, keepdim=True)
+        return q
+
+
+class ReplayBatch(NamedTuple):
+    """A sampled minibatch; `discounts` is γ^k of the bootstrap, 0 where the episode really ended."""
+
+    observations: torch.Tensor
+    actions: torch.Tensor
+    rewards: torch.Tensor
+    next_observations: torch.Tensor
+    discounts: torch.Tensor
+
+
+class ReplayBuffer:
+    """Fixed-size ring buffer of (obs, action, n-step return, obs after n steps, bootstrap discount)."""
+
+    def __init__(self, capacity: int, obs_size: int) -> None:
+        self.capacity = capacity
+        self.observations = np.zeros((capacity, obs_size), dtype=np.float32)
+        self.next_observations = np.zeros((capacity, obs_size), dtype=np.float32)
+        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.discounts = np.zeros(capacity, dtype=np.float32)
+        self.pos = 0
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, obs, action: int, reward: float, next_obs, discount: float) -> None:
+        i = self.pos
+        self.observations[i] = obs
+        self.actions[i] = action
+        self.rewards[i] = reward
+        self.next_observations[i] = next_obs
+        self.discounts[i] = discount
+        self.pos = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int, rng: np.random.Generator, device: torch.device) -> ReplayBatch:
+        idx = rng.integers(0, self.size, size=batch_size)
+        arrays = (self.observations[idx], self.actions[idx, None], self.rewards[idx, None],
+                  self.next_observations[idx], self.discounts[idx, None])
+        return ReplayBatch(*(torch.from_numpy(a).to(device) for a in arrays))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The filled part of the buffer, in storage order."""
+        n = self.size
+        return {"observations": self.observations[:n], "next_observations": self.next_observations[:n],
+                "actions": self.actions[:n], "rewards": self.rewards[:n], "discounts": self.discounts[:n]}
+
+    def restore(self, arrays: dict[str, np.ndarray], pos: int) -> None:
+        n = len(arrays["actions"])
+        if n > self.capacity or not 0 <= pos < self.capacity:
+            raise ValueError(f"replay state of {n} transitions / pos {pos} does not fit capacity {self.capacity}")
+        for name in ("observations", "next_observations", "actions", "rewards", "discounts"):
+            getattr(self, name)[:n] = arrays[name]
+        self.size, self.pos = n, pos
+
+
+def _flatten_parameters(net: nn.Module) -> nn.Parameter:
+    """Make every parameter and gradient of `net` a view into one flat tensor, returned as a Parameter.
+
+    Adam then steps one tensor instead of one per layer: the same arithmetic per element, several times faster
+    at this network size. The layers keep their names (body.0.weight, ...), so state dicts are unchanged.
+    """
+    params = list(net.parameters())
+    flat = nn.Parameter(torch.cat([p.detach().reshape(-1) for p in params]))
+    flat.grad = torch.zeros_like(flat)
+    offset = 0
+    for p in params:
+        n = p.numel()
+        p.data = flat.data[offset:offset + n].view_as(p)
+        p.grad = flat.grad[offset:offset + n].view_as(p)  # backward accumulates into these in place
+        offset += n
+    return flat
+
+
+def resolve_device(name: str) -> torch.device:
+    """`auto` → CUDA when present, else CPU; otherwise the named torch device."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+class DQNAgent:
+    """DQN with experience replay, a target network, ε-greedy exploration and Adam (+ Double, dueling, n-step)."""
+
+    def __init__(self, obs_size: int, n_actions: int, config: DQNConfig = DQNConfig(), seed: int = 0,
+                 device: str | torch.device = "cpu") -> None:
+        self.obs_size, self.n_actions, self.config, self.seed = obs_size, n_actions, config, seed
+        self.device = resolve_device(device) if isinstance(device, str) else device
+        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.q = QNetwork(obs_size, n_actions, config.hidden_sizes, config.dueling).to(self.device)
+        self.target = QNetwork(obs_size, n_actions, config.hidden_sizes, config.dueling).to(self.device)
+        self.target.load_state_dict(self.q.state_dict())
+        self.target.requires_grad_(False)
+        self._flat = _flatten_parameters(self.q)
+        fused = self.device.type in ("cpu", "cuda")
+        self.optimizer = torch.optim.Adam([self._flat], lr=config.learning_rate, fused=fused)
+        self.replay = ReplayBuffer(config.buffer_size, obs_size)
+        self.steps = 0
+        """Environment steps remembered."""
+        self.updates = 0
+        """Gradient updates done."""
+        self.episodes = 0
+        """Episodes ended."""
+        self._pending: deque = deque()
+
+    # ----------------------------------------------------------------- acting
+    @property
+    def epsilon(self) -> float:
+        """ε of the current episode: linear from start to end over exploration_fraction of the episodes."""
+        c = self.config
+        span = c.exploration_fraction * c.episodes
+        frac = 1.0 if span <= 0 else min(1.0, self.episodes / span)
+        return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
+
+    def q_values(self, obs) -> np.ndarray:
+        with torch.no_grad():
+            x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+            return self.q(x).cpu().numpy()
+
+    def act(self, obs, epsilon: float | None = None) -> int:
+        """ε-greedy action (ε of the schedule unless given; 0 = greedy)."""
+        eps = self.epsilon if epsilon is None else epsilon
+        if eps > 0 and self.rng.random() < eps:
+            return int(self.rng.integers(self.n_actions))
+        return int(self.q_values(obs).argmax())
+
+    # ----------------------------------------------------------------- learning
+    def remember(self, obs, action: int, reward: float, next_obs, terminated: bool, truncated: bool) -> None:
+        """Store one environment step; n-step returns are assembled here and flushed at the episode's end.
+
+        A terminal step (fall, divergence) or a non-finite next state is never bootstrapped from; a time-limit
+        truncation is, when bootstrap_timeouts is set.
+        """
+        c = self.config
+        next_obs = np.asarray(next_obs, dtype=np.float32)
+        if not (np.all(np.isfinite(next_obs)) and math.isfinite(reward)):
+            next_obs, reward, terminated = np.zeros_like(next_obs), (reward if math.isfinite(reward) else 0.0), True
+        self.steps += 1
+        self._pending.append((np.asarray(obs, dtype=np.float32), int(action), float(reward)))
+        done = terminated or truncated
+        bootstrap = not terminated and (not truncated or c.bootstrap_timeouts)
+        while self._pending and (len(self._pending) >= c.n_step or done):
+            ret = 0.0
+            for k, (_, _, r) in enumerate(self._pending):
+                ret += (c.gamma ** k) * r
+            first_obs, first_action, _ = self._pending.popleft()
+            k = len(self._pending) + 1
+            discount = c.gamma ** k if bootstrap or not done else 0.0
+            self.replay.add(first_obs, first_action, ret, next_obs, discount)
+
+    def update(self) -> float | None:
+        """One gradient step when due (after learning_starts, every train_freq steps); returns the loss."""
+        c = self.config
+        if self.steps < c.learning_starts or len(self.replay) < c.batch_size or self.steps % c.train_freq:
+            return None
+        batch = self.replay.sample(c.batch_size, self.rng, self.device)
+        with torch.no_grad():
+            next_target = self.target(batch.next_observations)
+            if c.double_dqn:
+                next_action = self.q(batch.next_observations).argmax(dim=1, keepdim=True)
+                next_value = next_target.gather(1, next_action)
+            else:
+                next_value = next_target.max(dim=1, keepdim=True).values
+            td_target = batch.rewards + batch.discounts * next_value
+        q = self.q(batch.observations).gather(1, batch.actions)
+        loss = F.mse_loss(q, td_target) if c.loss == "mse" else F.smooth_l1_loss(q, td_target)
+        self._flat.grad.zero_()
+        loss.backward()
+        if c.max_grad_norm > 0:
+            nn.utils.clip_grad_norm_(self.q.parameters(), c.max_grad_norm)
+        self.optimizer.step()
+        self.updates += 1
+        return loss.item()
+
+    def end_episode(self) -> None:
+        """Count the episode and copy the target network when it is due."""
+        self._pending.clear()
+        self.episodes += 1
+        if self.episodes % self.config.target_update_episodes == 0:
+            self.sync_target()
+
+    def sync_target(self) -> None:
+        self.target.load_state_dict(self.q.state_dict())
+
+    # ----------------------------------------------------------------- persistence
+    def save(self, path, contract=None, extra: dict | None = None) -> None:
+        """Full training state (weights, optimizer, replay, counters, RNG), written atomically."""
+        from .checkpoint import save_training_checkpoint
+
+        save_training_checkpoint(self, path, contract, extra)
+
+    def load(self, path, expected_contract=None) -> dict:
+        """Restore the full training state written by save(); returns the checkpoint's extra dict."""
+        from .checkpoint import load_training_checkpoint
+
+        return load_training_checkpoint(self, path, expected_contract)

@@ -1,0 +1,197 @@
+"""`dog-eval`: the greedy DQN policy's gait metrics beside the open-loop trot's, on the same episode seeds."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import checkpoint as ckpt
+from .env import BionicDogEnv
+from .flags import add_dataclass_flags
+from .metrics import GaitMetrics, gait_metrics
+from .policies import OpenLoopTrot
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Settings of dog-eval."""
+
+    policy: str = ""
+    """Policy file (.safetensors), or a run folder to evaluate each of its policy snapshots; empty = the shipped policy."""
+    episodes: int = 20
+    """Evaluation episodes per policy."""
+    seed: int = 0
+    """Seed of the evaluation episodes (the same seeds for the DQN and the trot)."""
+    episode_s: float = 20.0
+    """Length of one evaluation episode (s)."""
+    push: bool = False
+    """Apply random horizontal pushes to the torso during each episode."""
+    push_force_n: float = 50.0
+    """Peak push force (N) with --push."""
+    push_duration_s: float = 0.1
+    """Duration of each push (s)."""
+    push_interval_s: float = 2.0
+    """Mean time between pushes (s)."""
+    baseline: bool = True
+    """Also run the open-loop trot on the same seeds."""
+    json: bool = False
+    """Print the results as JSON instead of a table."""
+
+
+SHOWN = (
+    ("falls", "falls", "{:.0f}"), ("forward_speed_mps", "speed (m/s)", "{:.3f}"), ("distance_m", "distance (m)", "{:.2f}"),
+    ("lateral_drift_m", "lateral drift (m)", "{:+.3f}"),
+    ("roll_mean_rad", "|roll| mean (rad)", "{:.4f}"), ("roll_max_rad", "|roll| max (rad)", "{:.4f}"),
+    ("roll_p95_rad", "|roll| p95 (rad)", "{:.4f}"), ("pitch_mean_rad", "|pitch| mean (rad)", "{:.4f}"),
+    ("pitch_max_rad", "|pitch| max (rad)", "{:.4f}"), ("pitch_p95_rad", "|pitch| p95 (rad)", "{:.4f}"),
+    ("height_mean_m", "height mean (m)", "{:.3f}"), ("height_std_m", "height std (m)", "{:.4f}"),
+    ("stride_length_m", "stride (m)", "{:.3f}"), ("foot_clearance_m", "clearance (m)", "{:.3f}"),
+    ("foot_x_min_m", "foot x min (m)", "{:+.3f}"), ("foot_x_max_m", "foot x max (m)", "{:+.3f}"),
+    ("touchdown_rate_hz", "touchdowns (1/s/leg)", "{:.2f}"), ("stance_slip_mps", "stance slip (m/s)", "{:.3f}"),
+    ("slip_ratio", "slip ratio", "{:.3f}"), ("return", "return", "{:.1f}"),
+)
+
+
+def eval_seed(seed: int, episode: int) -> int:
+    """Reset seed of evaluation episode `episode` (disjoint from the training seeds' construction)."""
+    return int(np.random.SeedSequence([seed, episode, 0xE7A1]).generate_state(1)[0])
+
+
+def run_episodes(make_policy, env_config, episodes: int, seed: int, keep_recordings: bool = False) -> list[dict]:
+    """Per-episode gait metrics (+ return) of the policy `make_policy(env)` returns."""
+    env = BionicDogEnv(env_config, record=True)
+    policy = make_policy(env)
+    results = []
+    for i in range(episodes):
+        obs, info = env.reset(seed=eval_seed(seed, i))
+        policy.reset()
+        total = 0.0
+        while True:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            total += reward
+            if terminated or truncated:
+                break
+        rec = env.recorder.arrays()
+        row = gait_metrics(rec, info["fell"]).as_dict()
+        row["return"] = total
+        if keep_recordings:
+            row["recording"] = rec
+        results.append(row)
+    env.close()
+    return results
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Means over episodes, the number of falls, and the worst episode's p95 / max angles."""
+    out = {"episodes": len(rows), "falls": int(sum(r["fell"] for r in rows))}
+    for key in GaitMetrics.__dataclass_fields__:
+        if key == "fell":
+            continue
+        values = np.array([r[key] for r in rows], dtype=np.float64)
+        finite = values[np.isfinite(values)]
+        out[key] = float(finite.mean()) if len(finite) else math.nan
+    out["return"] = float(np.mean([r["return"] for r in rows]))
+    for key in ("roll_p95_rad", "pitch_p95_rad", "roll_max_rad", "pitch_max_rad"):
+        out[key + "_worst"] = float(max(r[key] for r in rows))
+    out["height_mean_min_m"] = float(min(r["height_mean_m"] for r in rows))
+    out["height_mean_max_m"] = float(max(r["height_mean_m"] for r in rows))
+    return out
+
+
+def env_config(policy, config: EvalConfig):
+    push = dict(push_force_n=config.push_force_n, push_duration_s=config.push_duration_s,
+                push_interval_s=config.push_interval_s) if config.push else {}
+    return ckpt.env_config_for(policy.contract, episode_s=config.episode_s, **push)
+
+
+def evaluate(policy, config: EvalConfig) -> dict:
+    """{"dqn": summary, "trot": summary or None} for one greedy policy."""
+    env_cfg = env_config(policy, config)
+    dqn = summarize(run_episodes(lambda env: policy, env_cfg, config.episodes, config.seed))
+    trot = summarize(run_episodes(OpenLoopTrot, env_cfg, config.episodes, config.seed)) if config.baseline else None
+    return {"dqn": dqn, "trot": trot}
+
+
+def policy_files(target: str) -> list[Path]:
+    """The policy file itself, or a run folder's snapshots (by episode) and its final policy."""
+    if not target:
+        return [ckpt.default_policy_path()]
+    path = Path(target)
+    if path.is_dir():
+        files = sorted((path / "policies").glob("policy_ep*.safetensors"))
+        if (path / ckpt.POLICY_FILE).exists():
+            files.append(path / ckpt.POLICY_FILE)
+        if not files:
+            raise SystemExit(f"dog-eval: no policy files in {path}")
+        return files
+    return [path]
+
+
+def format_table(result: dict, title: str) -> str:
+    dqn, trot = result["dqn"], result["trot"]
+    lines = [title, f"  {'metric':22s} {'DQN':>10s} {'open-loop trot':>15s}"]
+    for key, label, fmt in SHOWN:
+        other = fmt.format(trot[key]) if trot else "-"
+        lines.append(f"  {label:22s} {fmt.format(dqn[key]):>10s} {other:>15s}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dog-eval", description=__doc__)
+    add_dataclass_flags(parser, EvalConfig)
+    args = parser.parse_args(argv)
+    config = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
+    files = policy_files(config.policy)
+    results = {}
+    trot = None
+    for i, path in enumerate(files):
+        try:
+            policy = ckpt.load_policy(path)
+        except ckpt.CheckpointError as exc:
+            print(f"dog-eval: {exc}", file=sys.stderr)
+            return 2
+        # The trot baseline is the same for every snapshot of one run: run it once.
+        one = dataclasses.replace(config, baseline=config.baseline and trot is None)
+        result = evaluate(policy, one)
+        trot = result["trot"] if trot is None else trot
+        result["trot"] = trot
+        results[_display(path)] = result
+        if not config.json:
+            where = f"{config.episodes} episodes of {config.episode_s:g} s, seed {config.seed}" + (
+                f", pushes up to {config.push_force_n:g} N" if config.push else "")
+            if len(files) == 1:
+                print(format_table(result, f"{_display(path)} ({where})"))
+            else:
+                if i == 0:
+                    print(f"{where}\n  {'policy':40s} falls  speed  roll_p95 pitch_p95 height  stride  slip")
+                    if trot:
+                        print(_row("open-loop trot", trot))
+                print(_row(path.name, result["dqn"]))
+    if config.json:
+        json.dump({"config": dataclasses.asdict(config), "results": results}, sys.stdout, indent=1)
+        print()
+    return 0
+
+
+def _display(path: Path) -> str:
+    """`path` relative to the working folder when it lies inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def _row(name: str, s: dict) -> str:
+    return (f"  {name:40s} {s['falls']:5d} {s['forward_speed_mps']:6.3f} {s['roll_p95_rad']:8.4f} {s['pitch_p95_rad']:9.4f} "
+            f"{s['height_mean_m']:6.3f} {s['stride_length_m']:6.3f} {s['slip_ratio']:5.3f}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,84 @@
+"""Pick the policy snapshot of a run to ship, on validation episodes only, and copy it into the package data.
+
+Greedy DQN snapshots flip between walking and falling, so every snapshot is scored on validation seeds (never the
+seeds of the reported evaluation): flat and pushed. A snapshot qualifies with no falls in either, flat speed at
+least the open-loop trot's and a worst flat |roll| and |pitch| p95 ≤ 0.05 rad; of those, the one with the lowest
+mean pushed |roll| p95 is shipped (latest snapshot on a tie).
+
+    python -m dqn_decision.ship runs/tuned_s0 --seed 1 --episodes 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from . import checkpoint as ckpt
+from .evaluate import EvalConfig, evaluate, policy_files
+
+ANGLE_LIMIT_RAD = 0.05
+
+
+def score_snapshots(run: Path, seed: int, episodes: int, episode_s: float, push_force_n: float, log=print) -> list[dict]:
+    """Validation results (flat and pushed) of every policy snapshot of `run`."""
+    flat_cfg = EvalConfig(episodes=episodes, seed=seed, episode_s=episode_s)
+    push_cfg = dataclasses.replace(flat_cfg, push=True, push_force_n=push_force_n)
+    rows, trot = [], {}
+    for path in policy_files(str(run)):
+        if path.name == ckpt.POLICY_FILE:
+            continue  # the final policy is also the last snapshot
+        policy = ckpt.load_policy(path)
+        flat = evaluate(policy, dataclasses.replace(flat_cfg, baseline="flat" not in trot))
+        pushed = evaluate(policy, dataclasses.replace(push_cfg, baseline="push" not in trot))
+        trot.setdefault("flat", flat["trot"])
+        trot.setdefault("push", pushed["trot"])
+        f, p = flat["dqn"], pushed["dqn"]
+        ok = (f["falls"] == 0 and p["falls"] == 0 and f["forward_speed_mps"] >= trot["flat"]["forward_speed_mps"]
+              and f["roll_p95_rad_worst"] <= ANGLE_LIMIT_RAD and f["pitch_p95_rad_worst"] <= ANGLE_LIMIT_RAD)
+        rows.append({"policy": str(path), "qualifies": ok, "flat_falls": f["falls"], "push_falls": p["falls"],
+                     "flat_speed_mps": f["forward_speed_mps"], "flat_roll_p95_worst_rad": f["roll_p95_rad_worst"],
+                     "flat_pitch_p95_worst_rad": f["pitch_p95_rad_worst"], "push_roll_p95_rad": p["roll_p95_rad"]})
+        log(f"  {path.name:32s} flat falls {f['falls']} speed {f['forward_speed_mps']:.3f} roll p95 worst "
+            f"{f['roll_p95_rad_worst']:.4f} | pushed falls {p['falls']} roll p95 {p['roll_p95_rad']:.4f} | "
+            f"{'qualifies' if ok else '-'}")
+    log(f"  trot: flat speed {trot['flat']['forward_speed_mps']:.3f}, pushed falls {trot['push']['falls']}/{episodes}")
+    return rows, trot
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run_dir", help="run folder written by dog-train")
+    parser.add_argument("--seed", type=int, default=1, help="validation seed (the reported evaluation uses seed 0)")
+    parser.add_argument("--episodes", type=int, default=5, help="validation episodes per snapshot and condition")
+    parser.add_argument("--episode-s", type=float, default=20.0, help="validation episode length (s)")
+    parser.add_argument("--push-force-n", type=float, default=EvalConfig.push_force_n, help="peak push force (N)")
+    parser.add_argument("--dest", default=str(ckpt.default_policy_path()), help="where the chosen policy is copied")
+    args = parser.parse_args(argv)
+    rows, trot = score_snapshots(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
+    good = [r for r in rows if r["qualifies"]]
+    if not good:
+        print("no snapshot qualifies; nothing shipped")
+        return 1
+    best = min(reversed(good), key=lambda r: r["push_roll_p95_rad"])
+    dest = ckpt.tensors_path(args.dest)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    src = Path(best["policy"])
+    ckpt.load_policy(src)  # validates before copying
+    ckpt.write_atomic(dest, src.read_bytes())
+    meta = json.loads(ckpt.sidecar_path(src).read_text())
+    meta["tensors_file"] = dest.name
+    meta["extra"] = {**meta.get("extra", {}), "run": str(args.run_dir), "snapshot": src.name,
+                     "selection": {"seed": args.seed, "episodes": args.episodes, "episode_s": args.episode_s,
+                                   "push_force_n": args.push_force_n, "rule": __doc__.split("\n\n")[1].replace("\n", " ")}}
+    ckpt.write_atomic(ckpt.sidecar_path(dest), (json.dumps(meta, indent=1) + "\n").encode())
+    table = {"chosen": best, "snapshots": rows, "trot": trot}
+    ckpt.write_atomic(dest.parent / "policy_selection.json", (json.dumps(table, indent=1) + "\n").encode())
+    ckpt.load_policy(dest)
+    print(f"shipped {src} -> {dest}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
