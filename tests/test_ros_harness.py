@@ -225,7 +225,7 @@ def test_bad_parameter_values_are_refused_with_the_name():
 
 def test_sim_episode_seeds_are_the_envs():
     from dqn_decision.env import episode_seeds
-    from sim_bridge.node import draw_episode_seeds, episode_rng
+    from sim_bridge.node_config import draw_episode_seeds, episode_rng
 
     for seed in (0, 1, 7, 12345):
         assert draw_episode_seeds(episode_rng(seed)) == episode_seeds(seed)

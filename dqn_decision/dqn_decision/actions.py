@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge import robot
 
 from .gait import TrotConfig, trot_targets
 

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from joint_executor.pd import PDController, PDGains
-from sim_bridge.node_config import EpisodeConfig
+from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from sim_bridge.reward import RewardConfig, RewardSample, compute_reward, sample_physics
 
@@ -74,14 +74,9 @@ class EnvConfig:
         return n
 
 
-def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
-    """(physics reset seed, push seed) of an episode, drawn from the env's generator; the sim node draws the same."""
-    return int(rng.integers(2**31)), int(rng.integers(2**31))
-
-
 def episode_seeds(seed: int) -> tuple[int, int]:
     """The seeds `BionicDogEnv.reset(seed=seed)` uses, for reproducing its first episode elsewhere."""
-    return draw_episode_seeds(gym.utils.seeding.np_random(seed)[0])
+    return draw_episode_seeds(episode_rng(seed))
 
 
 class BionicDogEnv(gym.Env):

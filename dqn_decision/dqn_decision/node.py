@@ -5,24 +5,20 @@ from __future__ import annotations
 import array
 import dataclasses
 import math
-import os
 import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from joint_executor.pd import PDController
 from sim_bridge import robot
+from sim_bridge.node import (COMMAND_QOS, EVENT_QOS, REWARD_TERM_LABELS, STATE_QOS, as_vector, declare_parameters,
+                             run_node)
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
@@ -31,35 +27,13 @@ from .env import EnvConfig
 from .node_config import AUTO, DecisionNodeConfig
 from .observation import build_observation
 
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-TERM_INDEX = {"r_total": 4, "fell": 5, "truncated": 6}
-"""Positions in reward_terms (see sim_bridge.node.REWARD_TERM_LABELS)."""
-
-
-def as_vector(data) -> np.ndarray:
-    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
-    if isinstance(data, array.array) and data.typecode == "d":
-        return np.frombuffer(data, dtype=np.float64)
-    return np.asarray(data, dtype=np.float64)
+TERM_INDEX = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
+"""Positions in reward_terms."""
 
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
     return specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(EnvConfig, fields=("decision_period_s",))
-
-
-def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
-    """Declare every spec with its description; return {name: value}."""
-    values = {}
-    for spec in specs:
-        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
-    return values
 
 
 def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
@@ -298,40 +272,8 @@ class OnlineTrainer:
             self.node.get_logger().warning("the sim's reset service is not available; waiting for the sim to reset by itself")
 
 
-def make_executor(kind: str, context=None):
-    """The executor `kind` names (events or single), for driving with spin_once."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
-
-
 def main(args=None) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = DecisionNode()
-        executor = make_executor(node.config.executor)
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=node.poll())
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f"dqn_decision: {exc}", file=sys.stderr)
-        code = 2
-    except Exception:
-        # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node("dqn_decision", DecisionNode, args=args)
 
 
 if __name__ == "__main__":

@@ -2,48 +2,25 @@
 
 from __future__ import annotations
 
-import array
 import math
-import os
 import sys
 import time
 
 import mujoco
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from sim_bridge import robot
+from sim_bridge.node import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, run_node
 from sim_bridge.ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                                   stamp_to_step, write_stats)
 
 from .hold import hold_targets
 from .node_config import ExecutorNodeConfig
 from .pd import InvalidCommand, PDController, PDGains
-
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-
-
-def as_doubles(values: np.ndarray) -> array.array:
-    """A float64 numpy vector as the array.array rclpy stores double sequences in."""
-    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
-
-
-def as_vector(data) -> np.ndarray:
-    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
-    if isinstance(data, array.array) and data.typecode == "d":
-        return np.frombuffer(data, dtype=np.float64)
-    return np.asarray(data, dtype=np.float64)
-
 
 def model_joint_ranges() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Lower and upper joint limits and the home stance (rad) of the shipped model, in robot.JOINT_NAMES order."""
@@ -56,15 +33,6 @@ def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
     return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s",))
             + specs_from_dataclass(PDGains, read_only=False))
-
-
-def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
-    """Declare every spec with its description; return {name: value}."""
-    values = {}
-    for spec in specs:
-        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
-    return values
 
 
 class JointExecutorNode(Node):
@@ -248,42 +216,12 @@ class JointExecutorNode(Node):
         return timeout
 
 
-def make_executor(kind: str, context=None):
-    """The executor `kind` names (events or single), for driving with spin_once."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
-
-
 def main(args=None) -> int:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = JointExecutorNode()
-        executor = make_executor(node.config.executor)
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=min(node.poll(), 0.1))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f"joint_executor: {exc}", file=sys.stderr)
-        code = 2
-    except Exception:
-        # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            write_stats(node.config.stats_path, {"decision_latency": node.decision_latency.summary(),
-                                                 "efforts_sent": node.efforts_sent, "rejected_targets": node.rejected_targets})
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    def stats(node):
+        write_stats(node.config.stats_path, {"decision_latency": node.decision_latency.summary(),
+                                             "efforts_sent": node.efforts_sent, "rejected_targets": node.rejected_targets})
+
+    return run_node("joint_executor", JointExecutorNode, stats, args)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NUM_JOINTS = 12
+from sim_bridge.robot import NUM_JOINTS, TORQUE_LIMIT_NM
 
 
 class InvalidCommand(ValueError):
@@ -22,7 +22,7 @@ class PDGains:
     """Proportional gain (N·m/rad), one value or 12."""
     kd_nms_per_rad: float | tuple[float, ...] = 8.0
     """Derivative gain (N·m·s/rad), one value or 12."""
-    torque_limit_nm: float | tuple[float, ...] = 80.0
+    torque_limit_nm: float | tuple[float, ...] = TORQUE_LIMIT_NM
     """Effort clamp (N·m), one value or 12."""
 
     def __post_init__(self) -> None:

@@ -22,7 +22,7 @@ from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from . import robot
-from .node_config import EpisodeConfig, SimNodeConfig
+from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
 from .physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
 from .ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
@@ -45,19 +45,16 @@ REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
 """Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
 
 
-def episode_rng(seed: int) -> np.random.Generator:
-    """The generator gymnasium's Env.reset(seed=seed) creates (gymnasium.utils.seeding.np_random)."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
-
-
-def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
-    """(physics seed, push seed) of the next episode, drawn as BionicDogEnv.reset draws them."""
-    return int(rng.integers(2**31)), int(rng.integers(2**31))
-
-
 def as_doubles(values: np.ndarray) -> array.array:
     """A float64 numpy vector as the array.array rclpy stores double sequences in (no per-element checks)."""
     return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def as_vector(data) -> np.ndarray:
+    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
+    if isinstance(data, array.array) and data.typecode == "d":
+        return np.frombuffer(data, dtype=np.float64)
+    return np.asarray(data, dtype=np.float64)
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -341,13 +338,14 @@ def make_executor(kind: str, context=None):
     return SingleThreadedExecutor(context=context)
 
 
-def main(args=None) -> int:
+def run_node(name: str, make_node, on_exit=None, args=None) -> int:
+    """Jazzy main(): init, spin `make_node()` with spin_once until shutdown, exit 0 on Ctrl-C/SIGTERM, 2 on bad parameters."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rclpy.init(args=args)
     node = None
     code = 0
     try:
-        node = SimBridgeNode()
+        node = make_node()
         executor = make_executor(node.config.executor)
         executor.add_node(node)
         while rclpy.ok():
@@ -355,7 +353,7 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:
-        print(f"sim_bridge: {exc}", file=sys.stderr)
+        print(f"{name}: {exc}", file=sys.stderr)
         code = 2
     except Exception:
         # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
@@ -363,10 +361,15 @@ def main(args=None) -> int:
             raise
     finally:
         if node is not None:
-            write_stats(node.config.stats_path, node.stats())
+            if on_exit is not None:
+                on_exit(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def main(args=None) -> int:
+    return run_node("sim_bridge", SimBridgeNode, lambda node: write_stats(node.config.stats_path, node.stats()), args)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from .ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+
+
+def episode_rng(seed: int) -> np.random.Generator:
+    """The generator gymnasium's Env.reset(seed=seed) creates (gymnasium.utils.seeding.np_random)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed)))
+
+
+def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
+    """(physics reset seed, push seed) of the next episode; BionicDogEnv.reset and the sim node both draw them so."""
+    return int(rng.integers(2**31)), int(rng.integers(2**31))
 
 
 @dataclass(frozen=True)
