@@ -161,7 +161,7 @@ class BionicDogEnv(gym.Env):
         fell = physics.data.qpos[2] < self.config.fall_height_m or abs(rpy[0]) > limit or abs(rpy[1]) > limit
         truncated = not fell and self._decision >= self.max_decisions
         info = self._info(rpy)
-        info.update(terms._asdict())
+        info.update(zip(terms._fields, terms))
         info["fell"] = fell
         return self._observation(), float(terms.r_total), fell, truncated, info
 

@@ -63,7 +63,9 @@ def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[
 def trot_targets(phase: float, stride_m: float, config: TrotConfig) -> np.ndarray:
     """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`."""
     targets = np.empty(robot.NUM_JOINTS)
+    angles = {}
     for leg, offset in enumerate(LEG_PHASE_OFFSETS):
-        x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
-        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x, z)
+        if offset not in angles:  # legs of a diagonal pair share their phase, hence their angles
+            angles[offset] = robot.leg_ik(*foot_offset((phase + offset) % 1.0, stride_m, config))
+        targets[3 * leg : 3 * leg + 3] = angles[offset]
     return targets

@@ -101,7 +101,7 @@ def wrap_angle(angle_rad: float) -> float:
 
 def stride_length(start: RewardSample, end: RewardSample) -> float:
     """Δq: the largest forward world-frame displacement of any toe over the decision period (m)."""
-    return float(np.max(np.asarray(end.foot_x_m) - np.asarray(start.foot_x_m)))
+    return float((np.asarray(end.foot_x_m) - np.asarray(start.foot_x_m)).max())
 
 
 def compute_reward(start: RewardSample, end: RewardSample, config: RewardConfig = RewardConfig()) -> RewardTerms:
