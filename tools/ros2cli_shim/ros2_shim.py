@@ -345,11 +345,33 @@ def out(text='', end='\n'):
     sys.stdout.flush()
 
 
+def spin_until_graph_settles(s, spin_time, include_hidden, settle_s=0.3, longest_s=3.5):
+    """Topics after discovery: spin until other nodes' topics show and stop changing, or until `longest_s`.
+
+    Without a daemon each command discovers the graph anew; Fast DDS repeats a missed participant announcement
+    only every few seconds, so a fixed short wait sometimes sees nothing of a busy graph.
+    """
+    def others():
+        return [t for t in s.topics(include_hidden=True) if t[0] != '/parameter_events']
+
+    s.spin(min(spin_time, longest_s), until=lambda: bool(others()))
+    if not others():
+        s.spin(max(0.0, longest_s - spin_time), until=lambda: bool(others()))
+    pairs = s.topics(include_hidden=include_hidden)
+    deadline = time.monotonic() + longest_s
+    while time.monotonic() < deadline:
+        s.spin(settle_s)
+        now = s.topics(include_hidden=include_hidden)
+        if now == pairs:
+            break
+        pairs = now
+    return pairs
+
+
 def cmd_topic_list(args):
     """Print the topics in the graph."""
     with Session() as s:
-        s.spin(args.spin_time)
-        pairs = s.topics(include_hidden=args.include_hidden_topics)
+        pairs = spin_until_graph_settles(s, args.spin_time, args.include_hidden_topics)
         if args.count_topics:
             out(str(len(pairs)))
             return 0
@@ -616,7 +638,7 @@ def cmd_topic_pub(args):
 def cmd_node_list(args):
     """Print the nodes in the graph."""
     with Session() as s:
-        s.spin(args.spin_time)
+        spin_until_graph_settles(s, args.spin_time, True)
         names = []
         for name, ns in s.node.get_node_names_and_namespaces():
             full = ns.rstrip('/') + '/' + name
