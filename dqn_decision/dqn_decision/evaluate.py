@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from . import checkpoint as ckpt
-from .env import BionicDogEnv
+from .env import BionicDogEnv, EnvConfig
 from .flags import add_dataclass_flags
 from .metrics import GaitMetrics, gait_metrics
 from .policies import OpenLoopTrot
@@ -35,9 +35,9 @@ class EvalConfig:
     """Apply random horizontal pushes to the torso during each episode."""
     push_force_n: float = 50.0
     """Peak push force (N) with --push."""
-    push_duration_s: float = 0.1
+    push_duration_s: float = EnvConfig.push_duration_s
     """Duration of each push (s)."""
-    push_interval_s: float = 2.0
+    push_interval_s: float = EnvConfig.push_interval_s
     """Mean time between pushes (s)."""
     baseline: bool = True
     """Also run the open-loop trot on the same seeds."""

@@ -36,9 +36,9 @@ class TrainConfig:
     """Seed of the network initialisation, exploration, replay sampling and episode resets."""
     out: str = "runs/dqn"
     """Run folder for metrics, checkpoints and the final policy."""
-    action_set: str = "phase_stride"
+    action_set: str = EnvConfig.action_set
     """Discrete action set: phase_stride or paper (12 poses)."""
-    episode_s: float = 10.0
+    episode_s: float = EnvConfig.episode_s
     """Length of one training episode (s)."""
     checkpoint_every: int = 50
     """Save a training checkpoint and a policy snapshot every this many episodes (and at the end)."""
