@@ -85,3 +85,10 @@ def test_leg_ik_matches_simulated_foot():
 def test_leg_ik_out_of_reach_is_clamped():
     angles = robot.leg_ik(0.0, -2.0)
     assert all(math.isfinite(a) for a in angles)
+
+
+def test_joint_limits_and_home_match_the_physics():
+    lower, upper, home = robot.joint_limits_and_home()
+    physics = DogPhysics()
+    assert np.array_equal(lower, physics.joint_lower_rad) and np.array_equal(upper, physics.joint_upper_rad)
+    assert np.array_equal(home, physics.home_joint_positions_rad)

@@ -43,7 +43,9 @@ class ProbeProcess:
 
 
 def _start(args: list[str], env: dict) -> subprocess.Popen:
-    return subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    # A session of its own, so that cleanup can kill run_dog.sh together with the nodes it started.
+    return subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
+                            start_new_session=True)
 
 
 def _node(package: str, env: dict, namespace: str, *params: str) -> subprocess.Popen:
@@ -55,8 +57,10 @@ def _node(package: str, env: dict, namespace: str, *params: str) -> subprocess.P
 
 def _kill_all(procs) -> None:
     for p in procs:
-        if p.poll() is None:
-            p.kill()
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
         p.wait(timeout=10)
 
 
@@ -81,7 +85,8 @@ def test_run_dog_sh_walks_and_stops_cleanly():
         tags = [tag for tag, _, _ in probe.reward_terms]
         steps = [b - a for a, b in zip(tags, tags[1:]) if b > a]
         assert steps and all(d == 25 for d in steps), f"one reward per 25 physics steps (the decision rate); got {set(steps)}"
-        assert all(z > 0.4 for _, _, _, z in probe.odom_xyz)
+        low = [(t, z) for t, _, _, z in probe.odom_xyz if z <= 0.4]
+        assert not low, f"the torso dropped below 0.4 m: first at t={low[0][0]:.3f} s, z={low[0][1]:.3f} m"
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=10)
         assert proc.returncode == 0, out

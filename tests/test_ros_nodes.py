@@ -142,3 +142,13 @@ def test_reset_service_starts_a_new_episode():
         assert dog.sim.episode == 1
         assert dog.spin_until(lambda: dog.sim.step >= 100 and dog.decision.decisions > 12, 30.0)
         assert dog.decision.last_step < 300 and dog.sim.falls == 0
+
+
+def test_realtime_sim_waits_for_the_first_efforts():
+    with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0}, nodes=("sim",)) as dog:
+        sim, probe = dog.sim, dog.probe
+        dog.spin(0.5)
+        assert sim.step == 0 and probe.joint_states > 0, "no efforts yet: the sim republishes its state and stands still"
+        hold = sim.physics.home_joint_positions_rad
+        probe.publish(probe.pub_efforts, 300.0 * (hold - sim.physics.joint_positions_rad), tag=0)
+        assert dog.spin_until(lambda: sim.step > 100, 10.0), "the first valid efforts start the realtime clock"

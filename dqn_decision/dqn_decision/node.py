@@ -8,7 +8,6 @@ import math
 import sys
 from pathlib import Path
 
-import mujoco
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
@@ -68,9 +67,8 @@ class DecisionNode(Node):
         cfg = self.env_config
         self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s)
         self.steps_per_decision = decision_steps(cfg.decision_period_s)
-        model = mujoco.MjModel.from_xml_path(str(robot.model_path()))
-        self.home_rad = np.array(model.keyframe(robot.HOME_KEYFRAME).qpos[7:])
-        self.pd = PDController(cfg.pd, model.jnt_range[1:, 0], model.jnt_range[1:, 1])
+        lower_rad, upper_rad, self.home_rad = robot.joint_limits_and_home()
+        self.pd = PDController(cfg.pd, lower_rad, upper_rad)
 
         self._pub = self.create_publisher(Float64MultiArray, "joint_targets", COMMAND_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)

@@ -6,7 +6,6 @@ import math
 import sys
 import time
 
-import mujoco
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -22,13 +21,6 @@ from .hold import hold_targets
 from .node_config import ExecutorNodeConfig
 from .pd import InvalidCommand, PDController, PDGains
 
-def model_joint_ranges() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Lower and upper joint limits and the home stance (rad) of the shipped model, in robot.JOINT_NAMES order."""
-    model = mujoco.MjModel.from_xml_path(str(robot.model_path()))
-    home = np.array(model.keyframe(robot.HOME_KEYFRAME).qpos[7:])
-    return np.array(model.jnt_range[1:, 0]), np.array(model.jnt_range[1:, 1]), home
-
-
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
     return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s",))
@@ -43,7 +35,7 @@ class JointExecutorNode(Node):
         super().__init__("joint_executor", **kwargs)
         self.values = declare_parameters(self, parameter_specs())
         self.config, gains = self._configs(self.values)
-        self.lower_rad, self.upper_rad, self.stance_rad = model_joint_ranges()
+        self.lower_rad, self.upper_rad, self.stance_rad = robot.joint_limits_and_home()
         self.pd = PDController(gains, self.lower_rad, self.upper_rad)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.lockstep = self.config.mode == "lockstep"

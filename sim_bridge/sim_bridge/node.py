@@ -114,6 +114,8 @@ class SimBridgeNode(Node):
         self.last_reward = 0.0
         self.falls = 0
         self._last_publish_wall = 0.0
+        self.efforts_seen = False
+        """realtime: whether valid joint_efforts have arrived yet (the clock waits for them)."""
         self._next_tick_wall = 0.0
         self.round_trip = LatencyLog()
         """lockstep: state published → its efforts received, at steps without a new decision."""
@@ -282,6 +284,10 @@ class SimBridgeNode(Node):
             return
         if not self.lockstep:
             self.physics.set_efforts(efforts)
+            if not self.efforts_seen:
+                self.efforts_seen = True
+                self._next_tick_wall = time.perf_counter()
+                self.get_logger().info("first joint_efforts arrived: the realtime clock runs")
             return
         if msg.layout.data_offset != self.step:
             self.stale_efforts += 1
@@ -312,6 +318,12 @@ class SimBridgeNode(Node):
             if wait <= 0.0:
                 if not self.finished:
                     self.publish_state()
+                return self.config.lockstep_resend_s
+            return wait
+        if self.config.wait_for_efforts and not self.efforts_seen:
+            wait = self._last_publish_wall + self.config.lockstep_resend_s - now
+            if wait <= 0.0:
+                self.publish_state()
                 return self.config.lockstep_resend_s
             return wait
         tick_s = robot.PHYSICS_DT_S / self.config.realtime_factor

@@ -57,6 +57,8 @@ class SimNodeConfig:
     """realtime: most physics steps taken back to back after a stall; older lag is dropped (and counted)."""
     lockstep_resend_s: float = 0.1
     """lockstep: republish the current state when its efforts have not come for this long (wall seconds)."""
+    wait_for_efforts: bool = True
+    """realtime: keep the sim still (republishing its state) until the first valid joint_efforts arrive, so the dog does not collapse before the executor is up."""
     status_period_s: float = 1.0
     """Log time, distance and reward every this many sim seconds (0 = never)."""
     executor: str = "events"

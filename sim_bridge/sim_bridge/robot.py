@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,19 @@ PAPER_JOINT_ORDER = tuple(f"{leg}_{joint}" for joint in JOINTS_PER_LEG for leg i
 def model_path() -> Path:
     """Path of the MJCF model shipped as package data."""
     return Path(__file__).resolve().parent / "models" / "bionic_dog.xml"
+
+
+@lru_cache(maxsize=1)
+def joint_limits_and_home() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lower and upper joint limits and the home stance (rad) of the shipped model, in JOINT_NAMES order."""
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(model_path()))
+    lower, upper = model.jnt_range[1:, 0].copy(), model.jnt_range[1:, 1].copy()
+    home = model.keyframe(HOME_KEYFRAME).qpos[7:].copy()
+    for array in (lower, upper, home):
+        array.setflags(write=False)
+    return lower, upper, home
 
 
 def leg_ik(foot_x_m: float, foot_z_m: float) -> tuple[float, float, float]:
