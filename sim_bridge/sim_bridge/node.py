@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import array
-import math
 import os
 import sys
 import time
@@ -23,7 +22,7 @@ from std_srvs.srv import Trigger
 
 from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
-from .physics import DogPhysics, PhysicsConfig, SimulationDiverged
+from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
 from .ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                          step_to_stamp, write_stats)
@@ -272,13 +271,12 @@ class SimBridgeNode(Node):
 
     # ----------------------------------------------------------------- callbacks
     def _on_efforts(self, msg: Float64MultiArray) -> None:
-        data = msg.data
-        efforts = np.frombuffer(data, dtype=np.float64) if isinstance(data, array.array) else np.asarray(data, dtype=np.float64)
-        if efforts.shape != (robot.NUM_JOINTS,) or not math.isfinite(float(efforts.sum())):
+        try:
+            efforts = self.physics.validate_efforts(as_vector(msg.data))
+        except InvalidEfforts as exc:
             self.rejected_efforts += 1
-            self.get_logger().warning(
-                f"rejected joint_efforts ({efforts.size} values{'' if efforts.size != robot.NUM_JOINTS else ', non-finite'}); "
-                f"keeping the last valid efforts ({self.rejected_efforts} rejected so far)", throttle_duration_sec=1.0)
+            self.get_logger().warning(f"rejected joint_efforts: {exc}; keeping the last valid efforts "
+                                      f"({self.rejected_efforts} rejected so far)", throttle_duration_sec=1.0)
             return
         if self.finished:
             return

@@ -97,15 +97,20 @@ class DogPhysics:
         self._bad_state_count = self._count_bad_state()
         self.diverged = False
 
-    def set_efforts(self, efforts_nm) -> None:
-        """Validate, clamp and apply 12 joint efforts (N·m); on bad input raise and keep the previous ones."""
+    @staticmethod
+    def validate_efforts(efforts_nm) -> np.ndarray:
+        """`efforts_nm` as a float64 12-vector, or InvalidEfforts if it has the wrong size or a non-finite value."""
         efforts = np.asarray(efforts_nm, dtype=np.float64)
         if efforts.shape != (robot.NUM_JOINTS,):
             raise InvalidEfforts(f"expected {robot.NUM_JOINTS} efforts, got shape {efforts.shape}")
         if not math.isfinite(float(efforts.sum())):
             bad = [robot.JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(efforts))]
             raise InvalidEfforts(f"non-finite efforts for {', '.join(bad)}")
-        np.clip(efforts, -self.torque_limit_nm, self.torque_limit_nm, out=self.ctrl_view)
+        return efforts
+
+    def set_efforts(self, efforts_nm) -> None:
+        """Validate, clamp and apply 12 joint efforts (N·m); on bad input raise and keep the previous ones."""
+        np.clip(self.validate_efforts(efforts_nm), -self.torque_limit_nm, self.torque_limit_nm, out=self.ctrl_view)
 
     def step(self, efforts_nm=None) -> None:
         """Advance one physics step, applying `efforts_nm` first if given (else the last applied efforts)."""
