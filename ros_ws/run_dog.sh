@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
 # Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|shipped|PATH] [--namespace NS]
-# Ctrl-C (or SIGTERM) stops all three; the script exits 0 when they stopped cleanly.
+#                          [--respawn-delay S] [--max-restarts N] [--no-respawn]
+# A node that dies is restarted after --respawn-delay seconds (default 1), at most --max-restarts times each (default 5);
+# a node that exits with status 2 (bad parameter) is not. Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
 set -u
 here="$(cd "$(dirname "$0")" && pwd)"
 python="${DOG_PYTHON:-}"
@@ -12,34 +14,48 @@ params="$here/config/dog.yaml"
 mode_args=()
 policy_args=()
 ns_args=()
+respawn_delay=1
+max_restarts=5
 while [ $# -gt 0 ]; do
   case "$1" in
     --lockstep|--realtime) mode_args=(-p "mode:=${1#--}") ;;
     --params) params="$2"; shift ;;
     --policy) policy_args=(-p "policy:=$2"); shift ;;
     --namespace) ns_args=(-r "__ns:=/${2#/}"); shift ;;
-    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    --respawn-delay) respawn_delay="$2"; shift ;;
+    --max-restarts) max_restarts="$2"; shift ;;
+    --no-respawn) max_restarts=0 ;;
+    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
     *) echo "run_dog.sh: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
 done
+case "$max_restarts" in ''|*[!0-9]*) echo "run_dog.sh: --max-restarts needs a whole number, got '$max_restarts'" >&2; exit 2 ;; esac
+case "$respawn_delay" in ''|*[!0-9.]*) echo "run_dog.sh: --respawn-delay needs seconds, got '$respawn_delay'" >&2; exit 2 ;; esac
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export PYTHONUNBUFFERED=1
 
-pids=()
+packages=(sim_bridge joint_executor dqn_decision)
+declare -A pid_of=() restarts=()
+
 start() {
-  local package="$1"; shift
-  "$python" -m "$package.node" --ros-args --params-file "$params" "${ns_args[@]}" "$@" &
-  pids+=("$!")
+  local package="$1" args=()
+  case "$package" in
+    dqn_decision) args=("${policy_args[@]}") ;;
+    *) args=("${mode_args[@]}") ;;
+  esac
+  "$python" -m "$package.node" --ros-args --params-file "$params" "${ns_args[@]}" "${args[@]}" &
+  pid_of[$package]=$!
 }
 
 stopping=0
 stop_all() {
   stopping=1
   # Background children of a script may ignore SIGINT, so they are stopped with SIGTERM (rclpy exits 0 on it).
-  kill -TERM "${pids[@]}" 2>/dev/null
-  local deadline=$((SECONDS + 5)) code=0 status
-  for pid in "${pids[@]}"; do
+  local package pid code=0 status deadline=$((SECONDS + 5))
+  for package in "${packages[@]}"; do kill -TERM "${pid_of[$package]}" 2>/dev/null; done
+  for package in "${packages[@]}"; do
+    pid="${pid_of[$package]}"
     while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
     kill -KILL "$pid" 2>/dev/null
     wait "$pid"; status=$?
@@ -49,14 +65,26 @@ stop_all() {
 }
 trap 'stop_all; exit $?' INT TERM
 
-start sim_bridge "${mode_args[@]}"
-start joint_executor "${mode_args[@]}"
-start dqn_decision "${policy_args[@]}"
+for package in "${packages[@]}"; do restarts[$package]=0; start "$package"; done
 
-# A node that exits by itself (bad parameter, crash) stops the others; its status becomes the script's.
-wait -n "${pids[@]}"
-code=$?
-[ "$stopping" = 1 ] && exit 0
-echo "run_dog.sh: a node exited with status $code; stopping the others" >&2
-stop_all
-exit "$code"
+while true; do
+  wait -n -p dead "${pid_of[@]}"
+  code=$?
+  [ "$stopping" = 1 ] && exit 0
+  [ -n "${dead:-}" ] || continue
+  for package in "${packages[@]}"; do [ "${pid_of[$package]}" = "$dead" ] && break; done
+  if [ "$code" -eq 2 ] || [ "${restarts[$package]}" -ge "$max_restarts" ]; then
+    why="exited with status $code"
+    [ "$code" -ne 2 ] && [ "$max_restarts" -gt 0 ] && why="$why after $max_restarts restarts"
+    echo "run_dog.sh: $package $why; stopping the others" >&2
+    stop_all
+    exit "$code"
+  fi
+  restarts[$package]=$((restarts[$package] + 1))
+  echo "run_dog.sh: $package exited with status $code; restarting it in ${respawn_delay} s (restart ${restarts[$package]} of $max_restarts)" >&2
+  # A background sleep, so that Ctrl-C is handled at once.
+  sleep "$respawn_delay" & wait $!
+  [ "$stopping" = 1 ] && exit 0
+  start "$package"
+  echo "run_dog.sh: $package restarted (pid ${pid_of[$package]})" >&2
+done

@@ -34,11 +34,15 @@ def imported_modules(path):
             yield node.module
 
 
+ROS_MODULES = {"node.py", "ros_common.py"}
+"""Each package's node, and sim_bridge's ROS helpers that every node shares."""
+
+
 def test_rclpy_only_in_node_modules():
     offenders = []
     for pkg in PACKAGES:
         for path in (ROOT / pkg / pkg).rglob("*.py"):
-            if path.name == "node.py":
+            if path.name in ROS_MODULES:
                 continue
             if any(m == "rclpy" or m.startswith("rclpy.") for m in imported_modules(path)):
                 offenders.append(str(path.relative_to(ROOT)))
@@ -49,8 +53,9 @@ def test_pure_core_imports_without_ros():
     import subprocess
     import sys
 
-    code = ("import sys; import sim_bridge.physics, sim_bridge.reward, joint_executor.pd, dqn_decision.env, "
-            "dqn_decision.actions, dqn_decision.metrics; assert 'rclpy' not in sys.modules")
+    code = ("import sys; import sim_bridge.physics, sim_bridge.reward, sim_bridge.realtime, joint_executor.pd, "
+            "joint_executor.node_config, dqn_decision.env, dqn_decision.actions, dqn_decision.metrics, "
+            "dqn_decision.node_config; assert 'rclpy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -372,6 +372,13 @@ def list_checkpoints(folder) -> list[Path]:
     return [tensors_path(p) for _, p in sorted(found, reverse=True)]
 
 
+def prune_checkpoints(folder, keep: int) -> None:
+    """Remove all but the `keep` newest training checkpoints in `folder` (at least one stays)."""
+    for old in list_checkpoints(folder)[max(keep, 1):]:
+        for p in (sidecar_path(old), old):  # sidecar first: a half-removed checkpoint never validates
+            p.unlink(missing_ok=True)
+
+
 def latest_valid_checkpoint(folder) -> Path | None:
     """The newest training checkpoint in `folder` whose files validate; older ones are tried when it does not."""
     for path in list_checkpoints(folder):

@@ -16,8 +16,8 @@ from std_srvs.srv import Trigger
 
 from joint_executor.pd import PDController
 from sim_bridge import robot
-from sim_bridge.node import (COMMAND_QOS, EVENT_QOS, REWARD_TERM_LABELS, STATE_QOS, as_vector, declare_parameters,
-                             run_node)
+from sim_bridge.node import REWARD_TERM_LABELS
+from sim_bridge.ros_common import COMMAND_QOS, EVENT_QOS, STATE_QOS, as_vector, declare_parameters, run_node
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
@@ -84,6 +84,9 @@ class DecisionNode(Node):
         self.decided_step = -1
         self.decisions = 0
         self.rejected_states = 0
+        self.restarts = 0
+        """Times the gait restarted from the stance after a gap (the executor held the dog)."""
+        self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
         self._new_episode()
 
         self.trainer = None
@@ -93,10 +96,14 @@ class DecisionNode(Node):
         name = "open-loop trot" if self.policy is None else f"policy {self.config.policy}"
         self.get_logger().info(f"{self.config.mode} mode, {name}, observation {cfg.observation}, action set {cfg.action_set}")
 
-    def _new_episode(self) -> None:
+    def _restart_gait(self) -> None:
+        """Start the gait anew from the stance (as at an episode's start)."""
         self.actions.reset()
         self.targets_now = self.home_rad.copy()
         self.targets_prev = self.home_rad.copy()
+
+    def _new_episode(self) -> None:
+        self._restart_gait()
         self.next_decision_step = 0
         self.decided_step = -1
         self._imu.clear()
@@ -121,6 +128,14 @@ class DecisionNode(Node):
         if step <= self.last_step:
             self._new_episode()
         if self.last_step < 0 or step < self.last_step:
+            self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
+        elif self.decided_step >= 0 and step - self.decided_step > self.hold_after_steps:
+            # The executor has held the dog (stance) since; continuing the old gait phase would jerk it.
+            self.restarts += 1
+            self.get_logger().warning(f"{(step - self.decided_step) * robot.PHYSICS_DT_S:.2f} sim-s since the last decision: "
+                                      "the executor held the dog; restarting the gait from the stance")
+            self._restart_gait()
+            self.decided_step = -1
             self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
         self.last_step = step
         self.last_q = q.copy()
@@ -161,6 +176,8 @@ class DecisionNode(Node):
                                 self.actions.phase, self.actions.stride_m)
         if self.trainer is not None:
             action = self.trainer.act(step, obs)
+            if action is None:
+                return
         elif self.policy is None:
             action = self.actions.trot_action(decision)
         else:
@@ -175,7 +192,9 @@ class DecisionNode(Node):
         self.next_decision_step = (decision + 1) * self.steps_per_decision
 
     def poll(self) -> float:
-        """Nothing is time-driven here; return how long the spin loop may block."""
+        """Start training with a reset of the sim when due; return how long the spin loop may block."""
+        if self.trainer is not None:
+            self.trainer.poll()
         return 0.1
 
 
@@ -198,6 +217,9 @@ class OnlineTrainer:
                 self.agent.load(latest, self.contract)
                 node.get_logger().info(f"resumed training from {latest} (episode {self.agent.episodes})")
         self.reset_client = node.create_client(Trigger, "reset")
+        self.started = False
+        """Training starts with a reset of the sim (whatever it did before this node came up)."""
+        self._start_future = None
         self.open: dict[int, tuple[np.ndarray, int]] = {}
         """Decisions waiting for their period's end: end step → (observation, action)."""
         self.obs_at: dict[int, np.ndarray] = {}
@@ -213,7 +235,23 @@ class OnlineTrainer:
         self.episode_return = 0.0
         self.ended = False
 
-    def act(self, step: int, obs: np.ndarray) -> int:
+    def poll(self) -> None:
+        """Ask the sim for a fresh episode once its reset service is there; training begins with its first state."""
+        if self.started:
+            return
+        if self._start_future is None:
+            if self.reset_client.service_is_ready():
+                self._start_future = self.reset_client.call_async(Trigger.Request())
+            return
+        if self._start_future.done():
+            self.started = True
+            self.node.last_step = -1
+            self.node._new_episode()
+            self.node.get_logger().info("the sim started a fresh episode: training begins")
+
+    def act(self, step: int, obs: np.ndarray) -> int | None:
+        if not self.started:
+            return None
         self.obs_at[step] = obs
         self._complete(step)
         action = self.agent.act(obs, epsilon=0.0 if self.done else None)
@@ -222,6 +260,8 @@ class OnlineTrainer:
         return action
 
     def on_reward_terms(self, msg: Float64MultiArray) -> None:
+        if not self.started:
+            return
         data = as_vector(msg.data)
         if data.shape != (7,) or not np.all(np.isfinite(data)):
             self.node.get_logger().warning("ignored malformed reward_terms", throttle_duration_sec=1.0)
@@ -258,6 +298,7 @@ class OnlineTrainer:
             agent.save(self.out / "checkpoints" / ckpt.checkpoint_name(agent.episodes), self.contract,
                        {"episodes": agent.episodes, "source": "dqn_decision node"})
             ckpt.save_policy(agent, self.out / ckpt.POLICY_FILE, self.contract, {"episodes": agent.episodes})
+            ckpt.prune_checkpoints(self.out / "checkpoints", cfg.train_keep_checkpoints)
         if agent.episodes >= cfg.train_episodes:
             self.done = True
             log.info(f"trained {agent.episodes} episodes; acting greedily from now on")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from joint_executor.node_config import ExecutorNodeConfig
 from sim_bridge.ros_params import EXECUTORS, check_choice
 
 from .actions import ACTION_SETS
@@ -40,6 +41,10 @@ class DecisionNodeConfig:
     """train: write a training checkpoint every this many episodes."""
     train_resume: bool = True
     """train: continue from the newest valid training checkpoint in train_output_dir/checkpoints when there is one."""
+    train_keep_checkpoints: int = 2
+    """train: keep only this many newest training checkpoints (each holds the replay buffer), as dog-train --keep-checkpoints."""
+    hold_after_s: float = ExecutorNodeConfig().hold_after_s
+    """The executor's hold_after_s: a state this much sim time after the last decision means the executor held the dog, so the gait restarts from the stance."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
@@ -50,5 +55,9 @@ class DecisionNodeConfig:
             raise ValueError("policy must be trot, shipped or a checkpoint path")
         if self.train_episodes < 1 or self.train_checkpoint_every < 1 or self.train_seed < 0:
             raise ValueError("train_episodes and train_checkpoint_every must be >= 1 and train_seed >= 0")
+        if self.train_keep_checkpoints < 1:
+            raise ValueError(f"train_keep_checkpoints must be >= 1, got {self.train_keep_checkpoints}")
+        if not self.hold_after_s > 0:
+            raise ValueError(f"hold_after_s must be > 0, got {self.hold_after_s!r}")
         if not self.train_output_dir:
             raise ValueError("train_output_dir must not be empty")

@@ -261,9 +261,7 @@ def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> Train
 def _save_checkpoint(agent: DQNAgent, out: Path, contract, episodes: int, keep: int) -> None:
     agent.save(out / "checkpoints" / ckpt.checkpoint_name(episodes), contract, {"episodes": episodes})
     ckpt.save_policy(agent, out / "policies" / f"policy_ep{episodes:06d}.safetensors", contract, {"episodes": episodes})
-    for old in ckpt.list_checkpoints(out / "checkpoints")[max(keep, 1):]:
-        for p in (ckpt.sidecar_path(old), old):  # sidecar first: a half-removed checkpoint never validates
-            p.unlink(missing_ok=True)
+    ckpt.prune_checkpoints(out / "checkpoints", keep)
 
 
 def build_parser() -> argparse.ArgumentParser:

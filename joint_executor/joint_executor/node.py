@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import Counter
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -13,17 +14,18 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from sim_bridge import robot
-from sim_bridge.node import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, run_node
+from sim_bridge.ros_common import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, parameter_values, run_node
 from sim_bridge.ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                                   stamp_to_step, write_stats)
 
 from .hold import hold_targets
-from .node_config import ExecutorNodeConfig
+from .node_config import ExecutorNodeConfig, check_gain_ranges
 from .pd import InvalidCommand, PDController, PDGains
+
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s",))
+    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s", "hold_after_s", "target_tolerance_rad"))
             + specs_from_dataclass(PDGains, read_only=False))
 
 
@@ -53,6 +55,8 @@ class JointExecutorNode(Node):
         self.targets_rad = np.zeros(robot.NUM_JOINTS)
         self.targets_step = -1
         """Step tag of the targets in use; -1 before the first valid targets of the episode."""
+        self.targets_arrival_step = -1
+        """Step of the newest joint state when the targets in use arrived (realtime: their age in sim time)."""
         self.last_target_wall = 0.0
         self.timed_out = False
         """No valid targets for target_timeout_s: the measured pose is held (and lockstep stops waiting)."""
@@ -65,19 +69,27 @@ class JointExecutorNode(Node):
         self.last_q = np.full(robot.NUM_JOINTS, np.nan)
         self.last_sent_step = -1
         self.rejected_targets = 0
+        self.rejected_by_reason: Counter[str] = Counter()
+        """Rejected joint_targets per reason (length, non_finite, out_of_range, not_numeric)."""
+        self.holds = 0
+        """Times the executor went to the hold because targets stopped."""
         self.rejected_states = 0
         self.efforts_sent = 0
         self.decision_latency = LatencyLog()
         """lockstep: a decision step's state received → its targets received."""
-        self.get_logger().info(f"{self.config.mode} mode, target timeout {self.config.target_timeout_s} s")
+        timeout = (f"target timeout {self.config.target_timeout_s} s" if self.lockstep
+                   else f"hold after {self.config.hold_after_s} sim-s without targets")
+        self.get_logger().info(f"{self.config.mode} mode, {timeout}")
 
     # ----------------------------------------------------------------- parameters
     def _configs(self, values: dict):
-        return dataclass_from_values(ExecutorNodeConfig, values), dataclass_from_values(PDGains, values)
+        gains = dataclass_from_values(PDGains, values)
+        check_gain_ranges(gains)
+        return dataclass_from_values(ExecutorNodeConfig, values), gains
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         values = dict(self.values)
-        values.update({p.name: p.value for p in params})
+        values.update(parameter_values(params))
         try:
             config, gains = self._configs(values)
         except ValueError as exc:
@@ -116,6 +128,7 @@ class JointExecutorNode(Node):
 
     def _new_episode(self) -> None:
         self.targets_step = -1
+        self.targets_arrival_step = -1
         self.timed_out = False
         self.hold_pose_rad = None
         self.pending = None
@@ -140,6 +153,11 @@ class JointExecutorNode(Node):
         if self.hold_pose_rad is None:
             self.hold_pose_rad = q.copy()
             self.hold_start_step = step
+        if self.targets_step >= 0 and self.targets_arrival_step < 0:
+            self.targets_arrival_step = step
+        if (not self.lockstep and not self.timed_out and self.targets_step >= 0
+                and (step - self.targets_arrival_step) * robot.PHYSICS_DT_S > self.config.hold_after_s):
+            self._time_out(q, f"no valid joint_targets for {self.config.hold_after_s} sim-s")
         if self.lockstep and step % self.steps_per_decision == 0 and not self.timed_out:
             if self.targets_step != step:
                 self.pending = (step, q.copy(), qd.copy(), time.perf_counter())
@@ -163,14 +181,17 @@ class JointExecutorNode(Node):
 
     def _on_targets(self, msg: Float64MultiArray) -> None:
         try:
-            targets = self.pd.validate_targets(as_vector(msg.data))
+            targets = self.pd.check_targets(as_vector(msg.data), self.config.target_tolerance_rad)
         except InvalidCommand as exc:
             self.rejected_targets += 1
-            self.get_logger().warning(f"rejected {exc}; keeping the last valid targets ({self.rejected_targets} rejected so far)",
+            self.rejected_by_reason[exc.reason] += 1
+            counts = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected_by_reason.items()))
+            self.get_logger().warning(f"rejected {exc}; keeping the last valid targets (rejected so far: {counts})",
                                       throttle_duration_sec=1.0)
             return
         self.targets_rad = targets
         self.targets_step = int(msg.layout.data_offset)
+        self.targets_arrival_step = self.last_step
         self.last_target_wall = time.perf_counter()
         if self.timed_out:
             self.timed_out = False
@@ -181,11 +202,12 @@ class JointExecutorNode(Node):
             self.pending = None
             self._send(step, q, qd)
 
-    def _time_out(self, q: np.ndarray) -> None:
+    def _time_out(self, q: np.ndarray, why: str) -> None:
         self.timed_out = True
+        self.holds += 1
         self.hold_pose_rad = q.copy()
         self.hold_start_step = self.last_step
-        self.get_logger().warning(f"no valid joint_targets for {self.config.target_timeout_s} s: holding the measured pose")
+        self.get_logger().warning(f"{why}: holding the measured pose, settling to the stance")
 
     # ----------------------------------------------------------------- driving
     def poll(self) -> float:
@@ -197,21 +219,17 @@ class JointExecutorNode(Node):
             if now - since < timeout:
                 return since + timeout - now
             self.pending = None
-            self._time_out(q)
+            self._time_out(q, f"no joint_targets for the decision step within {timeout} s")
             self._send(step, q, qd)
             return timeout
-        if not self.lockstep and not self.timed_out and self.targets_step >= 0 and self.last_step >= 0:
-            if now - self.last_target_wall >= timeout:
-                self._time_out(self.last_q)
-                return timeout
-            return self.last_target_wall + timeout - now
         return timeout
 
 
 def main(args=None) -> int:
     def stats(node):
         write_stats(node.config.stats_path, {"decision_latency": node.decision_latency.summary(),
-                                             "efforts_sent": node.efforts_sent, "rejected_targets": node.rejected_targets})
+                                             "efforts_sent": node.efforts_sent, "rejected_targets": node.rejected_targets,
+                                             "rejected_by_reason": dict(node.rejected_by_reason), "holds": node.holds})
 
     return run_node("joint_executor", JointExecutorNode, stats, args)
 

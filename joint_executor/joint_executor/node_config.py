@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+import numpy as np
 
 from sim_bridge.node_config import EpisodeConfig
 from sim_bridge.ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
@@ -15,7 +18,11 @@ class ExecutorNodeConfig:
     mode: str = "lockstep"
     """lockstep: at each decision boundary wait (up to target_timeout_s) for the targets computed from that state; realtime: always use the newest targets."""
     target_timeout_s: float = 0.5
-    """Hold the measured pose when no valid joint_targets came for this long (wall seconds); resume on the next valid one."""
+    """lockstep: hold the measured pose when the targets of a decision step have not come for this long (wall seconds); resume on the next valid one."""
+    hold_after_s: float = 0.1
+    """realtime: hold the measured pose when no valid joint_targets arrived for this long in sim time (two decision periods); resume on the next valid one."""
+    target_tolerance_rad: float = 0.05
+    """joint_targets with a value outside its joint's range by more than this are rejected whole (within it they are clamped)."""
     hold_settle_s: float = 0.2
     """While holding, move from the latched measured pose to the home stance over this long (sim seconds; 0 = keep the measured pose)."""
     decision_period_s: float = EpisodeConfig().decision_period_s
@@ -31,4 +38,20 @@ class ExecutorNodeConfig:
         check_positive("target_timeout_s", self.target_timeout_s)
         check_positive("hold_settle_s", self.hold_settle_s, allow_zero=True)
         check_positive("decision_period_s", self.decision_period_s)
+        check_positive("target_tolerance_rad", self.target_tolerance_rad, allow_zero=True)
         decision_steps(self.decision_period_s)
+        if not (math.isfinite(self.hold_after_s) and self.hold_after_s > self.decision_period_s):
+            raise ValueError(f"hold_after_s must be longer than one decision period ({self.decision_period_s} s), "
+                             f"got {self.hold_after_s!r}")
+
+
+GAIN_RANGES = {"kp_nm_per_rad": (200.0, 600.0), "kd_nms_per_rad": (2.0, 12.0), "torque_limit_nm": (40.0, 80.0)}
+"""Accepted range of each PD parameter of the node (every joint's value): where the shipped policy was measured to walk."""
+
+
+def check_gain_ranges(gains) -> None:
+    """Raise ValueError naming the first PD parameter (of a PDGains) whose values leave GAIN_RANGES."""
+    for name, (low, high) in GAIN_RANGES.items():
+        values = gains.vector(name)
+        if np.any(values < low) or np.any(values > high):
+            raise ValueError(f"parameter {name}: every value must lie in [{low:g}, {high:g}], got {getattr(gains, name)!r}")

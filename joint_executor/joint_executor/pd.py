@@ -11,7 +11,12 @@ from sim_bridge.robot import NUM_JOINTS, TORQUE_LIMIT_NM
 
 
 class InvalidCommand(ValueError):
-    """A joint vector that is not 12 finite numbers."""
+    """A joint vector that is not 12 finite numbers (or, for targets, lies outside the joint ranges)."""
+
+    def __init__(self, message: str, reason: str = "invalid") -> None:
+        super().__init__(message)
+        self.reason = reason
+        """Short key of what is wrong: not_numeric, length, non_finite or out_of_range."""
 
 
 @dataclass(frozen=True)
@@ -43,11 +48,12 @@ def validate_joint_vector(values, what: str = "joint targets") -> np.ndarray:
     try:
         array = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidCommand(f"{what}: not numeric ({exc})") from None
+        raise InvalidCommand(f"{what}: not numeric ({exc})", "not_numeric") from None
     if array.shape != (NUM_JOINTS,):
-        raise InvalidCommand(f"{what}: expected {NUM_JOINTS} values, got shape {array.shape}")
+        raise InvalidCommand(f"{what}: expected {NUM_JOINTS} values, got shape {array.shape}", "length")
     if not math.isfinite(float(array.sum())):
-        raise InvalidCommand(f"{what}: non-finite values at indices {np.flatnonzero(~np.isfinite(array)).tolist()}")
+        raise InvalidCommand(f"{what}: non-finite values at indices {np.flatnonzero(~np.isfinite(array)).tolist()}",
+                             "non_finite")
     return array
 
 
@@ -70,6 +76,17 @@ class PDController:
     def validate_targets(self, targets) -> np.ndarray:
         """12 finite target angles, clamped to the joint ranges; raises InvalidCommand otherwise."""
         return np.minimum(np.maximum(validate_joint_vector(targets, "joint targets"), self.lower), self.upper)
+
+    def check_targets(self, targets, tolerance_rad: float) -> np.ndarray:
+        """12 finite targets within the joint ranges widened by `tolerance_rad`, clamped to the ranges; else InvalidCommand."""
+        array = validate_joint_vector(targets, "joint targets")
+        outside = (array < self.lower - tolerance_rad) | (array > self.upper + tolerance_rad)
+        if outside.any():
+            i = int(np.flatnonzero(outside)[0])
+            raise InvalidCommand(f"joint targets: {int(outside.sum())} outside the joint ranges by more than {tolerance_rad} rad "
+                                 f"(first: index {i}, {array[i]:.6g} rad, range [{self.lower[i]:.4f}, {self.upper[i]:.4f}])",
+                                 "out_of_range")
+        return np.minimum(np.maximum(array, self.lower), self.upper)
 
     def compute(self, targets_rad: np.ndarray, q_rad: np.ndarray, qd_radps: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Efforts τ = Kp·(q* − q) − Kd·q̇, clamped; `targets_rad` must already be validated."""

@@ -3,18 +3,14 @@
 from __future__ import annotations
 
 import array
-import os
 import sys
 import time
 
 import numpy as np
-import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension
@@ -24,36 +20,14 @@ from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
-from .ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
-                         step_to_stamp, write_stats)
-
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-"""joint_states, imu, odom: reliable so that lockstep loses no state; best-effort subscribers match it too."""
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
-"""joint_efforts, joint_targets: reliable, only the newest command matters."""
-EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-"""reward, reward_terms: reliable with a deep queue so that a learner misses no period."""
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE)
-"""/clock: newest only; rclpy's best-effort time source matches it."""
+from .realtime import DAMPED, LATE, WAIT, RealtimePacer
+from .ros_common import (CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
+                         as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
+                         parameter_values, run_node)
+from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 
 REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
 """Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
-
-
-def as_doubles(values: np.ndarray) -> array.array:
-    """A float64 numpy vector as the array.array rclpy stores double sequences in (no per-element checks)."""
-    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
-
-
-def as_vector(data) -> np.ndarray:
-    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
-    if isinstance(data, array.array) and data.typecode == "d":
-        return np.frombuffer(data, dtype=np.float64)
-    return np.asarray(data, dtype=np.float64)
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -61,15 +35,6 @@ def parameter_specs() -> list[ParamSpec]:
     return (specs_from_dataclass(SimNodeConfig, live=("realtime_factor", "status_period_s"))
             + specs_from_dataclass(EpisodeConfig)
             + specs_from_dataclass(RewardConfig, prefix="reward.", read_only=False))
-
-
-def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
-    """Declare every spec with its description; return {name: value}."""
-    values = {}
-    for spec in specs:
-        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
-        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
-    return values
 
 
 class SimBridgeNode(Node):
@@ -97,9 +62,21 @@ class SimBridgeNode(Node):
         self._pub_reward = self.create_publisher(Float32, "reward", EVENT_QOS)
         self._pub_terms = self.create_publisher(Float64MultiArray, "reward_terms", EVENT_QOS)
         self._pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS)
         self.create_service(Trigger, "reset", self._on_reset)
         self._make_messages()
+        cfg = self.config
+        self.pacer = RealtimePacer(robot.PHYSICS_DT_S, cfg.realtime_factor, cfg.max_catch_up_steps, cfg.max_effort_age_steps,
+                                   cfg.effort_timeout_s)
+        self._efforts = np.zeros(robot.NUM_JOINTS)
+        """realtime: the newest valid efforts (applied in the next step when fresh enough)."""
+        self._damping = np.full(robot.NUM_JOINTS, -cfg.damping_nms_per_rad)
+        self._damped = np.zeros(robot.NUM_JOINTS)
+        self._late_since = None
+        self._next_diagnostics_wall = 0.0
+        self.damping_falls = 0
+        """Episodes that ended in a fall while the drives were in damping (no executor), not the policy's."""
 
         self.episode = -1
         self.step = 0
@@ -107,15 +84,13 @@ class SimBridgeNode(Node):
         """The episode ended and no auto reset: the sim waits for the reset service."""
         self.rejected_efforts = 0
         self.stale_efforts = 0
-        self.dropped_steps = 0
         self.total_steps = 0
         self.episode_return = 0.0
         self.last_reward = 0.0
         self.falls = 0
         self._last_publish_wall = 0.0
         self.efforts_seen = False
-        """realtime: whether valid joint_efforts have arrived yet (the clock waits for them)."""
-        self._next_tick_wall = 0.0
+        """realtime: whether valid joint_efforts have arrived this episode (the clock waits for them)."""
         self.round_trip = LatencyLog()
         """lockstep: state published → its efforts received, at steps without a new decision."""
         self.decision_round_trip = LatencyLog()
@@ -135,13 +110,14 @@ class SimBridgeNode(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         values = dict(self.values)
-        values.update({p.name: p.value for p in params})
+        values.update(parameter_values(params))
         try:
             configs = self._configs(values)
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values = values
         self.config, _, self.reward_config = configs
+        self.pacer.set_realtime_factor(self.config.realtime_factor)
         return SetParametersResult(successful=True)
 
     # ----------------------------------------------------------------- messages
@@ -213,7 +189,14 @@ class SimBridgeNode(Node):
         self.episode_return = 0.0
         self._period_start = sample_physics(self.physics)
         self._next_status_step = max(1, round(self.config.status_period_s / robot.PHYSICS_DT_S))
-        self._next_tick_wall = time.perf_counter()
+        now = time.perf_counter()
+        self.pacer.stop(now)
+        self.pacer.new_episode()
+        self.pacer.damping = False
+        self._late_since = None
+        self.efforts_seen = not self.config.wait_for_efforts
+        if not self.lockstep and self.efforts_seen:
+            self.pacer.start(now)
         self.publish_state()
 
     def _fallen(self) -> bool:
@@ -222,12 +205,16 @@ class SimBridgeNode(Node):
         return self.physics.torso_height_m < self.episode_config.fall_height_m or abs(roll) > limit or abs(pitch) > limit
 
     def _end_episode(self, reason: str) -> None:
+        if reason == "fell" and self.pacer.damping:
+            self.damping_falls += 1
+            reason = "fell with the drives in damping: no joint_efforts"
         self.get_logger().info(f"episode {self.episode} ended ({reason}) at t={self.step * robot.PHYSICS_DT_S:.2f} s, "
                                f"x={self.physics.torso_position_m[0]:.3f} m, return {self.episode_return:.2f}")
         if self.config.auto_reset:
             self._start_episode()
         else:
             self.finished = True
+            self.pacer.stop(time.perf_counter())
 
     def advance(self, efforts=None) -> None:
         """One physics step (with `efforts` if given, else the efforts held), then the period's reward and the state."""
@@ -266,8 +253,12 @@ class SimBridgeNode(Node):
             return
         self._next_status_step = self.step + max(1, round(period / robot.PHYSICS_DT_S))
         x, y, z = self.physics.torso_position_m.tolist()
+        timing = ""
+        if not self.lockstep:
+            st = self.pacer.stats
+            timing = f"  rtf={st.rtf_last:.2f}  slipped={st.slipped_steps}" + ("  DAMPING" if self.pacer.damping else "")
         self.get_logger().info(f"episode {self.episode} t={self.step * robot.PHYSICS_DT_S:6.2f} s  x={x:7.3f} m  "
-                               f"height={z:.3f} m  reward={self.last_reward:6.3f}  return={self.episode_return:8.2f}")
+                               f"height={z:.3f} m  reward={self.last_reward:6.3f}  return={self.episode_return:8.2f}{timing}")
 
     # ----------------------------------------------------------------- callbacks
     def _on_efforts(self, msg: Float64MultiArray) -> None:
@@ -280,26 +271,40 @@ class SimBridgeNode(Node):
             return
         if self.finished:
             return
+        tag = int(msg.layout.data_offset)
         if not self.lockstep:
-            self.physics.set_efforts(efforts)
-            if not self.efforts_seen:
-                self.efforts_seen = True
-                self._next_tick_wall = time.perf_counter()
-                self.get_logger().info("first joint_efforts arrived: the realtime clock runs")
+            self._offer_realtime(efforts, tag)
             return
-        if msg.layout.data_offset != self.step:
+        if tag != self.step:
             self.stale_efforts += 1
             return
         log = self.decision_round_trip if self.step % self.steps_per_decision == 0 else self.round_trip
         log.add(time.perf_counter() - self._last_publish_wall)
         self.advance(efforts)
 
+    def _offer_realtime(self, efforts: np.ndarray, tag: int) -> None:
+        if tag > self.step or tag < self.pacer.effort_tag:
+            self.stale_efforts += 1
+            return
+        now = time.perf_counter()
+        self._efforts[:] = efforts
+        if self.pacer.offer(tag, self.step, now):
+            self.get_logger().info("joint_efforts again: the drives leave damping, normal stepping resumes")
+        if not self.efforts_seen and self.pacer.fresh(tag, self.step):
+            self.efforts_seen = True
+            self.pacer.start(now)
+            if self.episode == 0:
+                self.get_logger().info("first joint_efforts arrived: the realtime clock runs")
+        self._run_realtime(now)
+
     def stats(self) -> dict:
         """Timing statistics of this run."""
         return {"mode": self.config.mode, "executor": self.config.executor, "total_steps": self.total_steps,
-                "dropped_steps": self.dropped_steps, "round_trip": self.round_trip.summary(),
+                "dropped_steps": self.pacer.stats.slipped_steps, "round_trip": self.round_trip.summary(),
                 "decision_round_trip": self.decision_round_trip.summary(), "realtime_lateness": self.lateness.summary(),
-                "rejected_efforts": self.rejected_efforts}
+                "realtime": self.pacer.stats.summary(time.perf_counter(), robot.PHYSICS_DT_S),
+                "rejected_efforts": self.rejected_efforts, "stale_efforts": self.stale_efforts,
+                "episodes": self.episode + 1, "falls": self.falls, "damping_falls": self.damping_falls}
 
     def _on_reset(self, request, response):
         self._start_episode()
@@ -309,73 +314,83 @@ class SimBridgeNode(Node):
 
     # ----------------------------------------------------------------- driving
     def poll(self) -> float:
-        """Do what is due now (realtime ticks, lockstep resends); return the seconds until the next thing is due."""
+        """Do what is due now (realtime steps, resends, diagnostics); return the seconds until the next thing is due."""
         now = time.perf_counter()
-        if self.lockstep:
-            wait = self._last_publish_wall + self.config.lockstep_resend_s - now
-            if wait <= 0.0:
+        wait = self._publish_diagnostics(now)
+        if self.lockstep or not self.efforts_seen or self.finished:
+            resend = self._last_publish_wall + self.config.lockstep_resend_s - now
+            if resend <= 0.0:
                 if not self.finished:
                     self.publish_state()
-                return self.config.lockstep_resend_s
-            return wait
-        if self.config.wait_for_efforts and not self.efforts_seen:
-            wait = self._last_publish_wall + self.config.lockstep_resend_s - now
-            if wait <= 0.0:
-                self.publish_state()
-                return self.config.lockstep_resend_s
-            return wait
-        tick_s = robot.PHYSICS_DT_S / self.config.realtime_factor
-        taken = 0
-        while now >= self._next_tick_wall and not self.finished:
-            if taken == self.config.max_catch_up_steps:
-                lag = int((now - self._next_tick_wall) / tick_s) + 1
-                self.dropped_steps += lag
-                self._next_tick_wall += lag * tick_s
-                break
-            self.lateness.add(now - self._next_tick_wall)
-            self.advance()
-            self._next_tick_wall += tick_s
-            taken += 1
-        return max(0.0, self._next_tick_wall - time.perf_counter())
+                resend = self.config.lockstep_resend_s
+            return min(wait, resend)
+        return min(wait, self._run_realtime(now))
 
+    def _run_realtime(self, now: float) -> float:
+        """Take the physics steps that are due and allowed; return the seconds until the next check."""
+        pacer = self.pacer
+        while not self.finished and self.efforts_seen:
+            was_damping = pacer.damping
+            action, value = pacer.due(now, self.step)
+            if action == WAIT:
+                return value
+            if action == LATE:
+                if self._late_since is None:
+                    self._late_since = now
+                    pacer.late()
+                resend = self._last_publish_wall + self.config.lockstep_resend_s - now
+                if resend <= 0.0:
+                    self.publish_state()
+                    resend = self.config.lockstep_resend_s
+                return min(value, resend)
+            self._late_since = None
+            self.lateness.add(now - pacer.next_tick_wall)
+            if action == DAMPED:
+                if not was_damping:
+                    self.get_logger().warning(
+                        f"no usable joint_efforts for {self.config.effort_timeout_s} s: drives in damping "
+                        f"(effort = -{self.config.damping_nms_per_rad} * joint velocity), the world runs on")
+                np.multiply(self._damping, self.physics.joint_velocities_view, out=self._damped)
+                pacer.stepped(now, None)
+                self.advance(self._damped)
+            else:
+                pacer.stepped(now, int(value))
+                self.advance(self._efforts)
+            now = time.perf_counter()
+        return self.config.lockstep_resend_s
 
-def make_executor(kind: str, context=None):
-    """The executor `kind` names (events or single), for driving with spin_once."""
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)
-
-
-def run_node(name: str, make_node, on_exit=None, args=None) -> int:
-    """Jazzy main(): init, spin `make_node()` with spin_once until shutdown, exit 0 on Ctrl-C/SIGTERM, 2 on bad parameters."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = make_node()
-        executor = make_executor(node.config.executor)
-        executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=min(node.poll(), 0.1))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
-        code = 2
-    except Exception:
-        # A signal can shut the context down between two calls of the loop; what fails after that is the shutdown.
-        if rclpy.ok():
-            raise
-    finally:
-        if node is not None:
-            if on_exit is not None:
-                on_exit(node)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    def _publish_diagnostics(self, now: float) -> float:
+        """Publish /diagnostics when due; return the seconds until the next."""
+        period = self.config.diagnostics_period_s
+        if period <= 0.0:
+            return 1.0
+        if now < self._next_diagnostics_wall:
+            return self._next_diagnostics_wall - now
+        self._next_diagnostics_wall = now + period
+        st = self.pacer.stats
+        self.pacer.stats.tick(now, robot.PHYSICS_DT_S)
+        values = {"mode": self.config.mode, "episode": self.episode, "sim_time_s": round(self.step * robot.PHYSICS_DT_S, 3),
+                  "falls": self.falls, "damping_falls": self.damping_falls, "rejected_efforts": self.rejected_efforts,
+                  "stale_efforts": self.stale_efforts}
+        level, message = 0, "lockstep" if self.lockstep else "realtime"
+        if not self.lockstep:
+            values.update({"realtime_factor_target": self.config.realtime_factor,
+                           "realtime_factor": st.rtf_last, "realtime_factor_mean": st.rtf_mean(now, robot.PHYSICS_DT_S),
+                           "realtime_factor_min_window": st.rtf_min, "slipped_steps": st.slipped_steps,
+                           "late_waits": st.late_waits, "max_effort_age_steps": st.max_effort_age_steps,
+                           "window_max_effort_age_steps": st.window_max_age_steps, "damping": self.pacer.damping,
+                           "damped_steps": st.damped_steps, "watchdog_trips": st.watchdog_trips})
+            if self.pacer.damping:
+                level, message = 2, "no joint_efforts: drives in damping"
+            elif not self.efforts_seen:
+                level, message = 1, "waiting for the first joint_efforts"
+            elif st.rtf_last < 0.9 * self.config.realtime_factor:
+                level, message = 1, f"real-time factor {st.rtf_last:.2f} (efforts late: sim time slips)"
+            else:
+                message = f"real-time factor {st.rtf_last:.2f}"
+        status = diagnostic_status(f"{self.get_fully_qualified_name()}: simulation", level, message, values)
+        self._pub_diagnostics.publish(diagnostic_array(self, status))
+        return period
 
 
 def main(args=None) -> int:

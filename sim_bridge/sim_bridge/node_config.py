@@ -54,11 +54,17 @@ class SimNodeConfig:
     realtime_factor: float = 1.0
     """realtime: sim seconds per wall second."""
     max_catch_up_steps: int = 5
-    """realtime: most physics steps taken back to back after a stall; older lag is dropped (and counted)."""
+    """realtime: how many physics steps sim time may fall behind the wall clock and catch up; older lag is given up (sim time slips; counted as slipped steps)."""
+    max_effort_age_steps: int = 1
+    """realtime: a physics step is integrated only with efforts computed from a state at most this many steps old; later efforts make sim time wait (slip) instead of running open-loop."""
+    effort_timeout_s: float = 0.5
+    """realtime: with no usable joint_efforts for this long (wall seconds; e.g. the executor died) the sim stops waiting and runs on with the drives in damping; normal stepping resumes when efforts return."""
+    damping_nms_per_rad: float = 40.0
+    """Damping of the drives' safe state after effort_timeout_s: effort = -damping * joint velocity (N·m·s/rad), as motor drivers do on a lost command link."""
     lockstep_resend_s: float = 0.1
     """lockstep: republish the current state when its efforts have not come for this long (wall seconds)."""
     wait_for_efforts: bool = True
-    """realtime: keep the sim still (republishing its state) until the first valid joint_efforts arrive, so the dog does not collapse before the executor is up."""
+    """realtime: at the start of each episode keep the sim still (republishing its state) until valid joint_efforts arrive, instead of starting in the damping state."""
     status_period_s: float = 1.0
     """Log time, distance and reward every this many sim seconds (0 = never)."""
     executor: str = "events"
@@ -70,7 +76,9 @@ class SimNodeConfig:
     imu_frame: str = "imu_link"
     """frame_id of the IMU messages."""
     stats_path: str = ""
-    """Write timing statistics (JSON: effort round trip, realtime lateness) here at shutdown; empty = none."""
+    """Write timing statistics (JSON: effort round trip, realtime lateness, real-time factor, slipped steps) here at shutdown; empty = none."""
+    diagnostics_period_s: float = 1.0
+    """Publish /diagnostics (achieved real-time factor, slipped steps, effort age, watchdog) every this many wall seconds (0 = never)."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, TIMINGS)
@@ -78,8 +86,13 @@ class SimNodeConfig:
         check_positive("realtime_factor", self.realtime_factor)
         check_positive("lockstep_resend_s", self.lockstep_resend_s)
         check_positive("status_period_s", self.status_period_s, allow_zero=True)
+        check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
+        check_positive("effort_timeout_s", self.effort_timeout_s)
+        check_positive("damping_nms_per_rad", self.damping_nms_per_rad)
         if self.max_catch_up_steps < 1:
             raise ValueError(f"max_catch_up_steps must be >= 1, got {self.max_catch_up_steps}")
+        if self.max_effort_age_steps < 0:
+            raise ValueError(f"max_effort_age_steps must be >= 0, got {self.max_effort_age_steps}")
         if not 0 <= self.seed < 2**63:
             raise ValueError(f"seed must be >= 0, got {self.seed}")
         for name in ("odom_frame", "base_frame", "imu_frame"):

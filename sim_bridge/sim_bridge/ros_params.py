@@ -31,6 +31,8 @@ class ParamSpec:
     read_only: bool = False
     field: str = ""
     """The dataclass field behind the parameter."""
+    scalar_or_list: bool = False
+    """The field takes one number or a list (e.g. per-joint gains): the parameter is dynamically typed."""
 
 
 @lru_cache(maxsize=None)
@@ -72,20 +74,35 @@ def specs_from_dataclass(cls, prefix: str = "", fields: tuple[str, ...] | None =
         if dataclasses.is_dataclass(value):
             continue
         description = docs.get(f.name, f.name)
-        specs.append(ParamSpec(prefix + f.name, _ros_default(value), description, read_only and f.name not in live, f.name))
+        specs.append(ParamSpec(prefix + f.name, _ros_default(value), description, read_only and f.name not in live, f.name,
+                               _scalar_or_list(f)))
     return specs
 
 
-def _coerce(value, like):
+def _scalar_or_list(f: dataclasses.Field) -> bool:
+    """Whether a dataclass field is annotated as a number or a tuple of numbers (`float | tuple[float, ...]`)."""
+    text = f.type if isinstance(f.type, str) else repr(f.type)
+    return "|" in text and "tuple" in text
+
+
+def _number(value, what: str = "a number") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"expected {what}, got {value!r}")
+    return float(value)
+
+
+def _coerce(value, like, scalar_or_list: bool = False):
     """`value` (a ROS parameter value) converted to the type of the dataclass default `like`."""
+    if scalar_or_list:
+        if isinstance(value, (list, tuple)):
+            return tuple(_number(v, "a number or a list of numbers") for v in value)
+        return _number(value, "a number or a list of numbers")
     if isinstance(like, bool):
         if not isinstance(value, bool):
             raise ValueError(f"expected true or false, got {value!r}")
         return value
     if isinstance(like, float):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"expected a number, got {value!r}")
-        return float(value)
+        return _number(value)
     if isinstance(like, int):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"expected an integer, got {value!r}")
@@ -103,13 +120,22 @@ def dataclass_from_values(cls, values: dict, prefix: str = "", base=None):
         key = prefix + f.name
         if key in values:
             try:
-                changes[f.name] = _coerce(values[key], getattr(base, f.name))
+                changes[f.name] = _coerce(values[key], getattr(base, f.name), _scalar_or_list(f))
             except ValueError as exc:
                 raise ValueError(f"parameter {key}: {exc}") from None
     try:
         return dataclasses.replace(base, **changes)
     except (ValueError, TypeError) as exc:
-        raise ValueError(f"invalid parameters {sorted(prefix + k for k in changes)}: {exc}") from None
+        together = exc
+    # Name the parameter that is refused on its own, not the whole group that was checked together.
+    for name, value in changes.items():
+        if getattr(base, name) == value:
+            continue
+        try:
+            dataclasses.replace(base, **{name: value})
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"parameter {prefix + name}: {exc}") from None
+    raise ValueError(f"parameters {sorted(prefix + k for k in changes)} (together): {together}") from None
 
 
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:

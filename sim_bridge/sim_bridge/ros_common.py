@@ -1,0 +1,147 @@
+"""ROS helpers every node shares: QoS profiles, message vectors, parameter declaration, diagnostics, the Jazzy main()."""
+
+from __future__ import annotations
+
+import array
+import os
+import signal
+import sys
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from .ros_params import ParamSpec
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""joint_states, imu, odom: reliable so that lockstep loses no state; best-effort subscribers match it too."""
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""joint_efforts, joint_targets: reliable, only the newest command matters."""
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""reward, reward_terms: reliable with a deep queue so that a learner misses no period."""
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""/clock: newest only; rclpy's best-effort time source matches it."""
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+"""/diagnostics: as diagnostic_updater publishes it."""
+DIAGNOSTICS_TOPIC = "/diagnostics"
+HARDWARE_ID = "bionic_dog"
+
+
+def as_doubles(values: np.ndarray) -> array.array:
+    """A float64 numpy vector as the array.array rclpy stores double sequences in (no per-element checks)."""
+    return array.array("d", np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+def as_vector(data) -> np.ndarray:
+    """A message's double sequence as a float64 numpy array (no copy when it is an array.array)."""
+    if isinstance(data, array.array) and data.typecode == "d":
+        return np.frombuffer(data, dtype=np.float64)
+    return np.asarray(data, dtype=np.float64)
+
+
+def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
+    """Declare every spec with its description; return {name: value}.
+
+    A spec whose field takes one value or a list (e.g. per-joint gains) is dynamically typed, so that a double
+    and a double array are both accepted from a parameter file and from `ros2 param set`.
+    """
+    values = {}
+    for spec in specs:
+        descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                                         dynamic_typing=spec.scalar_or_list)
+        values.update(parameter_values([node.declare_parameter(spec.name, spec.default, descriptor)]))
+    return values
+
+
+def parameter_values(params) -> dict:
+    """{name: value} of rclpy Parameters, with arrays as lists."""
+    values = {}
+    for p in params:
+        value = p.value
+        if isinstance(value, (array.array, np.ndarray)):
+            value = list(value)
+        values[p.name] = value
+    return values
+
+
+def diagnostic_status(name: str, level: int, message: str, values: dict) -> DiagnosticStatus:
+    """One DiagnosticStatus; `level` is 0 (OK), 1 (WARN) or 2 (ERROR), values are shown as strings."""
+    status = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=HARDWARE_ID)
+    status.values = [KeyValue(key=k, value=f"{v:.4g}" if isinstance(v, float) else str(v)) for k, v in values.items()]
+    return status
+
+
+def diagnostic_array(node: Node, *statuses: DiagnosticStatus) -> DiagnosticArray:
+    """A DiagnosticArray stamped with the node's clock."""
+    msg = DiagnosticArray(status=list(statuses))
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
+
+
+def make_executor(kind: str, context=None):
+    """The executor `kind` names (events or single), for driving with spin_once."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the spin loop ends at the next turn, with the context still valid."""
+
+    def __init__(self) -> None:
+        self.signal = None
+
+    def __call__(self, signum, _frame) -> None:
+        self.signal = signum
+
+
+def run_node(name: str, make_node, on_exit=None, args=None) -> int:
+    """Jazzy main(): init, spin `make_node()` with spin_once until a signal, exit 0 on Ctrl-C/SIGTERM, 2 on bad parameters.
+
+    rclpy's own signal handler would shut the context down while a callback may be publishing (a traceback on
+    Ctrl-C); here a signal only ends the loop, and the node is destroyed before the context is shut down.
+    """
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    stop = _StopFlag()
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    executor = None
+    code = 0
+    try:
+        node = make_node()
+        executor = make_executor(node.config.executor)
+        executor.add_node(node)
+        while stop.signal is None and rclpy.ok():
+            executor.spin_once(timeout_sec=min(node.poll(), 0.1))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            if executor is not None:
+                executor.remove_node(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return code
