@@ -71,18 +71,57 @@ def test_bad_configs():
         PhaseStrideActions(TrotConfig(stride_m=0.25), ActionSetConfig(), 0.05)
 
 
+def quat_from_rpy(roll, pitch, yaw):
+    """Unit quaternion (w, x, y, z) of intrinsic Z-Y-X angles: yaw about z, then pitch about y, then roll about x."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
 def test_observations():
     a, b = np.arange(12.0), -np.arange(12.0)
     paper = build_observation("paper", a, b)
     assert paper.shape == (observation_size("paper"),) == (24,)
+    assert paper.dtype == np.float32
     assert np.array_equal(paper[:12], a) and np.array_equal(paper[12:], b)
-    ext = build_observation("extended", a, b, (1.0, 0.0, 0.0, 0.0), np.zeros(3), np.zeros(12), np.ones(12), 0.25, 0.2)
-    assert ext.shape == (observation_size("extended"),)
-    assert ext.dtype == np.float32
-    assert ext[24:26] == pytest.approx([0.0, 0.0])
-    assert ext[-3:] == pytest.approx([1.0, 0.0, 0.2], abs=1e-6)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown observation 'x'"):
         observation_size("x")
+    with pytest.raises(ValueError, match="unknown observation 'x'"):
+        build_observation("x", a, b)
+
+
+def test_extended_observation_has_every_block_at_its_documented_index():
+    """README: [a_t, a_{t-1}], IMU roll and pitch, gyro, joint positions, joint velocities x0.1, sin/cos phase, stride."""
+    targets_now = 0.01 * np.arange(12.0) + 0.5
+    targets_prev = -0.02 * np.arange(12.0) - 0.3
+    roll, pitch, yaw = 0.12, -0.07, 0.9          # distinct magnitudes and signs: a swap or a sign error shows
+    gyro = np.array([0.4, -0.6, 0.8])
+    q = 0.1 * np.arange(12.0) - 0.45
+    qd = np.linspace(-3.0, 5.0, 12)
+    phase, stride = 0.1, 0.15
+    obs = build_observation("extended", targets_now, targets_prev, quat_from_rpy(roll, pitch, yaw), gyro, q, qd,
+                            phase, stride)
+    assert obs.shape == (observation_size("extended"),) == (56,)
+    assert obs.dtype == np.float32
+    blocks = {
+        "a_t": (slice(0, 12), targets_now),
+        "a_t-1": (slice(12, 24), targets_prev),
+        "roll, pitch": (slice(24, 26), [roll, pitch]),
+        "gyro": (slice(26, 29), gyro),
+        "joint positions": (slice(29, 41), q),
+        "joint velocities x0.1": (slice(41, 53), 0.1 * qd),
+        "sin, cos of the phase": (slice(53, 55), [np.sin(2 * np.pi * phase), np.cos(2 * np.pi * phase)]),
+        "stride": (slice(55, 56), [stride]),
+    }
+    for name, (where, expected) in blocks.items():
+        np.testing.assert_allclose(obs[where], np.asarray(expected, dtype=np.float32), rtol=0, atol=1e-6, err_msg=name)
+    # Roll and pitch read from a pure rotation about each axis keep their sign.
+    only_roll = build_observation("extended", targets_now, targets_prev, quat_from_rpy(0.2, 0.0, 0.0), gyro, q, qd)
+    only_pitch = build_observation("extended", targets_now, targets_prev, quat_from_rpy(0.0, -0.2, 0.0), gyro, q, qd)
+    assert only_roll[24:26] == pytest.approx([0.2, 0.0], abs=1e-6)
+    assert only_pitch[24:26] == pytest.approx([0.0, -0.2], abs=1e-6)
+    assert only_roll[53:56] == pytest.approx([0.0, 1.0, 0.0], abs=1e-6)  # phase and stride default to 0
 
 
 def test_trot_targets_within_joint_ranges():

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from dqn_decision import checkpoint as ckpt
-from dqn_decision.agent import PRESETS, DQNAgent
+from dqn_decision.agent import PRESETS, DQNAgent, DQNConfig
 from dqn_decision.env import EnvConfig
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
@@ -106,7 +106,7 @@ class _Exploit:
         return (open, (self.marker, "w"))
 
 
-@pytest.mark.parametrize("how", ["pickle", "torch.save"])
+@pytest.mark.parametrize("how", ["pickle", "torch.save", "torch.save legacy"])
 def test_pickle_file_is_refused_and_runs_nothing(tmp_path, how):
     agent, contract = _agent()
     path = ckpt.save_policy(agent, tmp_path / "p.safetensors", contract)
@@ -114,11 +114,25 @@ def test_pickle_file_is_refused_and_runs_nothing(tmp_path, how):
     payload = {"weights": _Exploit(str(marker))}
     if how == "pickle":
         path.write_bytes(pickle.dumps(payload))
-    else:
+    elif how == "torch.save":
         torch.save(payload, path)
-    with pytest.raises(ckpt.CheckpointError, match="pickle"):
+    else:
+        torch.save(payload, path, _use_new_zipfile_serialization=False)
+    # A valid-looking sidecar (right format, kind and SHA-256): only the pickle check itself can refuse the file.
+    _vouch_for(path)
+    with pytest.raises(ckpt.CheckpointError, match=r"a pickle / torch\.save file; refused, since unpickling can run code"):
         ckpt.load_policy(path)
     assert not marker.exists()
+
+
+def _vouch_for(path):
+    """Make the sidecar of `path` agree with the file's current bytes."""
+    import hashlib
+
+    side = ckpt.sidecar_path(path)
+    meta = json.loads(side.read_text())
+    meta["tensors_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    side.write_text(json.dumps(meta))
 
 
 def test_latest_valid_skips_a_half_written_checkpoint(tmp_path):
@@ -130,6 +144,58 @@ def test_latest_valid_skips_a_half_written_checkpoint(tmp_path):
     bad.write_bytes(bad.read_bytes()[:100])
     (tmp_path / ckpt.checkpoint_name(15)).write_bytes(b"no sidecar")
     assert ckpt.latest_valid_checkpoint(tmp_path) == good
+
+
+def _recording_replace(monkeypatch, fail_at=None):
+    """Record the destination of every os.replace; raise (a crash) at call number `fail_at` (1-based)."""
+    real = os.replace
+    calls = []
+
+    def replace(src, dst):
+        calls.append(os.path.basename(dst))
+        if len(calls) == fail_at:
+            raise OSError("power cut")
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    return calls
+
+
+def test_the_sidecar_is_written_after_the_tensors(tmp_path, monkeypatch):
+    agent, contract = _agent()
+    calls = _recording_replace(monkeypatch)
+    ckpt.save_policy(agent, tmp_path / "p.safetensors", contract)
+    agent.save(tmp_path / ckpt.checkpoint_name(1), contract)
+    assert calls == ["p.safetensors", "p.json", "ckpt_000001.safetensors", "ckpt_000001.json"]
+
+
+def test_a_crash_between_the_two_writes_never_validates(tmp_path, monkeypatch):
+    agent, contract = _agent()
+    good = tmp_path / ckpt.checkpoint_name(5)
+    agent.save(good, contract)
+    half = tmp_path / ckpt.checkpoint_name(10)
+    _recording_replace(monkeypatch, fail_at=2)  # the first file lands, the process dies before the second
+    with pytest.raises(OSError, match="power cut"):
+        agent.save(half, contract)
+    monkeypatch.undo()
+    assert half.exists() and not ckpt.sidecar_path(half).exists(), "the tensors must land first, the sidecar last"
+    assert ckpt.latest_valid_checkpoint(tmp_path) == good
+    with pytest.raises(ckpt.CheckpointError, match="sidecar is missing"):
+        ckpt.load_policy(half)
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_a_crash_while_overwriting_leaves_a_file_that_never_validates(tmp_path, monkeypatch):
+    agent, contract = _agent()
+    path = ckpt.save_policy(agent, tmp_path / "p.safetensors", contract)
+    with torch.no_grad():
+        agent.q.head.bias += 1.0
+    _recording_replace(monkeypatch, fail_at=2)
+    with pytest.raises(OSError):
+        ckpt.save_policy(agent, path, contract)
+    monkeypatch.undo()
+    with pytest.raises(ckpt.CheckpointError, match="do not match the sidecar's SHA-256"):
+        ckpt.load_policy(path)
 
 
 def test_write_atomic_keeps_old_file_when_writing_fails(tmp_path, monkeypatch):
@@ -147,10 +213,69 @@ def test_write_atomic_keeps_old_file_when_writing_fails(tmp_path, monkeypatch):
 
 
 def test_shipped_policy_loads_with_the_default_contract():
+    from safetensors.numpy import load_file
+
     path = ckpt.default_policy_path()
     assert path.exists() and ckpt.sidecar_path(path).exists(), "the shipped policy is missing from the package data"
     policy = ckpt.load_policy(expected=ckpt.policy_contract(EnvConfig(observation=policy_observation(path))))
-    assert 0 <= policy(np.zeros(policy.contract.observation_size, dtype=np.float32)) < 12
+    # The same network computed independently, in float64, from the raw tensors of the file.
+    raw = {k: v.astype(np.float64) for k, v in load_file(str(path)).items()}
+    hidden = json.loads(ckpt.sidecar_path(path).read_text())["network"]["hidden_sizes"]
+    obs = np.random.default_rng(5).normal(size=(64, policy.contract.observation_size))
+    obs[0] = 0.0
+    h = obs
+    for i in range(len(hidden)):
+        h = np.maximum(h @ raw[f"body.{2 * i}.weight"].T + raw[f"body.{2 * i}.bias"], 0.0)
+    q = h @ raw["head.weight"].T + raw["head.bias"]
+    np.testing.assert_allclose(policy.q_values(obs.astype(np.float32)), q, rtol=1e-4, atol=1e-4)
+    margin = np.sort(q, axis=1)[:, -1] - np.sort(q, axis=1)[:, -2]
+    clear = margin > 1e-3  # argmax compared where float32 rounding cannot flip it
+    assert clear.sum() >= 50
+    assert [policy(o) for o in obs.astype(np.float32)[clear]] == list(np.argmax(q[clear], axis=1))
+
+
+def _hand_made_policy(tmp_path, dueling):
+    """A 24 → 2 → 12 network with weights chosen so that its Q-values are known by hand."""
+    agent = DQNAgent(24, 12, DQNConfig(observation="paper", hidden_sizes=(2,), dueling=dueling), seed=0)
+    with torch.no_grad():
+        agent.q.body[0].weight.zero_()
+        agent.q.body[0].weight[0, 0] = 1.0     # h0 = relu(x0)
+        agent.q.body[0].weight[1, 1] = -1.0    # h1 = relu(0.5 - x1)
+        agent.q.body[0].bias.copy_(torch.tensor([0.0, 0.5]))
+        k = torch.arange(12, dtype=torch.float32)
+        agent.q.head.weight.copy_(torch.stack([k, -2.0 * k], dim=1))   # q_k = k·h0 − 2k·h1 + b_k
+        agent.q.head.bias.copy_(torch.tensor([0, 0, 0, 0, 6.0, 0, 0, 0, 0, 0, 0, 0]))
+        if dueling:
+            agent.q.value.weight.copy_(torch.tensor([[10.0, 0.0]]))   # V = 10·h0 + 1
+            agent.q.value.bias.fill_(1.0)
+    contract = ckpt.policy_contract(EnvConfig(observation="paper"))
+    return ckpt.load_policy(ckpt.save_policy(agent, tmp_path / "hand.safetensors", contract))
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_greedy_policy_computes_the_known_q_values(tmp_path, dueling):
+    policy = _hand_made_policy(tmp_path, dueling)
+    k = np.arange(12.0)
+    bias = np.where(k == 4, 6.0, 0.0)
+    cases = []
+    x = np.zeros(24, dtype=np.float32)
+    x[0], x[1] = 2.0, 3.0                   # h = (2, 0): q_k = 2k + b_k, the largest k wins
+    cases.append((x.copy(), 2.0 * k + bias, 11))
+    x[0], x[1] = -1.0, 0.0                  # h = (0, 0.5): q_k = −k + b_k, the bias of action 4 wins
+    cases.append((x.copy(), -k + bias, 4))
+    x[0], x[1] = -1.0, 3.0                  # h = (0, 0): q = b
+    cases.append((x.copy(), bias, 4))
+    for obs, advantage, best in cases:
+        expected = advantage
+        if dueling:
+            h0 = max(float(obs[0]), 0.0)
+            expected = (10.0 * h0 + 1.0) + advantage - advantage.mean()
+        np.testing.assert_allclose(policy.q_values(obs), expected, rtol=0, atol=1e-5)
+        assert policy(obs) == best
+    batch = np.stack([c[0] for c in cases])
+    assert policy.q_values(batch).shape == (3, 12)
+    with pytest.raises(ValueError, match="observation of size 23, the policy needs 24"):
+        policy.q_values(np.zeros(23, dtype=np.float32))
 
 
 def policy_observation(path):

@@ -49,15 +49,29 @@ class _Hostile:
         return (open, (str(self.marker), "w"))
 
 
-def test_hostile_pickle_is_refused_and_runs_no_code(tmp_path):
-    from dqn_decision.checkpoint import CheckpointError
+@pytest.mark.parametrize("how", ["pickle", "torch.save", "torch.save legacy"])
+def test_hostile_pickle_is_refused_and_runs_no_code(tmp_path, how):
+    import hashlib
+    import json
+
+    import torch
+
+    from dqn_decision import checkpoint as ckpt
 
     marker = tmp_path / "code_ran"
-    for name in ("policy.safetensors", "policy.pt"):
-        path = tmp_path / name
+    path = _policy_file(tmp_path)  # a good policy, then its tensors replaced by the hostile file
+    if how == "pickle":
         path.write_bytes(pickle.dumps(_Hostile(marker)))
-        with pytest.raises(CheckpointError):
-            _decision(path)
+    else:
+        torch.save(_Hostile(marker), path, _use_new_zipfile_serialization=how == "torch.save")
+    # The sidecar vouches for the hostile bytes (right format, kind, contract and SHA-256), so nothing but the
+    # pickle check stands between the file and the loader.
+    side = ckpt.sidecar_path(path)
+    meta = json.loads(side.read_text())
+    meta["tensors_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    side.write_text(json.dumps(meta))
+    with pytest.raises(ckpt.CheckpointError, match=r"a pickle / torch\.save file; refused, since unpickling can run code"):
+        _decision(path)
     assert not marker.exists(), "the checkpoint's code was run"
 
 

@@ -25,6 +25,17 @@ def test_walks_under_the_default_policy_for_10_sim_seconds():
         tags, values, label = probe.reward_terms[-1]
         assert tags == 5000 and label.split(",") == ["r_forward", "r_roll", "r_pitch", "r_step", "r_total", "fell", "truncated"]
         assert values[5] == 0.0 and values[6] == 1.0
+        # Sign and value: r_forward = 3·Δx per period, so over the episode it sums to 3 × the distance walked
+        # (the episode starts at x = 0); the total is the weighted sum; /reward carries the same total.
+        from sim_bridge.reward import RewardConfig, total_reward
+
+        terms = np.array([v for _, v, _ in probe.reward_terms])
+        assert [t for t, _, _ in probe.reward_terms] == list(range(25, 5001, 25))
+        assert terms[:, 0].sum() == pytest.approx(RewardConfig().forward_scale * x, rel=1e-9, abs=1e-12)
+        cfg = RewardConfig()
+        assert np.allclose(terms[:, 4], [total_reward(*t[:4], cfg) for t in terms], rtol=0, atol=1e-12)
+        assert np.array_equal(np.float32(probe.rewards), np.float32(terms[:, 4]))
+        assert terms[:, 4].sum() > 0.3 * 200, "walking earns more than standing still (0.30 per period)"
         assert len({t.tobytes() for _, t in probe.targets}) > 10, "the targets never changed"
         assert [tag for tag, _ in probe.targets[:3]] == [0, 25, 50]
         assert dog.executor.rejected_targets == 0 and sim.rejected_efforts == 0
@@ -37,22 +48,32 @@ def test_lockstep_trajectory_equals_the_gymnasium_env(seed):
     from dqn_decision.env import BionicDogEnv
     from dqn_decision.policies import OpenLoopTrot
 
-    with InProcessDog(sim={**SIM_10S, "seed": seed}, probe=False) as dog:
+    with InProcessDog(sim={**SIM_10S, "seed": seed}) as dog:
         assert dog.spin_until(lambda: dog.sim.finished, 120.0)
+        assert dog.spin_until(lambda: len(dog.probe.reward_terms) == 200 and len(dog.probe.rewards) == 200, 10.0)
         ros_xyz = dog.sim.physics.torso_position_m
         ros_q = dog.sim.physics.joint_positions_rad
+        ros_terms = list(dog.probe.reward_terms)
+        ros_rewards = list(dog.probe.rewards)
         decision = dog.decision
         env = BionicDogEnv(config=dataclasses.replace(decision.env_config, episode_s=10.0))
         policy = OpenLoopTrot(env) if decision.policy is None else decision.policy
     obs, _ = env.reset(seed=seed)
     done = False
+    env_rows = []
     while not done:
-        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
         done = terminated or truncated
+        env_rows.append([info["r_forward"], info["r_roll"], info["r_pitch"], info["r_step"], reward,
+                         float(terminated), float(truncated)])
     assert env.decision == 200
     env_xyz = env.physics.torso_position_m
     assert np.max(np.abs(ros_xyz - env_xyz)) < 1e-3, f"DDS {ros_xyz} vs env {env_xyz}"
     assert np.max(np.abs(ros_q - env.physics.joint_positions_rad)) < 1e-6
+    # The reward of every period, each term and the episode-end flags, as the env computes them.
+    assert [tag for tag, _, _ in ros_terms] == [25 * (i + 1) for i in range(200)]
+    np.testing.assert_allclose(np.array([v for _, v, _ in ros_terms]), np.array(env_rows), rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(np.float32(ros_rewards), np.float32([row[4] for row in env_rows]))
 
 
 BAD_VECTORS = [[0.0] * 11, [0.0] * 13, [], [math.nan] + [0.0] * 11, [math.inf] + [0.0] * 11, [0.0] * 11 + [-math.inf]]
@@ -75,10 +96,44 @@ def test_malformed_commands_are_rejected_and_nothing_crashes(capfd):
         assert np.all(np.isfinite(ex.targets_rad)) and ex.targets_step > 0
         assert np.all(np.isfinite(sim.physics.applied_efforts_nm))
         assert sim.falls == 0 and sim.physics.torso_position_m[0] > x_before + 1.0
-        assert good_targets.shape == (12,)
+        # What the executor tracks is exactly what the decision node sent last, never one of the bad vectors.
+        assert dog.spin_until(lambda: ex.targets_step == dog.decision.decided_step, 5.0)
+        assert np.array_equal(ex.targets_rad, dog.decision.targets_now)
+        assert not np.array_equal(ex.targets_rad, good_targets), "the targets must have moved on since the flood began"
     err = capfd.readouterr().err
     assert 1 <= err.count("rejected joint targets") <= 20, "rejections must be logged, at most once per second"
     assert 1 <= err.count("rejected joint_efforts") <= 20
+
+
+def test_bad_targets_and_efforts_are_each_rejected_and_change_nothing():
+    """One bad message at a time, with no decision node: every one is counted and none is used."""
+    with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0}, nodes=("sim", "executor")) as dog:
+        sim, ex, probe = dog.sim, dog.executor, dog.probe
+        assert dog.spin_until(lambda: sim.step >= 50, 30.0)
+        good = sim.physics.home_joint_positions_rad + 0.01
+        probe.publish(probe.pub_targets, good, tag=sim.step)
+        assert dog.spin_until(lambda: not ex.holding, 10.0)
+        held, held_step = ex.targets_rad.copy(), ex.targets_step
+        assert np.array_equal(held, np.clip(good, ex.lower_rad, ex.upper_rad))
+        for n, bad in enumerate(BAD_VECTORS * 2, start=1):
+            probe.publish(probe.pub_targets, bad, tag=sim.step)
+            assert dog.spin_until(lambda: ex.rejected_targets == n, 5.0), f"joint_targets {bad} was not rejected"
+            assert np.array_equal(ex.targets_rad, held) and ex.targets_step == held_step, f"{bad} changed the targets"
+        assert dog.spin_until(lambda: sim.step >= 200, 30.0)
+        assert np.all(np.isfinite(probe.efforts[-1])) and sim.rejected_efforts == 0 and ex.rejected_targets == 12
+
+    with InProcessDog(nodes=("sim",)) as dog:  # lockstep, no executor: the sim waits for the efforts of step 0
+        sim, probe = dog.sim, dog.probe
+        dog.spin(0.1)
+        assert sim.step == 0
+        before = sim.physics.applied_efforts_nm
+        for n, bad in enumerate(BAD_VECTORS * 2, start=1):
+            probe.publish(probe.pub_efforts, bad, tag=0)
+            assert dog.spin_until(lambda: sim.rejected_efforts == n, 5.0), f"joint_efforts {bad} was not rejected"
+            assert sim.step == 0 and np.array_equal(sim.physics.applied_efforts_nm, before), f"{bad} was applied"
+        probe.publish(probe.pub_efforts, np.full(12, 1e6), tag=0)
+        assert dog.spin_until(lambda: sim.step == 1, 5.0), "valid efforts step the sim"
+        assert np.array_equal(sim.physics.applied_efforts_nm, sim.physics.torque_limit_nm)
 
 
 def test_executor_holds_the_measured_pose_before_the_first_target_and_resumes():
