@@ -3,7 +3,7 @@ PY := .venv/bin/python
 export MUJOCO_GL ?= osmesa
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo test bench clean
+.PHONY: venv demo test bench mutation clean
 
 venv:
 	@bash tools/setup_venv.sh
@@ -11,11 +11,18 @@ venv:
 demo: venv
 	bash ros_ws/run_dog.sh
 
+# Line coverage of the three packages (pytest-cov), printed after the tests.
+COV := --cov=sim_bridge --cov=joint_executor --cov=dqn_decision --cov-report=term
+
 test: venv
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q $(COV) tests
 
 bench: venv
 	$(PY) bench/run_all.py
 
+# Mutation testing of the pure cores (mutmut, pinned in requirements-mutation.txt); not part of `make test`.
+mutation: venv
+	bash tools/mutation/run.sh
+
 clean:
-	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log
+	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log build
