@@ -71,9 +71,8 @@ class SimBridgeNode(Node):
                                    cfg.effort_timeout_s)
         self._efforts = np.zeros(robot.NUM_JOINTS)
         """realtime: the newest valid efforts (applied in the next step when fresh enough)."""
-        self._damping = np.full(robot.NUM_JOINTS, -cfg.damping_nms_per_rad)
-        self._damped = np.zeros(robot.NUM_JOINTS)
         self._late_since = None
+        self._drives_damped = False
         self._next_diagnostics_wall = 0.0
         self.damping_falls = 0
         """Episodes that ended in a fall while the drives were in damping (no executor), not the policy's."""
@@ -193,6 +192,7 @@ class SimBridgeNode(Node):
         self.pacer.stop(now)
         self.pacer.new_episode()
         self.pacer.damping = False
+        self._drives_damped = False
         self._late_since = None
         self.efforts_seen = not self.config.wait_for_efforts
         if not self.lockstep and self.efforts_seen:
@@ -349,11 +349,15 @@ class SimBridgeNode(Node):
                 if not was_damping:
                     self.get_logger().warning(
                         f"no usable joint_efforts for {self.config.effort_timeout_s} s: drives in damping "
-                        f"(effort = -{self.config.damping_nms_per_rad} * joint velocity), the world runs on")
-                np.multiply(self._damping, self.physics.joint_velocities_view, out=self._damped)
+                        f"(zero effort, joint damping +{self.config.damping_nms_per_rad} N·m·s/rad), the world runs on")
+                    self.physics.set_drive_damping(self.config.damping_nms_per_rad)
+                    self._drives_damped = True
                 pacer.stepped(now, None)
-                self.advance(self._damped)
+                self.advance()
             else:
+                if self._drives_damped:
+                    self.physics.set_drive_damping(0.0)
+                    self._drives_damped = False
                 pacer.stepped(now, int(value))
                 self.advance(self._efforts)
             now = time.perf_counter()

@@ -80,6 +80,8 @@ class DogPhysics:
         )
         self._bad_state_count = 0
         self.diverged = False
+        self.joint_damping_nms_per_rad = np.array(self.model.dof_damping[6:], dtype=np.float64)
+        """The model's own joint damping (passive), restored when the drives leave their damping state."""
         self.reset()
 
     # ----------------------------------------------------------------- episode control
@@ -93,9 +95,20 @@ class DogPhysics:
         if self.config.reset_height_noise_m > 0.0:
             self.data.qpos[2] += rng.uniform(-1.0, 1.0) * self.config.reset_height_noise_m
         self.data.ctrl[:] = 0.0
+        self.set_drive_damping(0.0)
         mujoco.mj_forward(self.model, self.data)
         self._bad_state_count = self._count_bad_state()
         self.diverged = False
+
+    def set_drive_damping(self, damping_nms_per_rad: float) -> None:
+        """Motor drives in their safe state (> 0): zero effort and joint damping raised by this much; 0 restores them.
+
+        The damping goes into MuJoCo's joint damping, which implicitfast integrates implicitly, so it is stable at any
+        value (an explicit -D·q̇ effort at 2 ms oscillates on the light lower legs beyond D ≈ 10 N·m·s/rad).
+        """
+        self.model.dof_damping[6:] = self.joint_damping_nms_per_rad + damping_nms_per_rad
+        if damping_nms_per_rad > 0.0:
+            self.data.ctrl[:] = 0.0
 
     @staticmethod
     def validate_efforts(efforts_nm) -> np.ndarray:

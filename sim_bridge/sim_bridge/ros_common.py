@@ -6,6 +6,7 @@ import array
 import os
 import signal
 import sys
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -36,6 +37,14 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliabil
 """/diagnostics: as diagnostic_updater publishes it."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
 HARDWARE_ID = "bionic_dog"
+FASTDDS_PROFILES = Path(__file__).resolve().parent / "dds" / "fastdds_profiles.xml"
+"""Fast DDS participant profile of the nodes: announcements every 0.5 s, so late joiners discover them quickly."""
+
+
+def dds_environment(environ=os.environ) -> None:
+    """Defaults for DDS that a user's own settings override: localhost discovery, the nodes' Fast DDS profile."""
+    environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILES))
 
 
 def as_doubles(values: np.ndarray) -> array.array:
@@ -114,7 +123,7 @@ def run_node(name: str, make_node, on_exit=None, args=None) -> int:
     rclpy's own signal handler would shut the context down while a callback may be publishing (a traceback on
     Ctrl-C); here a signal only ends the loop, and the node is destroyed before the context is shut down.
     """
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    dds_environment()
     stop = _StopFlag()
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

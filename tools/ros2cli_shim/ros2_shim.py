@@ -1,4 +1,4 @@
-"""A small stand-in for the ROS 2 ``ros2`` command line (topic list/echo/hz/info/pub/type, node list)."""
+"""A small stand-in for the ROS 2 ``ros2`` command line (topic list/echo/hz/info/pub/type, node list, param list/get/set)."""
 
 import argparse
 import array
@@ -10,15 +10,20 @@ import signal
 import sys
 import time
 
-SUPPORTED = 'ros2 topic {list,echo,hz,info,pub,type}, ros2 node list'
+SUPPORTED = 'ros2 topic {list,echo,hz,info,pub,type}, ros2 node list, ros2 param {list,get,set}'
 TOPIC_VERBS = ('list', 'echo', 'hz', 'info', 'pub', 'type')
 NODE_VERBS = ('list',)
+PARAM_VERBS = ('list', 'get', 'set')
+SERVICE_WAIT_S = 5.0
 DEFAULT_TRUNCATE_LENGTH = 128
 DEFAULT_WINDOW_SIZE = 10000
 DEFAULT_SPIN_TIME = 1.0
 TOPIC_WAIT_S = 3.0
 TYPE_WAIT_S = 5.0
-SETTLE_S = 0.3
+SETTLE_FIRST_S = 0.3
+SETTLE_STEP_S = 0.1
+SETTLE_QUIET_S = 0.8
+SETTLE_LONGEST_S = 6.0
 ACK_WAIT_S = 2.0
 NAMES_WAIT_S = 2.0
 PUBLISHER_WAIT_S = 0.5
@@ -345,27 +350,65 @@ def out(text='', end='\n'):
     sys.stdout.flush()
 
 
-def spin_until_graph_settles(s, spin_time, include_hidden, settle_s=0.3, longest_s=3.5):
-    """Topics after discovery: spin until other nodes' topics show and stop changing, or until `longest_s`.
+def graph_snapshot(s):
+    """Everything discovery has told this node so far: nodes, each node's endpoints, topics and endpoint counts."""
+    node = s.node
+    own = node.get_fully_qualified_name()
+    nodes = sorted((ns, name) for name, ns in node.get_node_names_and_namespaces()
+                   if ns.rstrip('/') + '/' + name != own)
+    endpoints = []
+    for ns, name in nodes:
+        try:
+            pubs = node.get_publisher_names_and_types_by_node(name, ns)
+            subs = node.get_subscriber_names_and_types_by_node(name, ns)
+        except Exception:
+            pubs = subs = None
+        endpoints.append((ns, name, tuple(sorted((t, tuple(ty)) for t, ty in pubs or ())),
+                          tuple(sorted((t, tuple(ty)) for t, ty in subs or ())), pubs is not None))
+    topics = tuple(sorted((t, tuple(ty)) for t, ty in node.get_topic_names_and_types()))
+    counts = []
+    unknown = False
+    for topic, _ in topics:
+        infos = node.get_publishers_info_by_topic(topic) + node.get_subscriptions_info_by_topic(topic)
+        unknown = unknown or any(i.node_name == UNKNOWN_NODE_NAME for i in infos)
+        counts.append((topic, node.count_publishers(topic), node.count_subscribers(topic)))
+    return {'nodes': tuple(nodes), 'endpoints': tuple(endpoints), 'topics': topics, 'counts': tuple(counts),
+            'unknown': unknown}
 
-    Without a daemon each command discovers the graph anew; Fast DDS repeats a missed participant announcement
-    only every few seconds, so a fixed short wait sometimes sees nothing of a busy graph.
+
+def graph_complete(snapshot):
+    """Whether every discovered node's endpoints, and every endpoint's node, are known (each node has /rosout)."""
+    if snapshot['unknown']:
+        return False
+    for _ns, _name, pubs, _subs, ok in snapshot['endpoints']:
+        if not ok or not any(t == '/rosout' for t, _ in pubs):
+            return False
+    return True
+
+
+def spin_until_graph_settles(s, spin_time, include_hidden, quiet_s=SETTLE_QUIET_S, longest_s=SETTLE_LONGEST_S):
+    """Topics after discovery: spin until the graph is complete and unchanged for `quiet_s` (at most `longest_s`).
+
+    Without a daemon each command discovers the graph anew. A running participant announces itself only
+    periodically (every 0.5 s with the nodes' Fast DDS profile, 3 s by default), so a command waits until what it
+    has seen is complete (every node with its endpoints) and has stayed the same for longer than that period.
     """
-    def others():
-        return [t for t in s.topics(include_hidden=True) if t[0] != '/parameter_events']
-
-    s.spin(min(spin_time, longest_s), until=lambda: bool(others()))
-    if not others():
-        s.spin(max(0.0, longest_s - spin_time), until=lambda: bool(others()))
-    pairs = s.topics(include_hidden=include_hidden)
-    deadline = time.monotonic() + longest_s
+    start = time.monotonic()
+    deadline = start + max(longest_s, spin_time)
+    s.spin(min(spin_time, SETTLE_FIRST_S))
+    snap = graph_snapshot(s)
+    stable_since = time.monotonic()
     while time.monotonic() < deadline:
-        s.spin(settle_s)
-        now = s.topics(include_hidden=include_hidden)
-        if now == pairs:
+        s.spin(SETTLE_STEP_S)
+        now = graph_snapshot(s)
+        t = time.monotonic()
+        if now != snap:
+            snap, stable_since = now, t
+            continue
+        quiet = quiet_s if snap['nodes'] else max(quiet_s, spin_time)
+        if t - stable_since >= quiet and graph_complete(snap):
             break
-        pairs = now
-    return pairs
+    return s.topics(include_hidden=include_hidden)
 
 
 def cmd_topic_list(args):
@@ -392,9 +435,9 @@ def cmd_topic_list(args):
 
 
 def wait_for_topic(s, topic, seconds):
-    """Spin until a topic appears (at most `seconds`), then until its endpoints' node names are known."""
+    """Spin until the graph settles and the topic appears (at most `seconds` more), then until its nodes are known."""
+    spin_until_graph_settles(s, 0.0, True)
     if s.spin(seconds, until=lambda: bool(s.topic_types(topic))):
-        s.spin(SETTLE_S)
 
         def names_known():
             infos = s.node.get_publishers_info_by_topic(topic) + s.node.get_subscriptions_info_by_topic(topic)
@@ -652,6 +695,111 @@ def cmd_node_list(args):
     return 0
 
 
+def parameter_value_from_text(text):
+    """A ParameterValue from the YAML text of `ros2 param set` (bool, integer, double, string or arrays of them)."""
+    import yaml
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        value = text
+    pv = ParameterValue()
+    if isinstance(value, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, list) and value and all(isinstance(v, bool) for v in value):
+        pv.type, pv.bool_array_value = ParameterType.PARAMETER_BOOL_ARRAY, value
+    elif isinstance(value, list) and value and all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+        pv.type, pv.integer_array_value = ParameterType.PARAMETER_INTEGER_ARRAY, value
+    elif isinstance(value, list) and value and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(v) for v in value]
+    elif isinstance(value, list) and value and all(isinstance(v, str) for v in value):
+        pv.type, pv.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, value
+    else:
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, text if value is None else str(value)
+    return pv
+
+
+def describe_parameter_value(pv):
+    """`ros2 param get` output of a ParameterValue."""
+    from rcl_interfaces.msg import ParameterType as T
+
+    kinds = {T.PARAMETER_BOOL: ('Boolean value is', 'bool_value'), T.PARAMETER_INTEGER: ('Integer value is', 'integer_value'),
+             T.PARAMETER_DOUBLE: ('Double value is', 'double_value'), T.PARAMETER_STRING: ('String value is', 'string_value'),
+             T.PARAMETER_BYTE_ARRAY: ('Byte values are', 'byte_array_value'),
+             T.PARAMETER_BOOL_ARRAY: ('Boolean values are', 'bool_array_value'),
+             T.PARAMETER_INTEGER_ARRAY: ('Integer values are', 'integer_array_value'),
+             T.PARAMETER_DOUBLE_ARRAY: ('Double values are', 'double_array_value'),
+             T.PARAMETER_STRING_ARRAY: ('String values are', 'string_array_value')}
+    if pv.type not in kinds:
+        return 'Parameter not set.'
+    label, attr = kinds[pv.type]
+    return f'{label}: {getattr(pv, attr)}'
+
+
+def call_parameter_service(s, node_name, service, request):
+    """Call `<node_name>/<service>` (an rcl_interfaces service) and return its response."""
+    import rcl_interfaces.srv as srv
+
+    node_name = node_name if node_name.startswith('/') else '/' + node_name
+    kind = {'list_parameters': srv.ListParameters, 'get_parameters': srv.GetParameters,
+            'set_parameters': srv.SetParameters}[service]
+    client = s.node.create_client(kind, f'{node_name}/{service}')
+    if not s.spin(SERVICE_WAIT_S, until=client.service_is_ready):
+        raise CommandError(f'Node not found: {node_name}')
+    future = client.call_async(request(kind))
+    if not s.spin(SERVICE_WAIT_S, until=future.done) or future.result() is None:
+        raise CommandError(f'No answer from {node_name}/{service}')
+    return future.result()
+
+
+def cmd_param_list(args):
+    """List the parameters of a node (or of every node)."""
+    with Session() as s:
+        if args.node_name:
+            names = [args.node_name if args.node_name.startswith('/') else '/' + args.node_name]
+        else:
+            spin_until_graph_settles(s, args.spin_time, True)
+            names = sorted(ns.rstrip('/') + '/' + n for n, ns in s.node.get_node_names_and_namespaces()
+                           if not is_hidden_name(ns.rstrip('/') + '/' + n))
+        for name in names:
+            result = call_parameter_service(s, name, 'list_parameters', lambda k: k.Request())
+            out(f'{name}:')
+            for p in sorted(result.result.names):
+                out(f'  {p}')
+    return 0
+
+
+def cmd_param_get(args):
+    """Print the value of one parameter of a node."""
+    with Session() as s:
+        result = call_parameter_service(s, args.node_name, 'get_parameters',
+                                        lambda k: k.Request(names=[args.parameter_name]))
+        if not result.values:
+            raise CommandError('Parameter not set')
+        out(describe_parameter_value(result.values[0]))
+    return 0
+
+
+def cmd_param_set(args):
+    """Set one parameter of a node; exit status 1 when the node refuses it."""
+    from rcl_interfaces.msg import Parameter
+
+    with Session() as s:
+        param = Parameter(name=args.parameter_name, value=parameter_value_from_text(args.value))
+        result = call_parameter_service(s, args.node_name, 'set_parameters', lambda k: k.Request(parameters=[param]))
+        res = result.results[0]
+        if res.successful:
+            out('Set parameter successful' + (f': {res.reason}' if res.reason else ''))
+            return 0
+        sys.stderr.write('Setting parameter failed' + (f': {res.reason}' if res.reason else '') + '\n')
+        return 1
+
+
 def add_spin_time(parser, default=DEFAULT_SPIN_TIME, what='Spin time in seconds to wait for discovery'):
     """Add --spin-time, the discovery wait of a node without a daemon."""
     parser.add_argument(
@@ -776,7 +924,25 @@ def build_parser():
                    help='Only display the number of nodes discovered')
     add_spin_time(p)
     p.set_defaults(func=cmd_node_list)
-    return root, {'topic': topic, 'node': node}
+
+    param = cmds.add_parser('param', help='Various param related sub-commands',
+                            description='Various param related sub-commands')
+    pverbs = param.add_subparsers(dest='verb', metavar='Commands')
+    p = pverbs.add_parser('list', help='Output a list of available parameters',
+                          description='Output a list of available parameters')
+    p.add_argument('node_name', nargs='?', help='Name of the ROS node (all nodes when left out)')
+    add_spin_time(p)
+    p.set_defaults(func=cmd_param_list)
+    p = pverbs.add_parser('get', help='Get parameter', description='Get parameter')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('parameter_name', help='Name of the parameter')
+    p.set_defaults(func=cmd_param_get)
+    p = pverbs.add_parser('set', help='Set parameter', description='Set parameter')
+    p.add_argument('node_name', help='Name of the ROS node')
+    p.add_argument('parameter_name', help='Name of the parameter')
+    p.add_argument('value', help='Value of the parameter (YAML: 1.5, true, [1.0, 2.0], text)')
+    p.set_defaults(func=cmd_param_set)
+    return root, {'topic': topic, 'node': node, 'param': param}
 
 
 def _unsupported(argv):
@@ -784,9 +950,9 @@ def _unsupported(argv):
     words = [a for a in argv if not a.startswith('-')]
     if not words:
         return None
-    if words[0] not in ('topic', 'node'):
+    if words[0] not in ('topic', 'node', 'param'):
         return f"ros2: '{words[0]}' is not supported by this stand-in; supported: {SUPPORTED}"
-    verbs = TOPIC_VERBS if words[0] == 'topic' else NODE_VERBS
+    verbs = {'topic': TOPIC_VERBS, 'node': NODE_VERBS, 'param': PARAM_VERBS}[words[0]]
     if len(words) > 1 and words[1] not in verbs:
         return (f"ros2: '{words[0]} {words[1]}' is not supported by this stand-in; "
                 f'supported: {SUPPORTED}')

@@ -1,0 +1,134 @@
+"""Realtime pacing without ROS: stale efforts make sim time wait, lag is slipped, the watchdog damps, figures add up."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sim_bridge.realtime import DAMPED, LATE, STEP, WAIT, RealtimePacer, RealtimeStats
+
+DT = 0.002
+
+
+def pacer(**kw) -> RealtimePacer:
+    args = dict(dt_s=DT, realtime_factor=1.0, max_catch_up_steps=5, max_effort_age_steps=1, effort_timeout_s=0.5)
+    args.update(kw)
+    p = RealtimePacer(**args)
+    p.start(0.0)
+    return p
+
+
+def run(p: RealtimePacer, now: float, step: int, answer_lag: int | None = 0) -> int:
+    """Take every step due at `now`; efforts computed from state k arrive `answer_lag` steps later (None: never)."""
+    taken = 0
+    while True:
+        action, value = p.due(now, step)
+        if action in (WAIT, LATE):
+            return taken
+        p.stepped(now, None if action == DAMPED else int(value))
+        step += 1
+        taken += 1
+        if answer_lag == 0:
+            p.offer(step, step, now)
+
+
+def test_a_step_uses_efforts_only_up_to_the_allowed_age():
+    p = pacer(max_effort_age_steps=1)
+    p.offer(0, 0, 0.0)
+    assert p.due(0.0, 0) == (STEP, 0.0)
+    p.stepped(0.0, 0)
+    assert p.due(0.002, 1) == (STEP, 1.0), "one step old is allowed"
+    p.stepped(0.002, 1)
+    action, left = p.due(0.004, 2)
+    assert action == LATE and left == pytest.approx(0.5 - 0.004), "two steps old: sim time waits"
+    p.offer(2, 2, 0.0041)
+    assert p.due(0.0041, 2) == (STEP, 0.0)
+
+
+def test_age_zero_is_strict_lockstep_and_future_tags_are_ignored():
+    p = pacer(max_effort_age_steps=0)
+    p.offer(0, 0, 0.0)
+    p.stepped(0.0, 0)
+    assert p.due(0.002, 1)[0] == LATE
+    assert not p.offer(5, 1, 0.002) and p.effort_tag == 0, "efforts from a later state (another episode) are not used"
+    assert p.due(0.002, 1)[0] == LATE
+    assert not p.fresh(0, 1) and p.fresh(1, 1)
+
+
+def test_nothing_is_due_before_the_tick():
+    p = pacer()
+    p.offer(0, 0, 0.0)
+    p.stepped(0.0, 0)
+    action, wait = p.due(0.0005, 1)
+    assert action == WAIT and wait == pytest.approx(0.0015)
+
+
+def test_lag_beyond_the_catch_up_limit_is_slipped_and_counted():
+    p = pacer(max_catch_up_steps=5)
+    p.offer(0, 0, 0.0)
+    # The efforts came 0.1 s late: 50 ticks are due; 5 may be caught up, the other 45 are given up.
+    assert run(p, 0.1, 0) == 6
+    assert p.stats.slipped_steps == 45
+    assert p.next_tick_wall == pytest.approx(0.1 + DT)
+
+
+def test_no_slip_when_steps_keep_up():
+    p = pacer()
+    p.offer(0, 0, 0.0)
+    step = 0
+    for i in range(1000):
+        step += run(p, i * DT + 1e-9, step)
+    assert step == 1000 and p.stats.slipped_steps == 0 and p.stats.max_effort_age_steps == 0
+
+
+def test_watchdog_damps_after_the_timeout_and_fresh_efforts_end_it():
+    p = pacer(effort_timeout_s=0.5)
+    p.offer(0, 0, 0.0)
+    p.stepped(0.0, 0)
+    p.stepped(0.002, 1)
+    assert p.due(0.3, 2)[0] == LATE
+    assert p.due(0.51, 2) == (DAMPED, 0.0) and p.damping and p.stats.watchdog_trips == 1
+    step = 2 + run(p, 0.6, 2, answer_lag=None)
+    assert step > 2 and p.stats.damped_steps == step - 2, "in damping the world runs on the wall clock"
+    assert not p.offer(0, step, 0.6), "stale efforts do not end the damping"
+    assert p.damping
+    assert p.offer(step, step, 0.6), "fresh efforts end it"
+    assert not p.damping and p.due(0.7, step)[0] == STEP
+    assert p.stats.watchdog_trips == 1
+
+
+def test_realtime_factor_windows_and_mean():
+    p = pacer(realtime_factor=1.0, max_catch_up_steps=5)
+    p.offer(0, 0, 0.0)
+    step, t = 0, 0.0
+    while t < 3.01:
+        stalled = 1.2 <= t < 1.4  # the executor answers nothing for 0.2 s of the second window
+        step += run(p, t, step, answer_lag=None if stalled else 0)
+        if not stalled:
+            p.offer(step, step, t)
+        t += DT
+    st = p.stats
+    assert st.windows == 3
+    assert st.rtf_min == pytest.approx(0.8, abs=0.02), "the stalled window ran 0.8 s of sim time"
+    assert st.rtf_last == pytest.approx(1.0, abs=0.01)
+    assert st.slipped_steps == pytest.approx(100 - 5 - 2, abs=2), "the stall's lag beyond the catch-up limit"
+    assert p.stats.rtf_mean(t, DT) == pytest.approx(step * DT / t)
+    p.set_realtime_factor(2.0)
+    assert p.tick_s == pytest.approx(DT / 2)
+
+
+def test_stats_pause_excludes_waiting_time():
+    st = RealtimeStats(window_s=1.0)
+    st.resume(0.0)
+    for i in range(250):
+        st.stepped(i * DT, DT, 0)
+    st.pause(0.5)
+    st.resume(10.0)
+    for i in range(250):
+        st.stepped(10.0 + i * DT, DT, 1)
+    assert st.rtf_mean(10.5, DT) == pytest.approx(1.0)
+    assert st.max_effort_age_steps == 1
+    summary = st.summary(10.5, DT)
+    assert summary["steps"] == 500 and summary["rtf_min_window"] is None, "no whole window: not judged"
+    assert all(v is None or math.isfinite(v) for v in summary.values() if isinstance(v, float))
