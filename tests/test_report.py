@@ -31,6 +31,75 @@ def test_report_writes_the_papers_figures_and_summary(tiny_run):
         assert words in text
 
 
+def _table(summary_md: str) -> dict[str, list[str]]:
+    """The rows of the summary's table: quantity → [this run, paper, comparison]."""
+    rows = {}
+    for line in summary_md.splitlines():
+        if not line.startswith("| "):
+            continue
+        cells = line.strip()[1:-1].split("|")  # a quantity may hold '|' itself (|roll|): the last 3 cells are values
+        rows["|".join(cells[:-3]).strip()] = [c.strip() for c in cells[-3:]]
+    return rows
+
+
+def test_report_numbers_are_those_of_the_run(tiny_run, tmp_path):
+    """The summary's numbers come from the run's metrics and from a greedy episode of the given policy."""
+    import json
+    import shutil
+
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.evaluate import run_episodes, summarize
+    from dqn_decision.policies import OpenLoopTrot
+    from dqn_decision.train import METRIC_FIELDS, read_metrics
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    # 150 episodes with a known shape: the loss falls until episode 50 and stays flat, the return rises until
+    # episode 100 and stays flat, and 7 of the last 50 episodes end in a fall.
+    n = 150
+    loss = np.r_[np.linspace(10.0, 1.0, 50), np.ones(100)]
+    ret = np.r_[np.linspace(0.0, 100.0, 100), np.full(50, 100.0)]
+    fell = np.zeros(n)
+    fell[[101, 110, 120, 130, 140, 145, 149]] = 1
+    lines = [",".join(METRIC_FIELDS)]
+    for i in range(n):
+        row = {"episode": i + 1, "return": ret[i], "r_forward": 1.0, "r_roll": 2.0, "r_pitch": 3.0, "r_step": -1.0,
+               "mean_loss": loss[i], "epsilon": 0.5, "steps": 20, "fell": fell[i], "distance_m": 0.5}
+        lines.append(",".join(repr(float(row[k])) for k in METRIC_FIELDS))
+    (run / "metrics.csv").write_text("\n".join(lines) + "\n")
+    out = report(run, ReportConfig(episode_s=1.0, window=5, out=str(tmp_path / "rep")))
+    rows = _table((out / "summary.md").read_text())
+    metrics = read_metrics(run / "metrics.csv")
+    settle, plateau = settle_episode(metrics["mean_loss"], 5), plateau_episode(metrics["return"], 5)
+    assert 45 <= settle <= 55 and 85 <= plateau <= 100
+    assert rows["loss settles (episode)"][0] == str(settle)
+    assert rows["total reward plateaus (episode)"][0] == str(plateau)
+    assert rows["training falls, last 50 episodes"][0] == "7/50"
+    assert rows["loss settles (episode)"][2] == "close"  # within ±40 of the paper's ~80
+    assert rows["total reward plateaus (episode)"][2] == "close"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["loss_settle_episode"] == settle and summary["reward_plateau_episode"] == plateau
+
+    # The gait rows: one greedy 1 s episode of the run's policy (seed 0), the trot beside it.
+    policy = ckpt.load_policy(run / ckpt.POLICY_FILE)
+    env_cfg = ckpt.env_config_for(policy.contract, episode_s=1.0)
+    dqn = summarize([{k: v for k, v in r.items() if k != "recording"}
+                     for r in run_episodes(lambda env: policy, env_cfg, 1, 0, keep_recordings=True)])
+    trot = summarize([{k: v for k, v in r.items() if k != "recording"}
+                      for r in run_episodes(OpenLoopTrot, env_cfg, 1, 0, keep_recordings=True)])
+    assert rows["torso height (m)"][0] == f"{dqn['height_mean_m']:.3f}"
+    assert rows["stride, lift-off to touchdown (m)"][0] == f"{dqn['stride_length_m']:.3f}"
+    assert rows["foot clearance (m)"][0] == f"{dqn['foot_clearance_m']:.3f}"
+    assert rows["|roll| p95 / max (rad)"][0] == f"{dqn['roll_p95_rad']:.3f} / {dqn['roll_max_rad']:.3f}"
+    assert rows["|pitch| p95 / max (rad)"][0] == f"{dqn['pitch_p95_rad']:.3f} / {dqn['pitch_max_rad']:.3f}"
+    assert rows["forward speed (m/s)"] == [f"{dqn['forward_speed_mps']:.3f}", "not reported", f"trot {trot['forward_speed_mps']:.3f}"]
+    assert rows["falls in the drawn episode"][0] == str(dqn["falls"])
+    assert summary["dqn"]["height_mean_m"] == pytest.approx(dqn["height_mean_m"], abs=1e-12)
+    assert summary["trot"]["forward_speed_mps"] == pytest.approx(trot["forward_speed_mps"], abs=1e-12)
+    lo, hi = summary["foot_x_range_m"]
+    assert rows["foot x range rel. hip, p5..p95 (m)"][0] == f"{lo:+.3f} .. {hi:+.3f}" and lo < hi
+
+
 def test_settle_and_plateau_detection():
     loss = np.concatenate([np.linspace(10, 1, 50), np.ones(100)])
     assert 40 <= settle_episode(loss, window=5) <= 55

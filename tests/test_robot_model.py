@@ -40,11 +40,39 @@ def test_twelve_torque_actuators_in_joint_order(model):
 
 
 def test_mass_and_geometry(model):
-    assert 15.0 <= model.body_subtreemass[model.body("torso").id] <= 30.0
+    """README: a 23.2 kg dog, torso box 0.8 x 0.3 x 0.1 m (15 kg), hips at (±0.33, ±0.17) m, thigh 0.30 m 1.2 kg,
+    shank 0.30 m 0.6 kg, foot segment 0.12 m 0.2 kg, 0.025 m toe sphere; timestep 2 ms, implicitfast."""
+    assert model.body_subtreemass[model.body("torso").id] == pytest.approx(23.2, abs=1e-9)
+    assert model.body_mass.sum() == pytest.approx(23.2, abs=1e-9)
+    assert model.body("torso").mass[0] == pytest.approx(15.0)
+    assert np.allclose(model.geom("torso").size, [0.4, 0.15, 0.05])  # half-sizes of the 0.8 x 0.3 x 0.1 m box
+    assert model.body("torso").pos[2] == pytest.approx(robot.HOME_TORSO_HEIGHT_M) == pytest.approx(0.70)
     for i, leg in enumerate(robot.LEGS):
         assert np.allclose(model.body(f"{leg}_thigh").pos, robot.HIP_OFFSETS_M[i])
-        assert model.site(f"{leg}_foot").id >= 0
-    assert model.opt.timestep == robot.PHYSICS_DT_S
+        assert np.allclose(np.abs(robot.HIP_OFFSETS_M[i]), [0.33, 0.17, 0.0])
+        assert model.body(f"{leg}_thigh").mass[0] == pytest.approx(1.2)
+        assert model.body(f"{leg}_shank").mass[0] == pytest.approx(0.6)
+        assert model.body(f"{leg}_foot").mass[0] == pytest.approx(0.2 + 0.05)  # foot segment + toe sphere
+        assert np.allclose(model.body(f"{leg}_shank").pos, [0.0, 0.0, -robot.THIGH_LENGTH_M])
+        assert np.allclose(model.body(f"{leg}_foot").pos, [0.0, 0.0, -robot.SHANK_LENGTH_M])
+        assert np.allclose(model.site(f"{leg}_foot").pos, [0.0, 0.0, -robot.FOOT_LENGTH_M])
+        assert model.geom(f"{leg}_toe").size[0] == pytest.approx(robot.TOE_RADIUS_M)
+    assert len({tuple(np.sign(o[:2])) for o in robot.HIP_OFFSETS_M}) == 4  # one hip in each quadrant
+    assert (robot.THIGH_LENGTH_M, robot.SHANK_LENGTH_M, robot.FOOT_LENGTH_M, robot.TOE_RADIUS_M) == (0.30, 0.30, 0.12, 0.025)
+    assert model.opt.timestep == robot.PHYSICS_DT_S == 0.002
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def test_joint_classes_and_home_pose(model):
+    ranges = {"hip": (-1.5, 1.5), "knee": (-0.2, 2.5), "ankle": (-1.8, 1.2)}
+    for name in robot.JOINT_NAMES:
+        joint = model.joint(name)
+        assert np.allclose(joint.range, ranges[name.split("_")[1]]), name
+        assert np.allclose(model.jnt_axis[joint.id], [0.0, 1.0, 0.0]), f"{name} turns about +y"
+    home = model.keyframe(robot.HOME_KEYFRAME).qpos
+    assert np.allclose(home[:7], [0.0, 0.0, 0.70, 1.0, 0.0, 0.0, 0.0])
+    assert np.allclose(home[7:].reshape(4, 3)[:, 1], 0.78, atol=0.005)  # knee bent 0.78 rad
+    assert robot.TORQUE_LIMIT_NM == 80.0
 
 
 def test_imu_sensors(model):
