@@ -1,0 +1,100 @@
+"""dqn_decision.ship: the snapshot of a run that is shipped, by the README's rule, on validation episodes only."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dqn_decision import checkpoint as ckpt
+from dqn_decision import ship
+from dqn_decision.agent import DQNAgent, DQNConfig
+from dqn_decision.env import EnvConfig
+
+TROT_SPEED = 0.9
+
+# Per snapshot episode: flat falls, pushed falls, flat speed, worst flat |roll| p95, worst flat |pitch| p95,
+# mean pushed |roll| p95.
+SNAPSHOTS = {
+    10: (1, 0, 1.0, 0.02, 0.01, 0.010),     # falls on flat ground
+    20: (0, 0, TROT_SPEED, 0.05, 0.05, 0.030),  # qualifies: speed = trot and angles = 0.05 are allowed
+    30: (0, 0, 1.1, 0.03, 0.01, 0.030),     # qualifies, same pushed roll as 20: the later one wins the tie
+    40: (0, 0, 0.89, 0.02, 0.01, 0.020),    # slower than the trot
+    50: (0, 0, 1.2, 0.051, 0.01, 0.015),    # flat roll above 0.05
+    60: (0, 0, 1.2, 0.02, 0.06, 0.015),     # flat pitch above 0.05
+    70: (0, 1, 1.2, 0.02, 0.01, 0.005),     # falls when pushed
+}
+
+
+def _run_folder(tmp_path, episodes=SNAPSHOTS):
+    run = tmp_path / "run"
+    contract = ckpt.policy_contract(EnvConfig(observation="paper"))
+    agent = DQNAgent(24, 12, DQNConfig(observation="paper", hidden_sizes=(4,)), seed=0)
+    for ep in episodes:
+        ckpt.save_policy(agent, run / "policies" / f"policy_ep{ep:06d}.safetensors", contract, {"episodes": ep})
+    ckpt.save_policy(agent, run / ckpt.POLICY_FILE, contract, {"episodes": max(episodes)})
+    return run
+
+
+@pytest.fixture
+def fake_evaluate(monkeypatch):
+    """ship's evaluate() replaced by the table above; records the configurations it was called with."""
+    calls = []
+
+    def evaluate(policy, config):
+        calls.append(config)
+        flat_falls, push_falls, speed, roll, pitch, push_roll = SNAPSHOTS[policy.meta["extra"]["episodes"]]
+        dqn = {"falls": push_falls if config.push else flat_falls, "forward_speed_mps": speed,
+               "roll_p95_rad_worst": roll, "pitch_p95_rad_worst": pitch, "roll_p95_rad": push_roll}
+        trot = {"falls": 3 if config.push else 0, "forward_speed_mps": TROT_SPEED}
+        return {"dqn": dqn, "trot": trot if config.baseline else None}
+
+    monkeypatch.setattr(ship, "evaluate", evaluate)
+    return calls
+
+
+def test_ships_the_qualifying_snapshot_with_the_lowest_pushed_roll(tmp_path, fake_evaluate, capsys):
+    run = _run_folder(tmp_path)
+    dest = tmp_path / "pkg" / "policy.safetensors"
+    assert ship.main([str(run), "--dest", str(dest), "--seed", "1", "--episodes", "2", "--episode-s", "3.0"]) == 0
+    table = json.loads((dest.parent / "policy_selection.json").read_text())
+    chosen = run / "policies" / "policy_ep000030.safetensors"
+    assert table["chosen"]["policy"] == str(chosen)
+    assert [r["qualifies"] for r in table["snapshots"]] == [False, True, True, False, False, False, False]
+    assert [r["policy"] for r in table["snapshots"]] == [str(run / "policies" / f"policy_ep{e:06d}.safetensors")
+                                                        for e in SNAPSHOTS], "the final policy.safetensors is not scored"
+    assert table["trot"]["flat"]["forward_speed_mps"] == TROT_SPEED and table["trot"]["push"]["falls"] == 3
+    # The copy is the chosen snapshot's tensors, with a sidecar that names it and the selection settings.
+    assert dest.read_bytes() == chosen.read_bytes()
+    meta = json.loads(ckpt.sidecar_path(dest).read_text())
+    assert meta["tensors_file"] == "policy.safetensors"
+    assert meta["extra"]["snapshot"] == chosen.name and meta["extra"]["run"] == str(run)
+    assert meta["extra"]["selection"]["seed"] == 1 and meta["extra"]["selection"]["episodes"] == 2
+    assert meta["extra"]["selection"]["episode_s"] == 3.0 and meta["extra"]["selection"]["push_force_n"] == 50.0
+    assert "lowest" in meta["extra"]["selection"]["rule"]
+    assert ckpt.load_policy(dest).meta["extra"]["snapshot"] == chosen.name
+    # Validation episodes: the given seed, count and length; flat, then pushed at the default peak force; the
+    # trot baseline only once per condition.
+    assert len(fake_evaluate) == 2 * len(SNAPSHOTS)
+    flat, pushed = fake_evaluate[0::2], fake_evaluate[1::2]
+    assert all(c.seed == 1 and c.episodes == 2 and c.episode_s == 3.0 for c in fake_evaluate)
+    assert not any(c.push for c in flat) and all(c.push and c.push_force_n == 50.0 for c in pushed)
+    assert [c.baseline for c in flat] == [True] + [False] * (len(SNAPSHOTS) - 1)
+    assert [c.baseline for c in pushed] == [True] + [False] * (len(SNAPSHOTS) - 1)
+    out = capsys.readouterr().out
+    assert f"shipped {chosen} -> {dest}" in out and out.count("qualifies") == 2
+
+
+def test_nothing_is_shipped_when_no_snapshot_qualifies(tmp_path, fake_evaluate, capsys):
+    run = _run_folder(tmp_path, episodes={10: None, 40: None, 70: None})
+    dest = tmp_path / "pkg" / "policy.safetensors"
+    assert ship.main([str(run), "--dest", str(dest)]) == 1
+    assert "no snapshot qualifies; nothing shipped" in capsys.readouterr().out
+    assert not dest.exists() and not (dest.parent / "policy_selection.json").exists()
+    assert all(c.seed == 1 and c.episodes == 5 and c.episode_s == 20.0 for c in fake_evaluate), "the documented defaults"
+
+
+def test_angle_limit_is_the_readmes():
+    assert ship.ANGLE_LIMIT_RAD == 0.05
+    assert np.isclose(ship.EvalConfig.push_force_n, 50.0)
