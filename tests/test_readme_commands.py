@@ -1,0 +1,239 @@
+"""The README's code blocks, run: every command in them is either run here (long ones with shortened arguments,
+in a temporary folder) or listed as skipped with the reason, so that the README cannot drift from the code.
+
+A command is a line of a ```bash block (its trailing comment dropped) or a whole ```python block. Adding a command
+to the README without mapping it here fails test_every_readme_command_is_run_or_skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+TRAIN_SHORT = "--episode-s 0.5 --no-progress --no-tensorboard"
+
+
+def readme_commands(text: str | None = None) -> list[str]:
+    """The commands of the README's bash and python code blocks, in order, whitespace normalised."""
+    text = (ROOT / "README.md").read_text() if text is None else text
+    commands = []
+    for lang, body in re.findall(r"```(\w*)\n(.*?)```", text, re.S):
+        if lang in ("bash", "sh", "shell", "console"):
+            for line in body.splitlines():
+                command = re.sub(r"\s+#.*$", "", line).strip()
+                if command and not command.startswith("#"):
+                    commands.append(" ".join(command.split()))
+        elif lang == "python":
+            commands.append("python: " + body.strip().splitlines()[0])
+    return commands
+
+
+@dataclass(frozen=True)
+class Run:
+    """Run the command as `shell` (with {run}, {tmp} and {bin} filled in) and check its result with `check`."""
+
+    shell: str
+    check: str
+    """Name of the check function below."""
+
+
+@dataclass(frozen=True)
+class Skip:
+    reason: str
+
+
+COVERED_BY_MULTIPROCESS = "runs until Ctrl-C; run_dog.sh and its nodes are driven by tests/test_ros_multiprocess.py"
+NEEDS_A_RUNNING_DOG = "needs the demo running; the ros2 stand-in's echo and hz are tested in tests/test_ros2_cli.py"
+
+COMMANDS: dict[str, Run | Skip] = {
+    # Quick start
+    "make demo": Skip("runs the three nodes until Ctrl-C (tests/test_ros_multiprocess.py runs run_dog.sh and stops it)"),
+    "make test": Skip("this suite is what it runs"),
+    "source .venv/bin/activate": Run("bash -c 'source {root}/.venv/bin/activate && command -v ros2 dog-train'", "activate"),
+    "ros2 topic echo /dog/reward": Skip(NEEDS_A_RUNNING_DOG),
+    "ros2 topic hz /dog/joint_states": Skip(NEEDS_A_RUNNING_DOG),
+    'python: import gymnasium as gym': Run("python-block", "gym_block"),
+    # DQN commands, shortened: 2 episodes of 0.5 s, the first run stopped after one episode as if killed.
+    "dog-train --preset tuned --episodes 400 --seed 0 --out runs/NAME":
+        Run("{bin}/dog-train --preset tuned --episodes 2 --seed 0 --out {run} --checkpoint-every 1 "
+            f"--stop-after-episodes 1 {TRAIN_SHORT}", "train"),
+    "dog-train --out runs/NAME --resume":
+        Run(f"{{bin}}/dog-train --out {{run}} --resume --episodes 2 --checkpoint-every 1 {TRAIN_SHORT}", "resume"),
+    "dog-eval --policy runs/NAME/policy.safetensors --episodes 20 --seed 0 [--push] [--json]":
+        Run("{bin}/dog-eval --policy {run}/policy.safetensors --episodes 1 --episode-s 0.5 --seed 0 --push --json",
+            "eval_json"),
+    "dog-eval --policy runs/NAME --episodes 5":
+        Run("{bin}/dog-eval --policy {run} --episodes 1 --episode-s 0.5", "eval_run"),
+    "dog-report runs/NAME": Run("{bin}/dog-report {run} --episode-s 0.5", "report"),
+    "dog-video --policy runs/NAME/policy.safetensors --out gait.gif":
+        Run("{bin}/dog-video --policy {run}/policy.safetensors --out {tmp}/gait.gif --seconds 0.3 --width 64 "
+            "--height 48", "video"),
+    "python: from dqn_decision import checkpoint as ckpt": Run("python-block", "api_block"),
+    # ROS 2 node suite
+    "ros_ws/run_dog.sh": Skip(COVERED_BY_MULTIPROCESS),
+    "ros_ws/run_dog.sh --lockstep": Skip(COVERED_BY_MULTIPROCESS),
+    "ros_ws/run_dog.sh --policy PATH": Skip(COVERED_BY_MULTIPROCESS),
+    "ros_ws/run_dog.sh --namespace dog2": Skip(COVERED_BY_MULTIPROCESS),
+    "cd ros_ws && colcon build --symlink-install": Skip("tests/test_colcon_build.py runs it into a temporary folder"),
+    "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
+    "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
+}
+
+
+def test_readme_commands_are_found():
+    commands = readme_commands("```bash\nmake x    # a comment\n\n# only a comment\ndog-eval  --a  b\n```\n"
+                               "```python\nimport os\nos.getcwd()\n```\n```\nnot a block we read\n```\n")
+    assert commands == ["make x", "dog-eval --a b", "python: import os"]
+
+
+def test_every_readme_command_is_run_or_skipped():
+    found = readme_commands()
+    unmapped = [c for c in found if c not in COMMANDS]
+    stale = [c for c in COMMANDS if c not in found]
+    assert not unmapped, f"README commands neither run nor skipped (add them to COMMANDS): {unmapped}"
+    assert not stale, f"COMMANDS entries no longer in the README: {stale}"
+    assert all(s.reason for s in COMMANDS.values() if isinstance(s, Skip))
+
+
+# --------------------------------------------------------------------- running them
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    """A folder for the runs, and the results of the commands run so far (later commands use earlier runs)."""
+    return {"tmp": tmp_path_factory.mktemp("readme"), "results": {}}
+
+
+def _run(command: str, workdir) -> subprocess.CompletedProcess:
+    spec = COMMANDS[command]
+    tmp = workdir["tmp"]
+    shell = spec.shell.format(bin=BIN, run=tmp / "NAME", tmp=tmp, root=ROOT)
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "osmesa"), OMP_NUM_THREADS="1")
+    return subprocess.run(shell, shell=True, cwd=tmp, env=env, capture_output=True, text=True, timeout=180)
+
+
+RUN_ORDER = [c for c, s in COMMANDS.items() if isinstance(s, Run) and s.shell != "python-block"]
+
+
+@pytest.mark.parametrize("command", RUN_ORDER)
+def test_readme_command_runs(command, workdir):
+    spec = COMMANDS[command]
+    for earlier in RUN_ORDER[:RUN_ORDER.index(command)]:  # a command run alone needs the runs before it
+        if earlier not in workdir["results"]:
+            workdir["results"][earlier] = _run(earlier, workdir)
+    result = workdir["results"].get(command) or _run(command, workdir)
+    workdir["results"][command] = result
+    CHECKS[spec.check](result, workdir["tmp"])
+
+
+def _ok(result):
+    assert result.returncode == 0, f"exit {result.returncode}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}"
+
+
+def check_activate(result, tmp):
+    _ok(result)
+    found = result.stdout.split()
+    assert found[0].endswith(".venv/bin/ros2") and found[1].endswith(".venv/bin/dog-train")
+
+
+def check_train(result, tmp):
+    from dqn_decision.train import read_metrics
+
+    _ok(result)
+    run = tmp / "NAME"
+    assert "preset 'tuned'" in result.stdout
+    for name in ("config.json", "metrics.csv", "checkpoints/ckpt_000001.safetensors", "policies/policy_ep000001.safetensors"):
+        assert (run / name).is_file(), name
+    assert list(read_metrics(run / "metrics.csv")["episode"]) == [0.0], "stopped after one episode, as if killed"
+    assert not (run / "checkpoints/ckpt_000002.safetensors").exists()
+
+
+def check_resume(result, tmp):
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.train import read_metrics
+
+    _ok(result)
+    run = tmp / "NAME"
+    assert "resumed from" in result.stdout and "ckpt_000001" in result.stdout
+    assert list(read_metrics(run / "metrics.csv")["episode"]) == [0.0, 1.0]
+    assert ckpt.latest_valid_checkpoint(run / "checkpoints").name == "ckpt_000002.safetensors"
+    assert ckpt.load_policy(run / "policy.safetensors").contract.preset == "tuned"
+    assert json.loads((run / "summary.json").read_text())
+
+
+def check_eval_json(result, tmp):
+    _ok(result)
+    data = json.loads(result.stdout[result.stdout.index("{"):])
+    assert data["config"]["push"] and data["config"]["episodes"] == 1 and data["config"]["seed"] == 0
+    (policy, got), = data["results"].items()
+    assert policy.endswith("NAME/policy.safetensors")
+    assert got["dqn"]["episodes"] == 1 and got["trot"]["episodes"] == 1
+    assert np.isfinite(got["dqn"]["forward_speed_mps"])
+
+
+def check_eval_run(result, tmp):
+    _ok(result)
+    for name in ("policy_ep000001", "policy_ep000002", "policy.safetensors"):
+        assert name in result.stdout, name
+
+
+def check_report(result, tmp):
+    _ok(result)
+    out = tmp / "NAME" / "report"
+    for name in ("loss.png", "reward.png", "displacement.png", "height.png", "foot_trajectory.png", "attitude.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert "| loss settles (episode) |" in (out / "summary.md").read_text()
+    assert f"figures in {out}" in result.stdout
+
+
+def check_video(result, tmp):
+    if result.returncode != 0 and re.search(r"OSMesa|GL|EGL|gladLoadGL", result.stderr):
+        pytest.skip(f"offscreen rendering unavailable: {result.stderr.strip().splitlines()[-1]}")
+    _ok(result)
+    assert (tmp / "gait.gif").read_bytes()[:6] == b"GIF89a"
+
+
+CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items() if name.startswith("check_")}
+
+
+# --------------------------------------------------------------------- the python blocks
+def _python_block(first_line: str) -> str:
+    text = (ROOT / "README.md").read_text()
+    for body in re.findall(r"```python\n(.*?)```", text, re.S):
+        if body.strip().splitlines()[0] == first_line:
+            return body
+    raise AssertionError(f"no python block starting {first_line!r}")
+
+
+def test_readme_gymnasium_block_runs():
+    assert COMMANDS["python: import gymnasium as gym"].check == "gym_block"
+    scope: dict = {}
+    exec(_python_block("import gymnasium as gym"), scope)
+    assert scope["obs"].shape == (56,)
+    assert {"r_forward", "r_roll", "r_pitch", "r_step", "r_total"} <= set(scope["info"])
+    assert scope["reward"] == pytest.approx(scope["info"]["r_total"])
+    scope["env"].close()
+
+
+def test_readme_api_block_runs(tmp_path):
+    """The API block with its placeholders bound to small real values."""
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.env import EnvConfig
+
+    assert COMMANDS["python: from dqn_decision import checkpoint as ckpt"].check == "api_block"
+    env_config = EnvConfig(observation="extended")
+    scope = {"path_or_None": None, "env_config": env_config, "preset_name_or_None": None,
+             "obs": np.zeros(56, dtype=np.float32), "obs_size": 56, "n_actions": 12, "reward": 0.3,
+             "next_obs": np.zeros(56, dtype=np.float32), "terminated": False, "truncated": True,
+             "path": tmp_path / "p.safetensors", "contract": ckpt.policy_contract(env_config, "tuned"), "folder": tmp_path}
+    exec(_python_block("from dqn_decision import checkpoint as ckpt"), scope)
+    assert 0 <= scope["action"] < 12 and scope["action"] == scope["policy"](scope["obs"])
+    assert (tmp_path / "p.safetensors").is_file() and ckpt.load_policy(tmp_path / "p.safetensors")
