@@ -3,7 +3,7 @@ PY := .venv/bin/python
 export MUJOCO_GL ?= osmesa
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo test bench mutation clean
+.PHONY: venv demo test soak bench mutation clean
 
 venv:
 	@bash tools/setup_venv.sh
@@ -16,6 +16,11 @@ COV := --cov=sim_bridge --cov=joint_executor --cov=dqn_decision --cov-report=ter
 
 test: venv
 	$(PY) -m pytest -q $(COV) tests
+
+# The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all start
+# orders in train mode, 10 episodes across network namespaces); about 15 minutes here.
+soak: venv
+	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py
 
 bench: venv
 	$(PY) bench/run_all.py
