@@ -133,3 +133,61 @@ def test_trot_targets_within_joint_ranges():
             t = trot_targets(phase, stride, TrotConfig(stride_m=0.3))
             assert np.all(t >= physics.joint_lower_rad) and np.all(t <= physics.joint_upper_rad)
     assert len(robot.JOINT_NAMES) == 12
+
+
+def test_action_set_config_errors():
+    with pytest.raises(ValueError, match=r"^phase_rates × stride_levels_m must give 12 actions \(the paper's 12 outputs\)$"):
+        ActionSetConfig(phase_rates=(1.0,))
+    with pytest.raises(ValueError, match=r"^action-set values must be finite and >= 0$"):
+        ActionSetConfig(paper_stride_m=-0.1)
+    with pytest.raises(ValueError, match=r"^action-set values must be finite and >= 0$"):
+        ActionSetConfig(paper_swing_height_m=float("nan"))
+    with pytest.raises(ValueError, match=r"^max_stride_change_m must be > 0$"):
+        ActionSetConfig(max_stride_change_m=0.0)
+    with pytest.raises(ValueError, match=r"^the trot's stride and rate 1.0 must be among the actions$"):
+        PhaseStrideActions(TrotConfig(stride_m=0.25), ActionSetConfig(), 0.05)
+    with pytest.raises(ValueError, match=r"^the trot's stride and rate 1.0 must be among the actions$"):
+        PhaseStrideActions(TROT, ActionSetConfig(phase_rates=(0.5, 0.75, 1.25)), 0.05)
+    with pytest.raises(ValueError, match=r"^action must be an integer in \[0, 12\), got 12$"):
+        make_action_set("paper", TROT, ActionSetConfig(), 0.05).targets(12)
+
+
+def test_paper_poses_follow_the_trot_shape_and_the_paper_settings():
+    trot = TrotConfig(frequency_hz=1.5, duty_factor=0.6, stance_height_m=0.62, foot_x_offset_m=0.03)
+    config = ActionSetConfig(paper_stride_m=0.25, paper_swing_height_m=0.04)
+    actions = make_action_set("paper", trot, config, 0.05)
+    assert actions.phase == 0.0  # before any action
+    pose_trot = TrotConfig(frequency_hz=1.5, stride_m=0.25, swing_height_m=0.04, duty_factor=0.6, stance_height_m=0.62,
+                           foot_x_offset_m=0.03)
+    for k in range(12):
+        assert np.array_equal(actions.poses[k], trot_targets(k / 12.0, 0.25, pose_trot)), k
+    actions.targets(5)
+    assert actions.phase == pytest.approx(5 / 12)
+    actions.reset()
+    assert actions.phase == 0.0
+
+
+def test_trot_config_ranges_include_their_ends():
+    ok = [{"frequency_hz": 0.5}, {"stride_m": 0.0}, {"stride_m": 0.5}, {"swing_height_m": 0.0}, {"swing_height_m": 0.2},
+          {"duty_factor": 0.2}, {"duty_factor": 0.8}, {"stance_height_m": 0.3}, {"foot_x_offset_m": 0.2},
+          {"foot_x_offset_m": -0.2}]
+    for kwargs in ok:
+        TrotConfig(**kwargs)
+    reach = robot.THIGH_LENGTH_M + robot.SHANK_LENGTH_M + robot.FOOT_LENGTH_M
+    bad = [{"frequency_hz": 0.0}, {"stride_m": 0.51}, {"stride_m": -0.01}, {"swing_height_m": 0.21},
+           {"duty_factor": 0.19}, {"duty_factor": 0.81}, {"stance_height_m": 0.29}, {"stance_height_m": reach},
+           {"foot_x_offset_m": 0.21}, {"frequency_hz": float("nan")}]
+    for kwargs in bad:
+        (name, value), = kwargs.items()
+        with pytest.raises(ValueError, match=rf"^TrotConfig\.{name}={value!r} is out of range$"):
+            TrotConfig(**kwargs)
+
+
+def test_foot_path_in_swing_and_the_fore_aft_offset():
+    config = TrotConfig(foot_x_offset_m=0.05)
+    x, z = foot_offset(0.6, 0.2, config)  # 20 % into the swing (duty 0.5)
+    s = 0.2
+    assert x == pytest.approx(-0.1 + 0.2 * (0.5 - 0.5 * np.cos(np.pi * s)) + 0.05, abs=1e-12)
+    assert z == pytest.approx(config.swing_height_m * np.sin(np.pi * s) - config.stance_height_m, abs=1e-12)
+    x, z = foot_offset(0.25, 0.2, config)  # half-way through stance: under the hip, plus the offset
+    assert x == pytest.approx(0.05, abs=1e-12) and z == pytest.approx(-config.stance_height_m)

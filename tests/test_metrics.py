@@ -85,3 +85,108 @@ def test_attitude_statistics_and_fall():
     assert m.roll_max_rad == pytest.approx(0.1)
     assert 0.08 < m.roll_p95_rad < 0.1
     assert m.fell and m.fall_time_s == pytest.approx(m.duration_s)
+
+
+def _hand_made_trace():
+    """400 samples from t = 1 s; four legs with known lift-offs, touchdowns, a debounced blip and a sliding foot."""
+    n = 400
+    t = 1.0 + np.arange(n) * DT
+    torso = np.stack([2.0 + 0.5 * (t - 1.0), 0.3 - 0.1 * (t - 1.0), 0.7 + 0.01 * np.sin(7.0 * t)], axis=1)
+    rpy = np.stack([0.03 * np.sin(5.0 * t) + 0.01, -0.02 * np.cos(3.0 * t), np.full(n, 0.3)], axis=1)
+    hips = torso[:, None, :] + HIPS[None, :, :]
+    feet = np.zeros((n, 4, 3))
+    feet[:, :, 1] = hips[:, :, 1] + 0.02
+    feet[:, :, 2] = robot.TOE_RADIUS_M
+    contact = np.ones((n, 4), dtype=bool)
+    i = np.arange(n)
+    # leg 0: swing 100..199 (0.2 m forward, 0.06 m lift), stance after with a 3-sample blip at 250 (debounced away)
+    contact[100:200, 0] = False
+    contact[250:253, 0] = False
+    feet[:, 0, 0] = np.where(i < 100, 2.4, np.where(i < 200, 2.4 + 0.2 * (i - 100) / 100, 2.6))
+    feet[100:200, 0, 2] += 0.06 * np.sin(np.pi * (i[100:200] - 100) / 100)
+    # leg 1: on for the first 3 samples only (kept: a first run is never debounced), swing 3..149 (0.3 m, 0.04 m)
+    contact[3:150, 1] = False
+    feet[:, 1, 0] = np.where(i < 3, 2.3, np.where(i < 150, 2.3 + 0.3 * (i - 3) / 147, 2.6))
+    feet[3:150, 1, 2] += 0.04 * np.sin(np.pi * (i[3:150] - 3) / 147)
+    # leg 2: always on the ground, sliding forward at 0.1 m/s
+    feet[:, 2, 0] = 1.5 + 0.1 * (t - 1.0)
+    # leg 3: in the air until sample 50, then down: one touchdown, no stride
+    contact[:50, 3] = False
+    feet[:, 3, 0] = 1.2
+    feet[:50, 3, 2] += 0.03
+    return {"time_s": t, "torso_m": torso, "rpy_rad": rpy, "feet_m": feet, "hips_m": hips, "contacts": contact}
+
+
+def _stance_speed(rec):
+    """Mean horizontal toe speed over every pair of samples with the toe down at both."""
+    speeds = []
+    for leg in range(4):
+        for k in range(len(rec["time_s"]) - 1):
+            if rec["contacts"][k, leg] and rec["contacts"][k + 1, leg]:
+                speeds.append(np.hypot(*(rec["feet_m"][k + 1, leg, :2] - rec["feet_m"][k, leg, :2])) / DT)
+    return float(np.mean(speeds))
+
+
+def test_every_metric_of_a_hand_made_trace():
+    rec = _hand_made_trace()
+    m = gait_metrics(rec, fell=True)
+    duration = 399 * DT
+    assert m.duration_s == pytest.approx(duration, abs=1e-12)
+    assert m.distance_m == pytest.approx(0.5 * duration, abs=1e-12)
+    assert m.forward_speed_mps == pytest.approx(0.5, abs=1e-9)
+    assert m.lateral_drift_m == pytest.approx(-0.1 * duration, abs=1e-12)
+    assert m.fell and m.fall_time_s == m.duration_s
+    for name, column in (("roll", 0), ("pitch", 1)):
+        a = np.abs(rec["rpy_rad"][:, column])
+        assert getattr(m, f"{name}_mean_rad") == pytest.approx(a.mean(), abs=1e-15)
+        assert getattr(m, f"{name}_max_rad") == pytest.approx(a.max(), abs=1e-15)
+        assert getattr(m, f"{name}_p95_rad") == pytest.approx(np.percentile(a, 95), abs=1e-15)
+    assert m.height_mean_m == pytest.approx(rec["torso_m"][:, 2].mean(), abs=1e-15)
+    assert m.height_std_m == pytest.approx(rec["torso_m"][:, 2].std(), abs=1e-15)
+    assert m.stride_length_m == pytest.approx((0.2 + 0.3) / 2, abs=1e-12)
+    assert m.foot_clearance_m == pytest.approx((0.06 + 0.04) / 2, abs=1e-4)
+    assert m.touchdown_rate_hz == pytest.approx(3 / (4 * duration), abs=1e-12)  # legs 0, 1 and 3 land once each
+    rel = rec["feet_m"] - rec["hips_m"]
+    rel_x = rel[:, :, 0] * np.cos(0.3) + rel[:, :, 1] * np.sin(0.3)
+    assert m.foot_x_min_m == pytest.approx(np.mean([np.percentile(rel_x[:, leg], 5) for leg in range(4)]), abs=1e-12)
+    assert m.foot_x_max_m == pytest.approx(np.mean([np.percentile(rel_x[:, leg], 95) for leg in range(4)]), abs=1e-12)
+    slip = _stance_speed(rec)
+    assert m.stance_slip_mps == pytest.approx(slip, abs=1e-9)
+    assert m.slip_ratio == pytest.approx(slip / 0.5, abs=1e-9)
+    assert np.isnan(gait_metrics(rec, fell=False).fall_time_s)
+
+
+def test_metrics_of_one_and_two_samples_and_of_standing_still():
+    rec = _hand_made_trace()
+    one = gait_metrics({k: v[:1] for k, v in rec.items()}, fell=False)
+    assert (one.duration_s, one.forward_speed_mps, one.touchdown_rate_hz, one.stance_slip_mps, one.slip_ratio) == (0, 0, 0, 0, 0)
+    two = gait_metrics({k: v[:2] for k, v in rec.items()}, fell=False)
+    assert two.duration_s == pytest.approx(DT) and two.forward_speed_mps == pytest.approx(0.5)
+    assert two.stance_slip_mps > 0
+    assert two.stance_slip_mps == pytest.approx(_stance_speed({k: v[:2] for k, v in rec.items()}), abs=1e-9)
+    still = {k: v.copy() for k, v in rec.items()}
+    still["torso_m"][:, 0] = 2.0
+    assert gait_metrics(still, fell=False).slip_ratio == float("inf"), "sliding feet under a torso that does not move"
+    still["feet_m"][:, :, 0] = 1.0
+    still["feet_m"][:, :, 1] = 0.0
+    standing = gait_metrics(still, fell=False)
+    assert standing.stance_slip_mps == 0.0 and standing.slip_ratio == 0.0
+
+
+def test_recorder_arrays_have_one_row_per_step():
+    from dqn_decision.metrics import GaitRecorder
+    from sim_bridge.physics import DogPhysics
+
+    physics, recorder = DogPhysics(), GaitRecorder()
+    for _ in range(3):
+        recorder.record(physics)
+        physics.step(np.zeros(12))
+    a = recorder.arrays()
+    assert a["time_s"].shape == (3,) and a["torso_m"].shape == (3, 3) and a["rpy_rad"].shape == (3, 3)
+    assert a["feet_m"].shape == a["hips_m"].shape == (3, 4, 3) and a["contacts"].shape == (3, 4)
+    assert a["contacts"].dtype == bool and np.array_equal(a["time_s"], [0.0, 0.002, 0.004])
+    assert np.array_equal(a["torso_m"][0], [0.0, 0.0, 0.70])
+    recorder.clear()
+    assert recorder.arrays()["torso_m"].shape == (0, 3)
+    m = gait_metrics(a, fell=False)
+    assert m.as_dict()["duration_s"] == m.duration_s and set(m.as_dict()) >= {"slip_ratio", "stride_length_m"}

@@ -116,3 +116,90 @@ def test_bad_config_rejected():
         PhysicsConfig(reset_joint_noise_rad=-1.0)
     with pytest.raises(ValueError):
         PhysicsConfig(reset_height_noise_m=float("nan"))
+
+
+def _quat(roll, pitch, yaw):
+    cr, sr, cp, sp, cy, sy = (f(a / 2) for a in (roll, pitch, yaw) for f in (np.cos, np.sin))
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+@pytest.mark.parametrize("rpy", [(0.3, -0.2, 1.1), (-0.5, 0.4, -2.0), (1.2, 0.7, 2.9), (0.0, 0.0, 0.0)])
+def test_quat_to_rpy_recovers_every_angle(rpy):
+    assert quat_to_rpy(*_quat(*rpy)) == pytest.approx(rpy, abs=1e-12)
+    # The same rotation as MuJoCo composes it: world → torso, yaw then pitch then roll about the body axes.
+    q = np.zeros(4)
+    mujoco.mju_euler2Quat(q, np.array(rpy[::-1]), "zyx")  # lower case: intrinsic (moving) axes
+    assert quat_to_rpy(*q) == pytest.approx(rpy, abs=1e-12)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_quat_to_rpy_at_pitch_ninety_degrees(sign):
+    half = np.sqrt(0.5)
+    assert 2.0 * half * half > 1.0  # 2(wy − zx) rounds to just above 1: asin must get it clamped
+    _, pitch, _ = quat_to_rpy(half, 0.0, sign * half, 0.0)
+    assert pitch == sign * np.pi / 2
+
+
+def test_reset_noise_is_the_seeded_draw_within_the_joint_ranges():
+    physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=0.05, reset_height_noise_m=0.01))
+    physics.set_efforts(np.full(12, 3.0))
+    physics.reset(7)
+    rng = np.random.default_rng(7)
+    joints = np.clip(physics.home_joint_positions_rad + rng.uniform(-1.0, 1.0, 12) * 0.05,
+                     physics.joint_lower_rad, physics.joint_upper_rad)
+    height = 0.70 + rng.uniform(-1.0, 1.0) * 0.01
+    assert np.array_equal(physics.joint_positions_rad, joints)
+    assert physics.torso_height_m == height
+    assert np.array_equal(physics.torso_position_m[:2], [0.0, 0.0]) and np.array_equal(physics.torso_quat_wxyz, [1, 0, 0, 0])
+    assert np.array_equal(physics.applied_efforts_nm, np.zeros(12)), "reset applies no effort"
+    # Height noise alone draws only the height.
+    only_height = DogPhysics(PhysicsConfig(reset_height_noise_m=0.01))
+    only_height.reset(7)
+    assert only_height.torso_height_m == 0.70 + np.random.default_rng(7).uniform(-1.0, 1.0) * 0.01
+    assert np.array_equal(only_height.joint_positions_rad, only_height.home_joint_positions_rad)
+    # Noise larger than the ranges is clamped at both ends.
+    wild = DogPhysics(PhysicsConfig(reset_joint_noise_rad=5.0))
+    wild.reset(1)
+    q = wild.joint_positions_rad
+    assert np.any(q == wild.joint_lower_rad) and np.any(q == wild.joint_upper_rad)
+    assert np.all(q >= wild.joint_lower_rad) and np.all(q <= wild.joint_upper_rad)
+
+
+def test_effort_errors_name_the_joints_and_the_shape():
+    with pytest.raises(InvalidEfforts, match=r"^expected 12 efforts, got shape \(11,\)$"):
+        DogPhysics.validate_efforts(np.zeros(11))
+    efforts = np.zeros(12)
+    efforts[[0, 11]] = [np.nan, -np.inf]
+    with pytest.raises(InvalidEfforts, match=r"^non-finite efforts for fl_hip, hr_ankle$"):
+        DogPhysics.validate_efforts(efforts)
+    checked = DogPhysics.validate_efforts(list(range(12)))
+    assert checked.dtype == np.float64 and np.array_equal(checked, np.arange(12.0))
+    with pytest.raises(ValueError, match=r"^reset_joint_noise_rad must be a finite number >= 0, got -1.0$"):
+        PhysicsConfig(reset_joint_noise_rad=-1.0)
+
+
+@pytest.mark.parametrize("warnings", [("BADQPOS",), ("BADQVEL",), ("BADQACC",), ("BADQPOS", "BADQVEL"),
+                                      ("BADQVEL", "BADQACC"), ("BADQPOS", "BADQACC")])
+def test_any_bad_state_warning_in_a_step_is_a_divergence(warnings):
+    physics = DogPhysics()
+    physics.step()
+    for name in warnings:  # as if MuJoCo had counted these warnings (and reset its state) during the step
+        physics.data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_{name}"))].number += 1
+    with pytest.raises(SimulationDiverged, match=r"\(bad qpos: \d+, bad qvel: \d+, bad qacc: \d+\); MuJoCo reset its state$"):
+        physics.step()
+    with pytest.raises(SimulationDiverged, match=r"^the simulation diverged earlier; call reset\(\) first$"):
+        physics.step(np.zeros(12))
+    physics.reset()
+    physics.step()
+    assert not physics.diverged
+
+
+def test_a_model_whose_actuators_are_out_of_order_is_refused(tmp_path):
+    text = robot.model_path().read_text()
+    swapped = text.replace('<motor name="fl_hip" joint="fl_hip"/>\n    <motor name="fl_knee" joint="fl_knee"/>',
+                           '<motor name="fl_knee" joint="fl_knee"/>\n    <motor name="fl_hip" joint="fl_hip"/>')
+    assert swapped != text
+    path = tmp_path / "swapped.xml"
+    path.write_text(swapped)
+    with pytest.raises(ValueError, match=r"^model actuators \('fl_knee', 'fl_hip', .*\) do not follow robot\.JOINT_NAMES$"):
+        DogPhysics(model_file=str(path))

@@ -73,3 +73,43 @@ def test_weights_are_configuration():
 def test_bad_reward_config(kwargs):
     with pytest.raises(ValueError):
         RewardConfig(**kwargs)
+
+
+def test_config_errors_name_the_problem():
+    with pytest.raises(ValueError, match=r"^RewardConfig\.k_forward must be finite, got nan$"):
+        RewardConfig(k_forward=float("nan"))
+    with pytest.raises(ValueError, match=r"^angle_threshold_rad must be > 0$"):
+        RewardConfig(angle_threshold_rad=0.0)
+    with pytest.raises(ValueError, match=r"^need 0 <= stride_min_m <= stride_max_m$"):
+        RewardConfig(stride_min_m=0.2)
+    with pytest.raises(ValueError, match=r"^need 0 <= stride_min_m <= stride_max_m$"):
+        RewardConfig(stride_min_m=-0.01)
+    # The band's ends may meet, and may start at 0.
+    assert RewardConfig(stride_min_m=0.0).stride_min_m == 0.0
+    assert RewardConfig(stride_min_m=0.1, stride_max_m=0.1).stride_max_m == 0.1
+
+
+def test_terms_carry_the_quantities_behind_them():
+    terms = compute_reward(sample(x=0.5, roll=0.01, pitch=-0.02), sample(x=0.53, roll=0.03, pitch=0.05,
+                                                                          feet=(0.0, 0.12, 0.0, 0.0)))
+    assert terms.dx_m == pytest.approx(0.03)
+    assert terms.droll_rad == pytest.approx(0.02)
+    assert terms.dpitch_rad == pytest.approx(0.07)
+    assert terms.stride_m == pytest.approx(0.12)
+
+
+def test_sample_physics_reads_torso_x_roll_pitch_and_toe_x():
+    import mujoco
+
+    from sim_bridge.physics import DogPhysics
+    from sim_bridge.reward import sample_physics
+
+    physics = DogPhysics()
+    physics.data.qpos[0:3] = [0.4, -0.3, 0.7]  # x and y differ, so a y read as x shows
+    physics.data.qpos[3:7] = [np.cos(0.05), np.sin(0.05), 0.0, 0.0]  # 0.1 rad roll
+    mujoco.mj_forward(physics.model, physics.data)
+    s = sample_physics(physics)
+    assert s.torso_x_m == 0.4
+    assert s.roll_rad == pytest.approx(0.1) and s.pitch_rad == pytest.approx(0.0, abs=1e-12)
+    feet = physics.foot_positions_world_m
+    assert np.array_equal(s.foot_x_m, feet[:, 0]) and not np.allclose(feet[:, 0], feet[:, 1])
