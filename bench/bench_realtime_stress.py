@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from stack_harness import Watcher, child_pid, cpu_hogs, kill_all, ros2, run_dog, stack_env, unique_namespace  # noqa: E402
+from stack_harness import Watcher, child_pid, cpu_hogs, kill_all, run_dog, stack_env, unique_namespace  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 CONDITIONS = {"a": "nothing", "b": "CPU hog per core", "c": "DDS newcomer every 2 s", "d": "b + c",

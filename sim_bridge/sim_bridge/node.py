@@ -71,7 +71,7 @@ class SimBridgeNode(Node):
                                    cfg.effort_timeout_s)
         self._efforts = np.zeros(robot.NUM_JOINTS)
         """realtime: the newest valid efforts (applied in the next step when fresh enough)."""
-        self._late_since = None
+        self._late = False
         self._drives_damped = False
         self._next_diagnostics_wall = 0.0
         self.damping_falls = 0
@@ -193,7 +193,7 @@ class SimBridgeNode(Node):
         self.pacer.new_episode()
         self.pacer.damping = False
         self._drives_damped = False
-        self._late_since = None
+        self._late = False
         self.efforts_seen = not self.config.wait_for_efforts
         if not self.lockstep and self.efforts_seen:
             self.pacer.start(now)
@@ -335,15 +335,15 @@ class SimBridgeNode(Node):
             if action == WAIT:
                 return value
             if action == LATE:
-                if self._late_since is None:
-                    self._late_since = now
+                if not self._late:
+                    self._late = True
                     pacer.late()
                 resend = self._last_publish_wall + self.config.lockstep_resend_s - now
                 if resend <= 0.0:
                     self.publish_state()
                     resend = self.config.lockstep_resend_s
                 return min(value, resend)
-            self._late_since = None
+            self._late = False
             self.lateness.add(now - pacer.next_tick_wall)
             if action == DAMPED:
                 if not was_damping:
