@@ -84,6 +84,11 @@ COMMANDS: dict[str, Run | Skip] = {
     "ros_ws/run_dog.sh --lockstep": Skip(COVERED_BY_MULTIPROCESS),
     "ros_ws/run_dog.sh --policy PATH": Skip(COVERED_BY_MULTIPROCESS),
     "ros_ws/run_dog.sh --namespace dog2": Skip(COVERED_BY_MULTIPROCESS),
+    "ros_ws/run_dog.sh --respawn-delay 0.5 --max-restarts 20": Skip(
+        "runs until Ctrl-C; respawn after SIGKILLs is driven by tests/test_realtime_stack.py"),
+    "export ROS_DOMAIN_ID=7": Skip("settings for two computers; tests/test_netns.py runs them across network namespaces"),
+    "export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST": Skip("as above: tests/test_netns.py"),
+    "export ROS_STATIC_PEERS=192.168.1.20": Skip("as above: tests/test_netns.py, with the namespaces' own addresses"),
     "cd ros_ws && colcon build --symlink-install": Skip("tests/test_colcon_build.py runs it into a temporary folder"),
     "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
     "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
