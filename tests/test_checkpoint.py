@@ -280,3 +280,221 @@ def test_greedy_policy_computes_the_known_q_values(tmp_path, dueling):
 
 def policy_observation(path):
     return json.loads(ckpt.sidecar_path(path).read_text())["contract"]["observation"]
+
+
+# --------------------------------------------------------------------- training state, sidecar contents, refusals
+def _trained_agent(seed=3):
+    """A small agent part-way through training: replay filled, Adam stepped, counters and RNGs moved on."""
+    import dataclasses
+
+    cfg = dataclasses.replace(PRESETS["tuned"], hidden_sizes=(16,), learning_starts=5, batch_size=4, buffer_size=64,
+                              n_step=3, episodes=10)
+    agent = DQNAgent(56, 12, cfg, seed=seed)
+    rng = np.random.default_rng(seed)
+    for episode in range(2):
+        for step in range(8):
+            obs, nxt = rng.normal(size=56), rng.normal(size=56)
+            agent.remember(obs, agent.act(obs), float(rng.normal()), nxt, False, step == 7)
+            agent.update()
+        agent.end_episode()
+    return agent
+
+
+def _continue(agent, seed=11, steps=6):
+    rng = np.random.default_rng(seed)
+    out = []
+    for step in range(steps):
+        obs, nxt = rng.normal(size=56), rng.normal(size=56)
+        action = agent.act(obs)
+        agent.remember(obs, action, float(rng.normal()), nxt, False, False)
+        out.append((action, agent.update()))
+    return out
+
+
+def test_training_checkpoint_restores_the_whole_state(tmp_path):
+    agent = _trained_agent()
+    contract = ckpt.policy_contract(EnvConfig(observation="extended"), "tuned")
+    path = tmp_path / ckpt.checkpoint_name(2)
+    agent.save(path, contract, {"episodes": 2, "note": np.float32(1.5)})
+    side = json.loads(ckpt.sidecar_path(path).read_text())
+    assert side["kind"] == "training" and side["seed"] == 3 and side["tensors_file"] == path.name
+    assert side["counters"] == {"steps": agent.steps, "updates": agent.updates, "episodes": 2}
+    assert side["replay"] == {"pos": agent.replay.pos, "size": agent.replay.size, "capacity": 64}
+    assert side["network"] == {"obs_size": 56, "n_actions": 12, "hidden_sizes": [16], "dueling": False}
+    assert side["dqn"]["n_step"] == 3 and side["extra"] == {"episodes": 2, "note": 1.5}
+    assert side["contract"]["observation"] == "extended"
+    expected = _continue(agent)  # what the saved agent does next
+
+    fresh = DQNAgent(56, 12, agent.config, seed=99)
+    assert fresh.load(path, contract) == {"episodes": 2, "note": 1.5}
+    saved = DQNAgent(56, 12, agent.config, seed=99)
+    saved.load(path, contract)
+    assert (saved.steps, saved.updates, saved.episodes) == (side["counters"]["steps"], side["counters"]["updates"], 2)
+    assert saved.replay.pos == side["replay"]["pos"] and len(saved.replay) == side["replay"]["size"]
+    state = saved.optimizer.state_dict()["state"][0]
+    assert int(state["step"]) == side["counters"]["updates"] and state["exp_avg"].abs().sum() > 0
+    assert _continue(saved) == expected, "a restored agent continues exactly like the one that was saved"
+
+
+def test_training_checkpoint_refusals(tmp_path):
+    import dataclasses
+    import hashlib
+
+    from safetensors.numpy import load_file, save_file
+
+    agent = _trained_agent()
+    path = tmp_path / ckpt.checkpoint_name(2)
+    agent.save(path)
+    other = DQNAgent(56, 12, dataclasses.replace(agent.config, gamma=0.5), seed=0)
+    with pytest.raises(ckpt.PolicyContractError, match="trained with other hyperparameters than this run's$"):
+        other.load(path)
+    smaller = DQNAgent(24, 12, agent.config, seed=0)
+    with pytest.raises(ckpt.PolicyContractError, match=r"network 56→12, agent 24→12$"):
+        smaller.load(path)
+    with pytest.raises(ckpt.CheckpointError, match=r"holds a 'policy' checkpoint, a 'training' one is needed$"):
+        agent.load(ckpt.save_policy(agent, tmp_path / "p.safetensors", ckpt.policy_contract(EnvConfig())))
+    tensors = load_file(str(path))
+    del tensors["rng.torch"]
+    save_file(tensors, str(path))
+    meta = json.loads(ckpt.sidecar_path(path).read_text())
+    meta["tensors_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    ckpt.sidecar_path(path).write_text(json.dumps(meta))
+    with pytest.raises(ckpt.CheckpointError, match=r"incomplete training checkpoint \('rng.torch'\)$"):
+        DQNAgent(56, 12, agent.config, seed=0).load(path)
+    agent.remember(np.zeros(56), 0, 1.0, np.zeros(56), False, False)
+    with pytest.raises(RuntimeError, match=r"^training checkpoints are taken between episodes \(n-step buffer not empty\)$"):
+        agent.save(tmp_path / "mid.safetensors")
+
+
+def test_checkpoints_are_listed_newest_first_and_policies_are_not_training_states(tmp_path):
+    agent, contract = _agent()
+    for episode in (5, 15, 10):
+        agent.save(tmp_path / ckpt.checkpoint_name(episode), contract)
+    assert [p.name for p in ckpt.list_checkpoints(tmp_path)] == [ckpt.checkpoint_name(e) for e in (15, 10, 5)]
+    assert ckpt.latest_valid_checkpoint(tmp_path) == tmp_path / ckpt.checkpoint_name(15)
+    ckpt.save_policy(agent, tmp_path / ckpt.checkpoint_name(20), contract)  # a policy file under a checkpoint's name
+    assert ckpt.latest_valid_checkpoint(tmp_path) == tmp_path / ckpt.checkpoint_name(15)
+    assert ckpt.list_checkpoints(tmp_path / "nowhere") == [] and ckpt.latest_valid_checkpoint(tmp_path / "nowhere") is None
+
+
+def test_policy_sidecar_contents_and_format(tmp_path):
+    agent, contract = _agent()
+    path = ckpt.save_policy(agent, tmp_path / "a" / "b" / "p.safetensors", contract, {"episodes": np.int64(7)})
+    text = ckpt.sidecar_path(path).read_text()
+    assert text.startswith('{\n "format": "bionic-dog-dqn",\n "version": 1,\n "tensors_file": "p.safetensors",\n')
+    assert text.endswith("}\n")
+    side = json.loads(text)
+    assert side["kind"] == "policy" and side["extra"] == {"episodes": 7}
+    assert side["dqn"] == json.loads(json.dumps(__import__("dataclasses").asdict(agent.config)))
+    assert side["network"] == {"obs_size": 56, "n_actions": 12, "hidden_sizes": [128, 128], "dueling": False}
+    assert ckpt.load_policy(path).meta["extra"] == {"episodes": 7}
+    assert ckpt.save_policy(agent, tmp_path / "q.safetensors", contract) and \
+        json.loads((tmp_path / "q.json").read_text())["extra"] == {}
+    with pytest.raises(TypeError, match=r"^object is not JSON serializable$"):
+        ckpt.save_policy(agent, tmp_path / "r.safetensors", contract, {"bad": object()})
+
+
+@pytest.mark.parametrize("change,message", [
+    ({"format": "other"}, r"not a bionic-dog-dqn v1 sidecar$"),
+    ({"version": 2}, r"not a bionic-dog-dqn v1 sidecar$"),
+    ({"kind": "weights"}, r"holds a 'weights' checkpoint, a 'policy' one is needed$"),
+])
+def test_sidecars_of_another_format_version_or_kind_are_refused(tmp_path, change, message):
+    agent, contract = _agent()
+    path = ckpt.save_policy(agent, tmp_path / "p.safetensors", contract)
+    meta = json.loads(ckpt.sidecar_path(path).read_text())
+    meta.update(change)
+    ckpt.sidecar_path(path).write_text(json.dumps(meta))
+    with pytest.raises(ckpt.CheckpointError, match=message):
+        ckpt.load_policy(path)
+
+
+def test_unreadable_or_non_object_sidecars_are_refused(tmp_path):
+    agent, contract = _agent()
+    path = ckpt.save_policy(agent, tmp_path / "p.safetensors", contract)
+    ckpt.sidecar_path(path).write_text("[1, 2]")
+    with pytest.raises(ckpt.CheckpointError, match=r"not a bionic-dog-dqn v1 sidecar$"):
+        ckpt.load_policy(path)
+    ckpt.sidecar_path(path).write_text("{not json")
+    with pytest.raises(ckpt.CheckpointError, match=r"unreadable sidecar \("):
+        ckpt.load_policy(path)
+
+
+def test_contract_comparison(tmp_path):
+    import dataclasses
+
+    base = ckpt.policy_contract(EnvConfig(observation="paper"))
+    trot = dict(base.trot)
+    near = dataclasses.replace(base, pd_kp_nm_per_rad=tuple(v * (1 + 1e-10) for v in base.pd_kp_nm_per_rad),
+                               trot={**trot, "foot_x_offset_m": 1e-13})
+    assert near.mismatches(base) == [], "float fields compare within 1e-9 (relative) or 1e-12 (absolute)"
+    assert dataclasses.replace(base, trot={**trot, "foot_x_offset_m": 0}).mismatches(
+        dataclasses.replace(base, trot={**trot, "foot_x_offset_m": 1e-13})) == []
+    far = dataclasses.replace(base, pd_kp_nm_per_rad=tuple(v + 1e-3 for v in base.pd_kp_nm_per_rad))
+    assert [m.split(":")[0] for m in far.mismatches(base)] == ["pd_kp_nm_per_rad"]
+    swapped = dataclasses.replace(base, joint_names=base.joint_names[::-1])
+    assert [m.split(":")[0] for m in swapped.mismatches(base)] == ["joint_names"]
+    other_level = dataclasses.replace(base, actions={**base.actions, "stride_levels_m": [0.0, 0.1, 0.2, 0.25]})
+    assert [m.split(":")[0] for m in other_level.mismatches(base)] == ["actions"]
+    problems = ckpt.policy_contract(EnvConfig(observation="paper")).mismatches(ckpt.policy_contract(EnvConfig(observation="extended")))
+    assert problems == ["observation: checkpoint has 'paper', expected 'extended'",
+                        "observation_size: checkpoint has 24, expected 56"]
+    # A contract without a preset (older files) is read with preset None; one without other fields is refused.
+    data = base.to_json()
+    del data["preset"]
+    assert ckpt.PolicyContract.from_json(data).preset is None
+    del data["n_actions"], data["trot"]
+    with pytest.raises(ckpt.CheckpointError, match=r"^contract lacks \['n_actions', 'trot'\]$"):
+        ckpt.PolicyContract.from_json(data)
+    # Through a file: every difference is listed, joined by '; ', after the file's name; a null field is a mismatch.
+    agent = DQNAgent(24, 12, DQNConfig(observation="paper", hidden_sizes=(4,)), seed=0)
+    path = ckpt.save_policy(agent, tmp_path / "p.safetensors", base)
+    with pytest.raises(ckpt.PolicyContractError, match=r"p\.safetensors: policy contract mismatch: observation: .*; "
+                                                       r"observation_size: checkpoint has 24, expected 56$"):
+        ckpt.load_policy(path, expected=ckpt.policy_contract(EnvConfig(observation="extended")))
+    meta = json.loads(ckpt.sidecar_path(path).read_text())
+    meta["contract"]["joint_names"] = None
+    meta["contract"]["actions"] = None
+    ckpt.sidecar_path(path).write_text(json.dumps(meta))
+    with pytest.raises(ckpt.PolicyContractError, match=r"joint_names: checkpoint has None, .*; actions: checkpoint has None"):
+        ckpt.load_policy(path, expected=base)
+
+
+def test_env_config_for_a_contract_round_trips():
+    import dataclasses
+
+    from dqn_decision.actions import ActionSetConfig
+    from dqn_decision.gait import TrotConfig
+    from joint_executor.pd import PDGains
+
+    config = EnvConfig(observation="extended", action_set="paper", decision_period_s=0.04,
+                       pd=PDGains(tuple(float(250 + i) for i in range(12)), 6.0, 70.0),
+                       actions=ActionSetConfig(stride_levels_m=(0.0, 0.1, 0.15, 0.3), paper_stride_m=0.25),
+                       trot=TrotConfig(frequency_hz=1.5, stride_m=0.15, duty_factor=0.6))
+    contract = ckpt.policy_contract(config, "paper")
+    rebuilt = ckpt.env_config_for(contract, episode_s=3.0)
+    assert rebuilt.episode_s == 3.0
+    assert ckpt.policy_contract(rebuilt, "paper") == contract
+    for name in ("observation", "action_set", "decision_period_s", "actions", "trot"):
+        assert getattr(rebuilt, name) == getattr(config, name), name
+    for gain in ("kp_nm_per_rad", "kd_nms_per_rad", "torque_limit_nm"):
+        assert np.array_equal(rebuilt.pd.vector(gain), config.pd.vector(gain)), gain
+    assert isinstance(rebuilt.actions.stride_levels_m, tuple)
+    assert dataclasses.replace(rebuilt, episode_s=config.episode_s).observation == "extended"
+
+
+def test_greedy_policy_details(tmp_path):
+    policy = _hand_made_policy(tmp_path, dueling=False)
+    assert policy.name == "DQN"
+    obs = np.zeros(24)
+    obs[0] = 2.0
+    assert policy.q_values(obs).dtype == np.float32, "the numpy forward pass is float32, like the torch network"
+    # A network without hidden layers reads its input size from the head.
+    contract = ckpt.policy_contract(EnvConfig(observation="paper"))
+    w = np.arange(12 * 24, dtype=np.float32).reshape(12, 24) / 100.0
+    linear = ckpt.GreedyPolicy([], (w, np.zeros(12, dtype=np.float32)), None, contract)
+    assert linear(np.eye(24)[3]) == 11 and linear.meta == {}
+    with pytest.raises(ckpt.CheckpointError, match=r"^network 24→11 does not fit the contract 24→12$"):
+        ckpt.GreedyPolicy([], (w[:11], np.zeros(11, dtype=np.float32)), None, contract)
+    with pytest.raises(ckpt.CheckpointError, match=r"^network 23→12 does not fit the contract 24→12$"):
+        ckpt.GreedyPolicy([], (w[:, :23], np.zeros(12, dtype=np.float32)), None, contract)
