@@ -10,11 +10,12 @@ import itertools
 import os
 import random
 import signal
+import sys
 import time
 
 import pytest
 
-from stack_harness import (SOAK, Watcher, child_pid, cpu_hogs, kill_all, node, ros2, run_dog, soak, stack_env,
+from stack_harness import (SOAK, Watcher, child_pid, cpu_hogs, kill_all, node, ros2, run_dog, soak, stack_env, start,
                            traceback_lines, unique_namespace)
 
 WALK_AGAIN_S = 5.0
@@ -210,3 +211,29 @@ def test_run_dog_sh_stops_cleanly_every_time(tmp_path, how):
             assert "restarting" not in text, "a stop is not a death to respawn"
         finally:
             kill_all([dog])
+
+
+def test_twelve_gains_from_a_parameter_file_and_ros2_param_set(tmp_path):
+    env, ns = stack_env(udp_only=False), unique_namespace()
+    params = tmp_path / "gains.yaml"
+    kp = [300.0] * 11 + [320.0]
+    params.write_text("/**/joint_executor:\n  ros__parameters:\n"
+                      f"    kp_nm_per_rad: {kp}\n    kd_nms_per_rad: 9\n")
+    log = tmp_path / "executor.log"
+    proc = start([sys.executable, "-m", "joint_executor.node", "--ros-args", "--params-file", str(params),
+                  "-r", f"__ns:=/{ns}"], env, log)
+    try:
+        res = ros2(env, "param", "get", f"/{ns}/joint_executor", "kp_nm_per_rad")
+        assert res.stdout.strip() == f"Double values are: array('d', {kp})", (res.stdout, res.stderr, log.read_text())
+        res = ros2(env, "param", "get", f"/{ns}/joint_executor", "kd_nms_per_rad")
+        assert res.stdout.strip() == "Integer value is: 9", "an integer in the file is taken as the number it is"
+        res = ros2(env, "param", "set", f"/{ns}/joint_executor", "kp_nm_per_rad", str([250.0] * 12))
+        assert res.returncode == 0 and res.stdout.strip() == "Set parameter successful", res
+        res = ros2(env, "param", "set", f"/{ns}/joint_executor", "kp_nm_per_rad", "0.0")
+        assert res.returncode == 1
+        assert res.stderr.strip() == ("Setting parameter failed: parameter kp_nm_per_rad: every value must lie in "
+                                      "[200, 600], got 0.0")
+        res = ros2(env, "param", "get", f"/{ns}/joint_executor", "kp_nm_per_rad")
+        assert res.stdout.strip() == f"Double values are: array('d', {[250.0] * 12})", "the refused value left no trace"
+    finally:
+        kill_all([proc])
