@@ -191,3 +191,12 @@ def test_foot_path_in_swing_and_the_fore_aft_offset():
     assert z == pytest.approx(config.swing_height_m * np.sin(np.pi * s) - config.stance_height_m, abs=1e-12)
     x, z = foot_offset(0.25, 0.2, config)  # half-way through stance: under the hip, plus the offset
     assert x == pytest.approx(0.05, abs=1e-12) and z == pytest.approx(-config.stance_height_m)
+
+
+def test_swing_path_with_another_duty_factor():
+    config = TrotConfig(duty_factor=0.6)
+    x, z = foot_offset(0.7, 0.2, config)  # a quarter into the swing (0.6 .. 1.0)
+    assert x == pytest.approx(-0.1 + 0.2 * (0.5 - 0.5 * np.cos(np.pi * 0.25)), abs=1e-12)
+    assert z == pytest.approx(config.swing_height_m * np.sin(np.pi * 0.25) - config.stance_height_m, abs=1e-12)
+    x, _ = foot_offset(0.3, 0.2, config)  # half-way through the stance
+    assert x == pytest.approx(0.0, abs=1e-12)

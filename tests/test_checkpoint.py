@@ -498,3 +498,47 @@ def test_greedy_policy_details(tmp_path):
         ckpt.GreedyPolicy([], (w[:11], np.zeros(11, dtype=np.float32)), None, contract)
     with pytest.raises(ckpt.CheckpointError, match=r"^network 23→12 does not fit the contract 24→12$"):
         ckpt.GreedyPolicy([], (w[:, :23], np.zeros(12, dtype=np.float32)), None, contract)
+
+
+def test_more_refusals_and_defaults(tmp_path):
+    import hashlib
+
+    from safetensors.numpy import load_file, save_file
+
+    dueling = _hand_made_policy(tmp_path, dueling=True)
+    assert dueling.q_values(np.ones(24)).dtype == np.float32
+    # A file that lacks one of the network's tensors.
+    agent, contract = _agent()
+    path = ckpt.save_policy(agent, tmp_path / "p.safetensors", contract)
+    tensors = load_file(str(path))
+    del tensors["head.bias"]
+    save_file(tensors, str(path))
+    meta = json.loads(ckpt.sidecar_path(path).read_text())
+    meta["tensors_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    ckpt.sidecar_path(path).write_text(json.dumps(meta))
+    with pytest.raises(ckpt.CheckpointError, match=r"^checkpoint lacks network entry 'head.bias'$"):
+        ckpt.load_policy(path)
+    # A training checkpoint is checked against the run's contract, and the error names the file.
+    trained = _trained_agent()
+    train_path = tmp_path / ckpt.checkpoint_name(3)
+    trained.save(train_path, ckpt.policy_contract(EnvConfig(observation="extended"), "tuned"))
+    with pytest.raises(ckpt.PolicyContractError, match=r"ckpt_000003\.safetensors: policy contract mismatch: decision_period_s"):
+        DQNAgent(56, 12, trained.config, seed=0).load(train_path, ckpt.policy_contract(
+            EnvConfig(observation="extended", decision_period_s=0.1), "tuned"))
+    # An older sidecar without 'extra' gives {}.
+    meta = json.loads(ckpt.sidecar_path(train_path).read_text())
+    del meta["extra"]
+    ckpt.sidecar_path(train_path).write_text(json.dumps(meta))
+    assert DQNAgent(56, 12, trained.config, seed=0).load(train_path) == {}
+
+
+def test_prune_keeps_the_newest_checkpoints(tmp_path):
+    agent, contract = _agent()
+    for episode in (1, 2, 3, 4):
+        agent.save(tmp_path / ckpt.checkpoint_name(episode), contract)
+    (tmp_path / ckpt.checkpoint_name(1)).unlink()  # a checkpoint left half-removed: only its sidecar is there
+    ckpt.prune_checkpoints(tmp_path, keep=2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ckpt_000003.json", "ckpt_000003.safetensors",
+                                                         "ckpt_000004.json", "ckpt_000004.safetensors"]
+    ckpt.prune_checkpoints(tmp_path, keep=0)  # at least one stays
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ckpt_000004.json", "ckpt_000004.safetensors"]

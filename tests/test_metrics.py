@@ -73,7 +73,7 @@ def test_real_walk():
 def test_chattering_feet_and_skidding_torso_are_exposed():
     m = gait_metrics(chattering(), fell=False)
     assert m.forward_speed_mps == pytest.approx(1.0, rel=0.01)
-    assert m.stride_length_m == 0.0
+    assert m.stride_length_m == 0.0 and m.foot_clearance_m == 0.0
     assert m.touchdown_rate_hz == 0.0
     assert m.slip_ratio > 0.9
 
@@ -102,18 +102,27 @@ def _hand_made_trace():
     # leg 0: swing 100..199 (0.2 m forward, 0.06 m lift), stance after with a 3-sample blip at 250 (debounced away)
     contact[100:200, 0] = False
     contact[250:253, 0] = False
-    feet[:, 0, 0] = np.where(i < 100, 2.4, np.where(i < 200, 2.4 + 0.2 * (i - 100) / 100, 2.6))
+    feet[:, 0, 0] = np.where(i < 100, 2.4 + 1e-4 * (i - 100), np.where(i < 200, 2.4 + 0.2 * (i - 100) / 100,
+                                                                      2.6 + 1e-4 * (i - 200)))
     feet[100:200, 0, 2] += 0.06 * np.sin(np.pi * (i[100:200] - 100) / 100)
-    # leg 1: on for the first 3 samples only (kept: a first run is never debounced), swing 3..149 (0.3 m, 0.04 m)
+    # leg 1: on for the first 3 samples only (kept: a first run is never debounced), swing 3..149 (0.3 m, 0.04 m),
+    # in the air again for the last 10 samples (a lift-off without touchdown: no stride)
     contact[3:150, 1] = False
+    contact[390:, 1] = False
     feet[:, 1, 0] = np.where(i < 3, 2.3, np.where(i < 150, 2.3 + 0.3 * (i - 3) / 147, 2.6))
     feet[3:150, 1, 2] += 0.04 * np.sin(np.pi * (i[3:150] - 3) / 147)
-    # leg 2: always on the ground, sliding forward at 0.1 m/s
+    # leg 2: on the ground, sliding forward at 0.1 m/s and sinking and rising 1 mm (not horizontal: not slip);
+    # up for 380..396, then 3 samples down at the very end (debounced away: no touchdown, no stride)
     feet[:, 2, 0] = 1.5 + 0.1 * (t - 1.0)
-    # leg 3: in the air until sample 50, then down: one touchdown, no stride
+    feet[:, 2, 2] += 0.001 * np.sin(40.0 * t)
+    contact[380:397, 2] = False
+    # leg 3: in the air until sample 50, then down: one touchdown, no stride; then a 5-sample step in place at
+    # 300..304 (5 samples: kept) whose highest point is its last sample (0.02 m)
     contact[:50, 3] = False
     feet[:, 3, 0] = 1.2
     feet[:50, 3, 2] += 0.03
+    contact[300:305, 3] = False
+    feet[304, 3, 2] += 0.02
     return {"time_s": t, "torso_m": torso, "rpy_rad": rpy, "feet_m": feet, "hips_m": hips, "contacts": contact}
 
 
@@ -143,9 +152,9 @@ def test_every_metric_of_a_hand_made_trace():
         assert getattr(m, f"{name}_p95_rad") == pytest.approx(np.percentile(a, 95), abs=1e-15)
     assert m.height_mean_m == pytest.approx(rec["torso_m"][:, 2].mean(), abs=1e-15)
     assert m.height_std_m == pytest.approx(rec["torso_m"][:, 2].std(), abs=1e-15)
-    assert m.stride_length_m == pytest.approx((0.2 + 0.3) / 2, abs=1e-12)
-    assert m.foot_clearance_m == pytest.approx((0.06 + 0.04) / 2, abs=1e-4)
-    assert m.touchdown_rate_hz == pytest.approx(3 / (4 * duration), abs=1e-12)  # legs 0, 1 and 3 land once each
+    assert m.stride_length_m == pytest.approx((0.2 + 0.3 + 0.0) / 3, abs=1e-12)
+    assert m.foot_clearance_m == pytest.approx((0.06 + 0.04 + 0.02) / 3, abs=1e-4)
+    assert m.touchdown_rate_hz == pytest.approx(4 / (4 * duration), abs=1e-12)  # legs 0 and 1 once, leg 3 twice
     rel = rec["feet_m"] - rec["hips_m"]
     rel_x = rel[:, :, 0] * np.cos(0.3) + rel[:, :, 1] * np.sin(0.3)
     assert m.foot_x_min_m == pytest.approx(np.mean([np.percentile(rel_x[:, leg], 5) for leg in range(4)]), abs=1e-12)
@@ -171,6 +180,27 @@ def test_metrics_of_one_and_two_samples_and_of_standing_still():
     still["feet_m"][:, :, 1] = 0.0
     standing = gait_metrics(still, fell=False)
     assert standing.stance_slip_mps == 0.0 and standing.slip_ratio == 0.0
+    flying = {**rec, "contacts": np.zeros_like(rec["contacts"])}
+    in_air = gait_metrics(flying, fell=True)
+    assert in_air.stance_slip_mps == 0.0 and in_air.stride_length_m == 0.0 and in_air.foot_clearance_m == 0.0
+    assert in_air.touchdown_rate_hz == 0.0
+
+
+def test_contact_debounce():
+    from dqn_decision.metrics import _debounce
+
+    T, F = True, False
+    cases = [
+        ([T] * 3 + [F] * 10 + [T] * 3, 5, [T] * 3 + [F] * 13),         # first run kept, short last run removed
+        ([F] + [T] * 3 + [F] * 10, 5, [F] * 14),                         # a short run starting at sample 1 removed
+        ([T] * 6 + [F] * 5 + [T] * 6, 5, [T] * 6 + [F] * 5 + [T] * 6),  # exactly min_steps: kept
+        ([T] * 6 + [F] * 4 + [T] * 6, 5, [T] * 16),                      # one fewer: removed
+        ([T] + [F] * 2 + [T] * 6 + [F] * 6, 5, [T] * 9 + [F] * 6),      # takes the value before it, not the last one
+        ([], 5, []),
+        ([F], 5, [F]),
+    ]
+    for raw, steps, expected in cases:
+        assert list(_debounce(np.array(raw, dtype=bool), steps)) == expected, raw
 
 
 def test_recorder_arrays_have_one_row_per_step():

@@ -123,3 +123,10 @@ def test_gains_and_ranges_are_checked_with_their_names():
             PDController(gains, lower, upper)
     pinned = PDController(gains, np.zeros(12), np.zeros(12))  # lower == upper is a joint pinned in place
     assert np.array_equal(pinned.validate_targets(np.ones(12)), np.zeros(12))
+
+
+def test_target_range_check_reports_a_wrong_length_as_joint_targets():
+    from joint_executor.pd import InvalidCommand
+
+    with pytest.raises(InvalidCommand, match=r"^joint targets: expected 12 values, got shape \(11,\)$"):
+        PDController(PDGains(), LOWER, UPPER).check_targets(np.zeros(11), 0.1)

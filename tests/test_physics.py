@@ -203,3 +203,19 @@ def test_a_model_whose_actuators_are_out_of_order_is_refused(tmp_path):
     path.write_text(swapped)
     with pytest.raises(ValueError, match=r"^model actuators \('fl_knee', 'fl_hip', .*\) do not follow robot\.JOINT_NAMES$"):
         DogPhysics(model_file=str(path))
+
+
+def test_drive_damping_safe_state_and_reset():
+    physics = DogPhysics()
+    base = physics.joint_damping_nms_per_rad.copy()
+    assert np.allclose(base, 0.5)  # the model's joint damping
+    physics.set_efforts(np.full(12, 4.0))
+    physics.set_drive_damping(0.0)
+    assert np.array_equal(physics.applied_efforts_nm, np.full(12, 4.0)), "0 restores the drives, efforts stay"
+    physics.set_drive_damping(0.5)
+    assert np.array_equal(physics.model.dof_damping[6:], base + 0.5)
+    assert np.array_equal(physics.applied_efforts_nm, np.zeros(12)), "the safe state applies no effort"
+    physics.set_drive_damping(20.0)
+    assert np.array_equal(physics.model.dof_damping[6:], base + 20.0) and np.array_equal(physics.model.dof_damping[:6], np.zeros(6))
+    physics.reset()
+    assert np.array_equal(physics.model.dof_damping[6:], base), "reset restores the drives"
