@@ -84,8 +84,11 @@ def test_realtime_under_load_cli_calls_and_kills_never_falls(tmp_path):
         assert watcher.walking_again(20.0) is not None, "walking again under the respawned executor"
         text = log.read_text()
         assert text.count("restarting it in") == kills + 1 and text.count("restarted (pid") == kills + 1
-        damping_falls = watcher.diag("damping_falls")
-        assert watcher.falls - damping_falls == 0, f"{watcher.falls} falls, {damping_falls} of them in damping"
+        # The sim logs each episode's end: a policy fall as "ended (fell)", one in damping with its reason.
+        policy_falls = text.count("ended (fell)")
+        damping_falls = text.count("ended (fell with the drives in damping")
+        assert watcher.falls == policy_falls + damping_falls, "the log and the fell flags agree"
+        assert policy_falls == 0, f"{policy_falls} falls outside the damping state"
         assert watcher.diag("max_effort_age_steps") <= 1
         assert not misses, misses
         assert calls >= 3
@@ -183,8 +186,16 @@ def test_any_start_order_ends_in_a_training_run(tmp_path, order):
             time.sleep(0.2)
         text = logs["dqn_decision"].read_text()
         assert "train episode 3:" in text, {p: logs[p].read_text()[-1000:] for p in order}
-        kept = sorted(p.name for p in (out / "checkpoints").glob("*.safetensors"))
-        assert kept == ["ckpt_000002.safetensors", "ckpt_000003.safetensors"], "only the newest checkpoints stay"
+        wanted = ["ckpt_000002.safetensors", "ckpt_000003.safetensors"]
+
+        def kept():
+            return sorted(p.name for p in (out / "checkpoints").glob("*.safetensors"))
+
+        # The episode's log line comes just before its checkpoint is written and the old ones pruned.
+        deadline = time.perf_counter() + 10.0
+        while time.perf_counter() < deadline and kept() != wanted:
+            time.sleep(0.1)
+        assert kept() == wanted, "only the newest checkpoints stay"
     finally:
         kill_all(procs)
 
@@ -208,7 +219,7 @@ def test_run_dog_sh_stops_cleanly_every_time(tmp_path, how):
             assert dog.wait(timeout=15) == 0, log.read_text()[-2000:]
             text = log.read_text()
             assert not traceback_lines(text), f"stop {i}: {traceback_lines(text)}"
-            assert "restarting" not in text, "a stop is not a death to respawn"
+            assert "restarting it in" not in text, "a stop is not a death to respawn"
         finally:
             kill_all([dog])
 
