@@ -176,3 +176,30 @@ def test_a_bad_parameter_stops_the_node_with_a_clear_error():
         assert "mode must be one of" in out
     finally:
         _kill_all([proc])
+
+
+def test_run_dog_sh_flags_and_its_status_when_a_node_dies_for_good(tmp_path):
+    from stack_harness import child_pid, run_dog
+
+    env, ns = isolated_env(udp_only=True), unique_namespace()
+    params = tmp_path / "params.yaml"
+    params.write_text("/**/sim_bridge:\n  ros__parameters:\n    mode: realtime\n    status_period_s: 0.25\n"
+                      "/**/joint_executor:\n  ros__parameters:\n    mode: realtime\n")
+    log = tmp_path / "run_dog.log"
+    proc = run_dog(env, ns, log, "--lockstep", "--policy", "trot", "--params", str(params), "--no-respawn")
+    try:
+        deadline = time.perf_counter() + 60.0
+        while time.perf_counter() < deadline and "t=  1.00 s" not in log.read_text():
+            time.sleep(0.1)
+        text = log.read_text()
+        assert f"[{ns}.sim_bridge]: lockstep mode" in text and f"[{ns}.joint_executor]: lockstep mode" in text, \
+            "--lockstep overrides the file's realtime"
+        assert f"[{ns}.dqn_decision]: run mode, open-loop trot" in text, "--policy trot"
+        assert "t=  0.25 s" in text and "t=  0.50 s" in text, "--params: the file's status_period_s"
+        os.kill(child_pid(proc, "dqn_decision"), signal.SIGKILL)
+        assert proc.wait(timeout=15) == 137, "with --no-respawn a node's death stops all, with its status"
+        assert "run_dog.sh: dqn_decision exited with status 137; stopping the others" in log.read_text()
+    finally:
+        _kill_all([proc])
+    bad = run_dog(env, unique_namespace(), tmp_path / "bad.log", "--respawn-delay", "soon")
+    assert bad.wait(timeout=10) == 2 and "--respawn-delay needs seconds" in (tmp_path / "bad.log").read_text()
