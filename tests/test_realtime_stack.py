@@ -79,8 +79,10 @@ def test_realtime_under_load_cli_calls_and_kills_never_falls(tmp_path):
                 took = watcher.walking_again(15.0)
                 assert took is not None, f"not walking again after the kill: {log.read_text()[-2000:]}"
                 walk_again.append(took)
-        assert watcher.spin_until(lambda: watcher.diag("damping") == 1.0 or watcher.diag("watchdog_trips") >= 1, 10.0), \
+        assert watcher.spin_until(lambda: watcher.diag("watchdog_trips") >= 1, 10.0), \
             "a killed executor puts the drives in damping"
+        # The dog may slide while it sinks in damping: judge the walking once the drives are back.
+        assert watcher.spin_until(lambda: watcher.diag("damping") == 0.0, 20.0), "the respawned executor ends the damping"
         assert watcher.walking_again(20.0) is not None, "walking again under the respawned executor"
         text = log.read_text()
         assert text.count("restarting it in") == kills + 1 and text.count("restarted (pid") == kills + 1
