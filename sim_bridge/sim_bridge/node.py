@@ -26,6 +26,9 @@ from .ros_common import (CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TO
                          parameter_values, run_node)
 from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 
+DAMPING_FALL_STEPS = round(1.0 / robot.PHYSICS_DT_S)
+"""A fall within this many steps (1 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
+while no executor drove it, and a returning executor cannot stand it up at once."""
 REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
 """Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
 
@@ -193,6 +196,8 @@ class SimBridgeNode(Node):
         self.pacer.new_episode()
         self.pacer.damping = False
         self._drives_damped = False
+        self._damped_step = -1
+        """Last step of this episode taken with the drives in damping (-1: none)."""
         self._late = False
         self.efforts_seen = not self.config.wait_for_efforts
         if not self.lockstep and self.efforts_seen:
@@ -205,7 +210,7 @@ class SimBridgeNode(Node):
         return self.physics.torso_height_m < self.episode_config.fall_height_m or abs(roll) > limit or abs(pitch) > limit
 
     def _end_episode(self, reason: str) -> None:
-        if reason == "fell" and self.pacer.damping:
+        if reason == "fell" and self._damped_step >= 0 and self.step - self._damped_step <= DAMPING_FALL_STEPS:
             self.damping_falls += 1
             reason = "fell with the drives in damping: no joint_efforts"
         self.get_logger().info(f"episode {self.episode} ended ({reason}) at t={self.step * robot.PHYSICS_DT_S:.2f} s, "
@@ -353,6 +358,7 @@ class SimBridgeNode(Node):
                     self.physics.set_drive_damping(self.config.damping_nms_per_rad)
                     self._drives_damped = True
                 pacer.stepped(now, None)
+                self._damped_step = self.step + 1
                 self.advance()
             else:
                 if self._drives_damped:
