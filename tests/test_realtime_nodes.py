@@ -192,7 +192,13 @@ def test_decision_node_restarts_the_gait_after_a_hold():
         assert dog.spin_until(lambda: sim.step > stalled_at + 200, 3.0)
         dog.spinner.add_node(decision)
         dog.nodes.append(decision)
-        assert dog.spin_until(lambda: decision.restarts == 1 and not dog.executor.holding, 3.0)
-        assert decision.actions.stride_m <= 0.05, "the gait restarts from the stance with its ramp"
-        assert dog.spin_until(lambda: sim.step > stalled_at + 1500, 6.0)
+        assert dog.spin_until(lambda: decision.restarts == 1, 2.0)
+        resumed_at, decisions = sim.step, decision.decisions
+        stand = round(decision.config.restart_stand_s / 0.002)
+        assert dog.spin_until(lambda: sim.step >= resumed_at + stand - 30, 5.0)
+        assert decision.decisions == decisions and dog.executor.holding, "it lets the executor hold while the dog settles"
+        assert dog.spin_until(lambda: not dog.executor.holding, 3.0), "then it restarts the gait"
+        assert dog.executor.targets_step >= resumed_at + stand - 25
+        assert decision.actions.stride_m <= 0.05, "from the stance, with its ramp"
+        assert dog.spin_until(lambda: sim.step > resumed_at + stand + 1500, 6.0)
         assert sim.falls == 0

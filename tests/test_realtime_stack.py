@@ -137,6 +137,7 @@ def test_decision_sigkills_at_random_moments_hold_then_walk(tmp_path, mode):
             t = watcher.walking_again(30.0)
             assert t is not None, f"not walking again: {log.read_text()[-2000:]}"
             took.append(t)
+        print(f"{mode}: {kills} kills, {watcher.falls} falls, walking again after {min(took):.1f}-{max(took):.1f} s")
         assert watcher.falls == 0, f"{watcher.falls} falls in {kills} kills"
         if mode == "realtime":
             assert max(took) <= WALK_AGAIN_S, took

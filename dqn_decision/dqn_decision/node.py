@@ -87,6 +87,7 @@ class DecisionNode(Node):
         self.restarts = 0
         """Times the gait restarted from the stance after a gap (the executor held the dog)."""
         self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
+        self.stand_steps = round(self.config.restart_stand_s / robot.PHYSICS_DT_S)
         self._new_episode()
 
         self.trainer = None
@@ -127,20 +128,30 @@ class DecisionNode(Node):
             return
         if step <= self.last_step:
             self._new_episode()
-        if self.last_step < 0 or step < self.last_step:
+        if self.last_step < 0 and step > 0:
+            self._stand_then_restart(step, "joined an episode under way (the executor holds the dog)")
+        elif self.last_step < 0 or step < self.last_step:
             self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
         elif self.decided_step >= 0 and step - self.decided_step > self.hold_after_steps:
-            # The executor has held the dog (stance) since; continuing the old gait phase would jerk it.
-            self.restarts += 1
-            self.get_logger().warning(f"{(step - self.decided_step) * robot.PHYSICS_DT_S:.2f} sim-s since the last decision: "
-                                      "the executor held the dog; restarting the gait from the stance")
-            self._restart_gait()
-            self.decided_step = -1
-            self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
+            self._stand_then_restart(step, f"{(step - self.decided_step) * robot.PHYSICS_DT_S:.2f} sim-s since the last "
+                                           "decision: the executor held the dog")
         self.last_step = step
         self.last_q = q.copy()
         self.state = (step, q.copy(), qd.copy())
         self._try_decide()
+
+    def _stand_then_restart(self, step: int, why: str) -> None:
+        """Restart the gait from the stance after the executor's hold has had restart_stand_s to settle the dog.
+
+        Continuing the old gait phase would jerk the dog; restarting at once from a stance entered at speed fell in
+        about 1 of 16 tries (the feet are not yet under the hips); after 2 s of standing, in none of 48.
+        """
+        self.restarts += 1
+        self._restart_gait()
+        self.decided_step = -1
+        # No targets until then: the executor keeps holding the dog.
+        self.next_decision_step = -(-(step + self.stand_steps) // self.steps_per_decision) * self.steps_per_decision
+        self.get_logger().warning(f"{why}; restarting the gait from the stance in {self.config.restart_stand_s} sim-s")
 
     def _on_imu(self, msg: Imu) -> None:
         o, w = msg.orientation, msg.angular_velocity

@@ -45,6 +45,8 @@ class DecisionNodeConfig:
     """train: keep only this many newest training checkpoints (each holds the replay buffer), as dog-train --keep-checkpoints."""
     hold_after_s: float = ExecutorNodeConfig().hold_after_s
     """The executor's hold_after_s: a state this much sim time after the last decision means the executor held the dog, so the gait restarts from the stance."""
+    restart_stand_s: float = 1.5
+    """After a hold (the node starts mid-episode, or its decisions stopped for hold_after_s) it publishes nothing for this long (sim s), so the executor's hold lets the dog settle before the gait restarts."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
@@ -59,5 +61,7 @@ class DecisionNodeConfig:
             raise ValueError(f"train_keep_checkpoints must be >= 1, got {self.train_keep_checkpoints}")
         if not self.hold_after_s > 0:
             raise ValueError(f"hold_after_s must be > 0, got {self.hold_after_s!r}")
+        if not 0 <= self.restart_stand_s < 60:
+            raise ValueError(f"restart_stand_s must be >= 0 (and < 60), got {self.restart_stand_s!r}")
         if not self.train_output_dir:
             raise ValueError("train_output_dir must not be empty")
