@@ -57,10 +57,10 @@ class SimNodeConfig:
     """realtime: how many physics steps sim time may fall behind the wall clock and catch up; older lag is given up (sim time slips; counted as slipped steps)."""
     max_effort_age_steps: int = 1
     """realtime: a physics step is integrated only with efforts computed from a state at most this many steps old; later efforts make sim time wait (slip) instead of running open-loop."""
-    effort_timeout_s: float = 0.5
+    effort_timeout_s: float = 1.0
     """realtime: with no usable joint_efforts for this long (wall seconds; e.g. the executor died) the sim stops waiting and runs on with the drives in damping; normal stepping resumes when efforts return."""
     damping_nms_per_rad: float = 40.0
-    """Damping of the drives' safe state after effort_timeout_s: effort = -damping * joint velocity (N·m·s/rad), as motor drivers do on a lost command link."""
+    """Damping of the drives' safe state after effort_timeout_s (N·m·s/rad): zero effort, the joints damped by this much (MuJoCo joint damping), as motor drivers do on a lost command link."""
     lockstep_resend_s: float = 0.1
     """lockstep: republish the current state when its efforts have not come for this long (wall seconds)."""
     wait_for_efforts: bool = True
