@@ -7,7 +7,8 @@ Conditions (each a fresh run_dog.sh in realtime, `--episodes` episodes of 10 s):
   d  b and c together
   e  5 SIGKILLs of the decision node (run_dog.sh respawns it), spread over the run
 Per condition: falls (policy, and in the drives' damping state), achieved real-time factor (mean, min over 1 s
-windows), slipped steps, the largest effort age applied, restarts. Figures go to bench/results/realtime_stress.{json,md}.
+windows), slipped steps, the largest effort age applied, restarts, and (e) the seconds from each kill until the
+respawned node's targets have the dog walking again (0.3 m; target 5 s). Figures go to bench/results/realtime_stress.{json,md}.
 """
 
 from __future__ import annotations
@@ -37,11 +38,12 @@ KILLS = 5
 def run_condition(key: str, episodes: int, workdir: Path) -> dict:
     env, ns = stack_env(), unique_namespace()
     log = workdir / f"run_dog_{key}.log"
-    dog = run_dog(env, ns, log, "--respawn-delay", "0.5", "--max-restarts", "100")
+    dog = run_dog(env, ns, log, "--max-restarts", "100")
     watcher = Watcher(env, ns)
     hogs: list[subprocess.Popen] = []
     cli: subprocess.Popen | None = None
     cli_calls = kills = 0
+    walk_again: list[float] = []
     started = time.perf_counter()
     try:
         if not watcher.spin_until(lambda: watcher.periods > 0, 60.0):
@@ -66,7 +68,8 @@ def run_condition(key: str, episodes: int, workdir: Path) -> dict:
                 if pid is not None:
                     os.kill(pid, signal.SIGKILL)
                     kills += 1
-                    watcher.spin(0.5)  # the next kill comes after this one's restart
+                    took = watcher.walking_again(30.0)  # the next kill comes after this one's restart
+                    walk_again.append(float("nan") if took is None else round(took, 2))
         watcher.spin(1.2)  # one more diagnostics message
         d = watcher.diag
         text = log.read_text()
@@ -74,7 +77,8 @@ def run_condition(key: str, episodes: int, workdir: Path) -> dict:
                 "falls_in_damping": int(d("damping_falls")), "rtf_mean": d("realtime_factor_mean", float("nan")),
                 "rtf_min_1s": d("realtime_factor_min_window", float("nan")), "slipped_steps": int(d("slipped_steps")),
                 "max_effort_age_steps": int(d("max_effort_age_steps")), "watchdog_trips": int(d("watchdog_trips")),
-                "restarts": text.count("restarted (pid"), "kills": kills, "cli_calls": cli_calls,
+                "restarts": text.count("restarted (pid"), "kills": kills, "walking_again_s": walk_again,
+                "cli_calls": cli_calls,
                 "wall_s": round(time.perf_counter() - started, 1),
                 "tracebacks": sum("Traceback" in line for line in text.splitlines())}
     finally:

@@ -2,7 +2,7 @@
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
 # Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|shipped|PATH] [--namespace NS]
 #                          [--respawn-delay S] [--max-restarts N] [--no-respawn]
-# A node that dies is restarted after --respawn-delay seconds (default 0.5), at most --max-restarts times each (default 5);
+# A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
 # a node that exits with status 2 (bad parameter) is not. Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
 set -u
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -14,7 +14,7 @@ params="$here/config/dog.yaml"
 mode_args=()
 policy_args=()
 ns_args=()
-respawn_delay=0.5
+respawn_delay=0.2
 max_restarts=5
 while [ $# -gt 0 ]; do
   case "$1" in

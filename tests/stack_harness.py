@@ -97,7 +97,7 @@ class Watcher:
         from rclpy.node import Node
         from std_msgs.msg import Float64MultiArray
 
-        from sim_bridge.ros_common import DIAGNOSTICS_QOS, EVENT_QOS, STATE_QOS
+        from sim_bridge.ros_common import COMMAND_QOS, DIAGNOSTICS_QOS, EVENT_QOS, STATE_QOS
 
         self.rclpy = rclpy
         self.namespace = namespace
@@ -110,7 +110,10 @@ class Watcher:
         self.odom: list[tuple[float, float, float, float, float]] = []
         """(wall s, sim s, x, y, z) of each odometry message."""
         self.diagnostics: Diagnostics | None = None
+        self.targets_wall = 0.0
+        """Wall time of the newest joint_targets (the decision node is publishing)."""
         self.node.create_subscription(Float64MultiArray, "reward_terms", self._on_terms, EVENT_QOS)
+        self.node.create_subscription(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS)
         self.node.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, DIAGNOSTICS_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -121,6 +124,9 @@ class Watcher:
         fell, truncated = msg.data[5], msg.data[6]
         self.falls += int(fell > 0.5)
         self.episodes_ended += int(fell > 0.5 or truncated > 0.5)
+
+    def _on_targets(self, _msg) -> None:
+        self.targets_wall = time.perf_counter()
 
     def _on_odom(self, msg) -> None:
         p = msg.pose.pose.position
@@ -159,16 +165,22 @@ class Watcher:
         return bool(done())
 
     def walking_again(self, timeout_s: float, distance_m: float = 0.3) -> float | None:
-        """Wall seconds until the dog has walked `distance_m` forward of where it is now (None: not within timeout)."""
-        start, x0 = time.perf_counter(), self.x
-        episodes = self.episodes_ended
+        """Wall seconds from now until a decision node publishes targets again and the dog has then walked `distance_m`.
+
+        None when not within `timeout_s`. (The dog slides on while a hold stops it: distance alone would count that.)
+        """
+        start = time.perf_counter()
+        if not self.spin_until(lambda: self.targets_wall > start + 0.05, timeout_s):
+            return None
+        x0, episodes = self.x, self.episodes_ended
 
         def moved():
             # A new episode restarts x at the origin: measure from there.
             base = x0 if self.episodes_ended == episodes else 0.0
             return self.x > base + distance_m
 
-        return time.perf_counter() - start if self.spin_until(moved, timeout_s) else None
+        left = timeout_s - (time.perf_counter() - start)
+        return time.perf_counter() - start if self.spin_until(moved, left) else None
 
     def close(self) -> None:
         self.node.destroy_node()

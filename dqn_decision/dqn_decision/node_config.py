@@ -45,7 +45,7 @@ class DecisionNodeConfig:
     """train: keep only this many newest training checkpoints (each holds the replay buffer), as dog-train --keep-checkpoints."""
     hold_after_s: float = ExecutorNodeConfig().hold_after_s
     """The executor's hold_after_s: a state this much sim time after the last decision means the executor held the dog, so the gait restarts from the stance."""
-    restart_stand_s: float = 1.5
+    restart_stand_s: float = 1.2
     """After a hold (the node starts mid-episode, or its decisions stopped for hold_after_s) it publishes nothing for this long (sim s), so the executor's hold lets the dog settle before the gait restarts."""
 
     def __post_init__(self) -> None:
