@@ -137,7 +137,7 @@ def test_decision_sigkills_at_random_moments_hold_then_walk(tmp_path, mode):
             t = watcher.walking_again(WALK_AGAIN_TIMEOUT_S if mode == "realtime" else 30.0)
             assert t is not None, f"not walking again: {log.read_text()[-2000:]}"
             took.append(t)
-        print(f"{mode}: {kills} kills, {watcher.falls} falls, walking again after {min(took):.1f}-{max(took):.1f} s")
+        print(f"{mode}: {kills} kills, {watcher.falls} falls, walking again after (s): {sorted(round(t, 1) for t in took)}")
         assert watcher.falls == 0, f"{watcher.falls} falls in {kills} kills"
     finally:
         watcher.close()
