@@ -110,6 +110,8 @@ class Watcher:
         self.odom: list[tuple[float, float, float, float, float]] = []
         """(wall s, sim s, x, y, z) of each odometry message."""
         self.diagnostics: Diagnostics | None = None
+        self.odom_episode = 0
+        """Episodes seen in the odometry (its sim time restarts at 0 on a reset)."""
         self.targets_wall = 0.0
         """Wall time of the newest joint_targets (the decision node is publishing)."""
         self.node.create_subscription(Float64MultiArray, "reward_terms", self._on_terms, EVENT_QOS)
@@ -131,6 +133,10 @@ class Watcher:
     def _on_odom(self, msg) -> None:
         p = msg.pose.pose.position
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if self.odom and stamp < self.odom[-1][1]:
+            self.odom_episode += 1
+            self.odom.append((time.perf_counter(), stamp, p.x, p.y, p.z))
+            return
         if not self.odom or time.perf_counter() - self.odom[-1][0] > 0.01:
             self.odom.append((time.perf_counter(), stamp, p.x, p.y, p.z))
 
@@ -172,11 +178,11 @@ class Watcher:
         start = time.perf_counter()
         if not self.spin_until(lambda: self.targets_wall > start + 0.05, timeout_s):
             return None
-        x0, episodes = self.x, self.episodes_ended
+        x0, episode = self.x, self.odom_episode
 
         def moved():
             # A new episode restarts x at the origin: measure from there.
-            base = x0 if self.episodes_ended == episodes else 0.0
+            base = x0 if self.odom_episode == episode else 0.0
             return self.x > base + distance_m
 
         left = timeout_s - (time.perf_counter() - start)

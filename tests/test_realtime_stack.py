@@ -85,11 +85,17 @@ def test_realtime_under_load_cli_calls_and_kills_never_falls(tmp_path):
         # The dog may slide while it sinks in damping: judge the walking once the drives are back.
         assert watcher.spin_until(lambda: watcher.diag("damping") == 0.0, 20.0), "the respawned executor ends the damping"
         assert watcher.walking_again(20.0) is not None, "walking again under the respawned executor"
-        text = log.read_text()
-        assert text.count("restarting it in") == kills + 1 and text.count("restarted (pid") == kills + 1
         # The sim logs each episode's end: a policy fall as "ended (fell)", one in damping with its reason.
-        policy_falls = text.count("ended (fell)")
-        damping_falls = text.count("ended (fell with the drives in damping")
+        def falls_logged():
+            text = log.read_text()
+            return text, text.count("ended (fell)"), text.count("ended (fell with the drives in damping")
+
+        deadline = time.perf_counter() + 5.0
+        text, policy_falls, damping_falls = falls_logged()
+        while watcher.falls != policy_falls + damping_falls and time.perf_counter() < deadline:
+            watcher.spin(0.1)  # a fell flag can arrive before the sim's log line is written
+            text, policy_falls, damping_falls = falls_logged()
+        assert text.count("restarting it in") == kills + 1 and text.count("restarted (pid") == kills + 1
         assert watcher.falls == policy_falls + damping_falls, "the log and the fell flags agree"
         assert policy_falls == 0, f"{policy_falls} falls outside the damping state"
         assert watcher.diag("max_effort_age_steps") <= 1
