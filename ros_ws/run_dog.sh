@@ -3,7 +3,8 @@
 # Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|shipped|PATH] [--namespace NS]
 #                          [--respawn-delay S] [--max-restarts N] [--no-respawn]
 # A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
-# a node that exits with status 2 (bad parameter) is not. Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
+# a node that exits with status 2 (bad parameter) is not, and one that exits 0 (it was stopped) stops the others.
+# Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
 set -u
 here="$(cd "$(dirname "$0")" && pwd)"
 python="${DOG_PYTHON:-}"
@@ -25,7 +26,7 @@ while [ $# -gt 0 ]; do
     --respawn-delay) respawn_delay="$2"; shift ;;
     --max-restarts) max_restarts="$2"; shift ;;
     --no-respawn) max_restarts=0 ;;
-    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
     *) echo "run_dog.sh: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -73,6 +74,13 @@ while true; do
   [ "$stopping" = 1 ] && exit 0
   [ -n "${dead:-}" ] || continue
   for package in "${packages[@]}"; do [ "${pid_of[$package]}" = "$dead" ] && break; done
+  if [ "$code" -eq 0 ]; then
+    # A clean exit is a stop, not a death: e.g. Ctrl-C reached the nodes but not this script (started in the
+    # background by another script, bash ignores SIGINT here).
+    echo "run_dog.sh: $package stopped (status 0); stopping the others" >&2
+    stop_all
+    exit $?
+  fi
   if [ "$code" -eq 2 ] || [ "${restarts[$package]}" -ge "$max_restarts" ]; then
     why="exited with status $code"
     [ "$code" -ne 2 ] && [ "$max_restarts" -gt 0 ] && why="$why after $max_restarts restarts"

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from stack_harness import (SOAK, Watcher, child_pid, cpu_hogs, kill_all, node, ros2, run_dog, soak, stack_env, start,
+from stack_harness import (RUN_DOG, SOAK, Watcher, child_pid, cpu_hogs, kill_all, node, ros2, run_dog, soak, stack_env, start,
                            traceback_lines, unique_namespace)
 
 WALK_AGAIN_TIMEOUT_S = 20.0
@@ -207,19 +207,24 @@ def test_any_start_order_ends_in_a_training_run(tmp_path, order):
         kill_all(procs)
 
 
-@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "ctrl-c-background"])
 def test_run_dog_sh_stops_cleanly_every_time(tmp_path, how):
+    """ctrl-c-background: run_dog.sh started in the background by a script ignores SIGINT; its nodes do not."""
     env = stack_env()
-    stops = soak(2, 30)
+    stops = soak(2, 30) if how != "ctrl-c-background" else soak(1, 10)
     for i in range(stops):
         ns = unique_namespace()
         log = tmp_path / f"run_dog_{i}.log"
-        dog = run_dog(env, ns, log)
+        if how == "ctrl-c-background":
+            # The script that started it ignores SIGINT too, so that it waits for run_dog.sh's own status.
+            dog = start(["bash", "-c", f"trap '' INT; '{RUN_DOG}' --namespace {ns} & wait $!"], env, log)
+        else:
+            dog = run_dog(env, ns, log)
         watcher = Watcher(env, ns)
         try:
             assert watcher.spin_until(lambda: watcher.x > 0.1, 60.0), log.read_text()[-1000:]
             watcher.close()
-            if how == "ctrl-c":
+            if how.startswith("ctrl-c"):
                 os.killpg(dog.pid, signal.SIGINT)  # as a terminal does: the whole foreground group
             else:
                 dog.send_signal(signal.SIGTERM)
