@@ -31,6 +31,10 @@ def test_report_writes_the_papers_figures_and_summary(tiny_run):
         assert words in text
 
 
+def _refuse_non_json(name: str):
+    raise ValueError(f"summary.json holds {name}, which is not JSON")
+
+
 def _table(summary_md: str) -> dict[str, list[str]]:
     """The rows of the summary's table: quantity → [this run, paper, comparison]."""
     rows = {}
@@ -77,7 +81,7 @@ def test_report_numbers_are_those_of_the_run(tiny_run, tmp_path):
     assert rows["training falls, last 50 episodes"][0] == "7/50"
     assert rows["loss settles (episode)"][2] == "close"  # within ±40 of the paper's ~80
     assert rows["total reward plateaus (episode)"][2] == "close"
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text(), parse_constant=_refuse_non_json)
     assert summary["loss_settle_episode"] == settle and summary["reward_plateau_episode"] == plateau
 
     # The gait rows: one greedy 1 s episode of the run's policy (seed 0), the trot beside it.

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from sim_bridge import strict_json
 
 from . import checkpoint as ckpt
 from .env import BionicDogEnv, EnvConfig
@@ -175,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
                         print(_row("open-loop trot", trot))
                 print(_row(path.name, result["dqn"]))
     if config.json:
-        json.dump({"config": dataclasses.asdict(config), "results": results}, sys.stdout, indent=1)
+        strict_json.dump({"config": dataclasses.asdict(config), "results": results}, sys.stdout, indent=1)
         print()
     return 0
 

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from sim_bridge import robot
+from sim_bridge import robot, strict_json
 
 from . import checkpoint as ckpt
 from .evaluate import run_episodes, summarize
@@ -238,7 +237,7 @@ def report(run_dir, config: ReportConfig = ReportConfig()) -> Path:
     foot_x = (float(np.percentile(x, 5)), float(np.percentile(x, 95)))
     (out / "summary.md").write_text(summary_markdown(run, metrics, gait, trot, foot_x, config.window,
                                                         config.policy or str(run / ckpt.POLICY_FILE)))
-    (out / "summary.json").write_text(json.dumps({"dqn": gait, "trot": trot, "foot_x_range_m": foot_x,
+    (out / "summary.json").write_text(strict_json.dumps({"dqn": gait, "trot": trot, "foot_x_range_m": foot_x,
                                                   "loss_settle_episode": settle_episode(metrics["mean_loss"], config.window),
                                                   "reward_plateau_episode": plateau_episode(metrics["return"], config.window)},
                                                  indent=1) + "\n")
