@@ -18,5 +18,5 @@ setup(
     maintainer_email="maintainers@bionic-dog.invalid",
     description="Perception: MuJoCo simulation of the Bionic Dog; publishes joint states, IMU, odometry, reward and clock; applies joint efforts.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main"]},
+    entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main", "dog-urdf = sim_bridge.urdf:main"]},
 )

@@ -13,7 +13,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
 from . import robot
@@ -21,10 +21,11 @@ from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episo
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
-from .ros_common import (CLOCK_QOS, COMMAND_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
+from .ros_common import (CLOCK_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
                          as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
                          parameter_values, run_node)
 from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
+from .urdf import UrdfConfig, urdf_from_model
 
 DAMPING_FALL_STEPS = round(1.0 / robot.PHYSICS_DT_S)
 """A fall within this many steps (1 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
@@ -66,6 +67,9 @@ class SimBridgeNode(Node):
         self._pub_terms = self.create_publisher(Float64MultiArray, "reward_terms", EVENT_QOS)
         self._pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        self._pub_description = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self._pub_description.publish(String(data=urdf_from_model(self.physics.model, UrdfConfig(
+            base_link=self.config.base_frame, imu_link=self.config.imu_frame))))
         self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS)
         self.create_service(Trigger, "reset", self._on_reset)
         self._make_messages()

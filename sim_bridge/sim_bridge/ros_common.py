@@ -35,6 +35,9 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=Rel
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
 """/diagnostics: as diagnostic_updater publishes it."""
+DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""robot_description: latched as robot_state_publisher does, so a subscriber that joins later still gets it."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
 HARDWARE_ID = "bionic_dog"
 FASTDDS_PROFILES = Path(__file__).resolve().parent / "dds" / "fastdds_profiles.xml"

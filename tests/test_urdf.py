@@ -1,0 +1,142 @@
+"""The URDF generated from the MJCF: same joints, limits, masses and inertias; a URDF library's forward
+kinematics put the toes where MuJoCo puts them; the sim node publishes it on robot_description."""
+
+import io
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+import yourdfpy
+
+from sim_bridge import robot
+from sim_bridge.urdf import UrdfConfig, UrdfError, quat_to_rpy, robot_description, urdf_from_model
+
+TOE_LINKS = tuple(f"{leg}_toe" for leg in robot.LEGS)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return mujoco.MjModel.from_xml_path(str(robot.model_path()))
+
+
+@pytest.fixture(scope="module")
+def urdf(model):
+    return yourdfpy.URDF.load(io.StringIO(urdf_from_model(model)), load_meshes=False, build_collision_scene_graph=False)
+
+
+def _configurations(model, count=8, seed=0):
+    """The home stance, both joint-limit corners and random poses within the limits."""
+    lower, upper, home = robot.joint_limits_and_home()
+    rng = np.random.default_rng(seed)
+    return [home, lower, upper] + [rng.uniform(lower, upper) for _ in range(count)]
+
+
+def _pose_matrix(xyz, wxyz):
+    m = np.eye(4)
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.asarray(wxyz, dtype=np.float64))
+    m[:3, :3], m[:3, 3] = rot.reshape(3, 3), xyz
+    return m
+
+
+def test_urdf_forward_kinematics_puts_the_toes_where_mujoco_does(model, urdf):
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(1)
+    site_ids = [model.site(s).id for s in robot.FOOT_SITES]
+    worst_m = 0.0
+    for q in _configurations(model):
+        root_xyz = rng.uniform(-1.0, 1.0, 3)
+        root_quat = rng.normal(size=4)
+        root_quat /= np.linalg.norm(root_quat)
+        data.qpos[:3], data.qpos[3:7], data.qpos[7:] = root_xyz, root_quat, q
+        mujoco.mj_kinematics(model, data)
+        urdf.update_cfg(dict(zip(robot.JOINT_NAMES, q)))
+        base = _pose_matrix(root_xyz, root_quat)  # base_link is the free body's frame (odometry child frame)
+        for site, link in zip(site_ids, TOE_LINKS):
+            toe = base @ urdf.get_transform(link, "base_link")
+            worst_m = max(worst_m, float(np.linalg.norm(toe[:3, 3] - data.site_xpos[site])))
+        imu = base @ urdf.get_transform("imu_link", "base_link")
+        assert np.linalg.norm(imu[:3, 3] - data.site_xpos[model.site(robot.IMU_SITE).id]) < 1e-6
+    assert worst_m < 1e-3, f"toes differ by up to {worst_m * 1000:.3f} mm"
+    assert worst_m < 1e-9  # the same arithmetic, so in fact exactly
+
+
+def test_urdf_has_the_mjcf_joints_limits_masses_and_inertias(model, urdf):
+    assert tuple(urdf.actuated_joint_names) == robot.JOINT_NAMES
+    lower, upper, _ = robot.joint_limits_and_home()
+    for i, name in enumerate(robot.JOINT_NAMES):
+        joint = urdf.joint_map[name]
+        assert joint.type == "revolute"
+        np.testing.assert_array_equal(joint.axis, model.joint(name).axis)
+        assert (joint.limit.lower, joint.limit.upper) == pytest.approx((lower[i], upper[i]), abs=1e-9)
+        assert joint.limit.effort == robot.TORQUE_LIMIT_NM
+        assert float(joint.dynamics.damping) == pytest.approx(model.dof_damping[model.joint(name).dofadr[0]])
+    total_kg = 0.0
+    for b in range(1, model.nbody):
+        link = urdf.link_map[model.body(b).name]
+        assert link.inertial.mass == pytest.approx(model.body_mass[b], rel=1e-9)
+        np.testing.assert_allclose(np.diag(link.inertial.inertia), model.body_inertia[b], rtol=1e-8)
+        np.testing.assert_allclose(link.inertial.origin[:3, 3], model.body_ipos[b], atol=1e-12)
+        total_kg += link.inertial.mass
+    assert total_kg == pytest.approx(23.2, abs=1e-9)
+    torso = urdf.link_map["torso"]
+    assert torso.visuals[0].geometry.box.size == pytest.approx([0.8, 0.3, 0.1])
+    shank = urdf.link_map["fl_shank"].visuals[0]
+    assert shank.geometry.cylinder.length == pytest.approx(robot.SHANK_LENGTH_M)
+    assert shank.origin[2, 3] == pytest.approx(-robot.SHANK_LENGTH_M / 2)
+    assert urdf.base_link == "base_link"
+
+
+def test_quaternion_to_rpy_round_trips():
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        r, p, y = quat_to_rpy(q)
+        expected = np.zeros(9)
+        mujoco.mju_quat2Mat(expected, q)
+        urdf_matrix = trimesh.transformations.euler_matrix(r, p, y, "sxyz")[:3, :3]  # URDF: fixed axes x, y, z
+        np.testing.assert_allclose(urdf_matrix, expected.reshape(3, 3), atol=1e-12)
+
+
+def test_unsupported_joints_are_refused(tmp_path):
+    xml = robot.model_path().read_text().replace('<joint name="fl_knee" class="knee"/>',
+                                                  '<joint name="fl_knee" class="knee" type="slide"/>')
+    path = tmp_path / "slide.xml"
+    path.write_text(xml)
+    with pytest.raises(UrdfError, match="fl_shank"):
+        robot_description(model_file=str(path))
+
+
+def test_dog_urdf_writes_the_file_and_refuses_a_missing_model(tmp_path):
+    out = tmp_path / "dog.urdf"
+    run = subprocess.run([sys.executable, "-m", "sim_bridge.urdf", "-o", str(out), "--imu-link", "imu"],
+                         capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    assert out.read_text() == robot_description(UrdfConfig(imu_link="imu"))
+    bad = subprocess.run([sys.executable, "-m", "sim_bridge.urdf", "--model", str(tmp_path / "none.xml")],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "dog-urdf:" in bad.stderr and "none.xml" in bad.stderr
+
+
+def test_sim_node_latches_the_robot_description():
+    from rclpy.node import Node
+    from std_msgs.msg import String
+
+    from sim_bridge.ros_common import DESCRIPTION_QOS
+    from test_ros_harness import InProcessDog
+
+    with InProcessDog(nodes=("sim",), probe=False) as dog:
+        dog.spin(0.3)
+        late = Node("late_listener", namespace=dog.namespace, context=dog.context)  # joins after the publication
+        got = []
+        late.create_subscription(String, "robot_description", lambda m: got.append(m.data), DESCRIPTION_QOS)
+        dog.spinner.add_node(late)
+        try:
+            assert dog.spin_until(lambda: got, 10.0), "no robot_description for a late subscriber"
+        finally:
+            late.destroy_node()
+    assert got[0] == robot_description() and len(got) == 1
