@@ -270,8 +270,12 @@ def load_policy(path=None, expected: PolicyContract | None = None) -> GreedyPoli
     """The greedy policy in `path` (a policy or training checkpoint; default: the shipped policy).
 
     Raises CheckpointError for a missing/truncated/non-finite/non-safetensors file and PolicyContractError when
-    the file's contract differs from `expected`.
+    the file's contract differs from `expected`. A `.onnx` file is run by onnxruntime (dqn_decision.onnx_policy).
     """
+    if path is not None and Path(path).suffix == ".onnx":
+        from .onnx_policy import OnnxPolicy
+
+        return OnnxPolicy(path, expected)
     path = tensors_path(path if path is not None else default_policy_path())
     tensors, meta = _load_pair(path, "policy")
     contract = _check_contract(meta, expected, path)
