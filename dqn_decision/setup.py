@@ -25,6 +25,7 @@ setup(
             "dog-eval = dqn_decision.evaluate:main",
             "dog-report = dqn_decision.report:main",
             "dog-video = dqn_decision.video:main",
+            "dog-export = dqn_decision.export:main",
         ]
     },
 )
