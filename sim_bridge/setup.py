@@ -18,5 +18,6 @@ setup(
     maintainer_email="maintainers@bionic-dog.invalid",
     description="Perception: MuJoCo simulation of the Bionic Dog; publishes joint states, IMU, odometry, reward and clock; applies joint efforts.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main", "dog-urdf = sim_bridge.urdf:main"]},
+    entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main", "dog-urdf = sim_bridge.urdf:main",
+                                     "dog-record = sim_bridge.record_node:main", "dog-play = sim_bridge.play_node:main"]},
 )

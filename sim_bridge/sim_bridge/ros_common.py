@@ -121,7 +121,7 @@ class _StopFlag:
 
 
 def run_node(name: str, make_node, on_exit=None, args=None) -> int:
-    """Jazzy main(): init, spin `make_node()` with spin_once until a signal, exit 0 on Ctrl-C/SIGTERM, 2 on bad parameters.
+    """Jazzy main(): init, spin `make_node()` with spin_once until a signal or `node.done`, exit 0 on Ctrl-C/SIGTERM, 2 on bad parameters.
 
     rclpy's own signal handler would shut the context down while a callback may be publishing (a traceback on
     Ctrl-C); here a signal only ends the loop, and the node is destroyed before the context is shut down.
@@ -137,7 +137,7 @@ def run_node(name: str, make_node, on_exit=None, args=None) -> int:
         node = make_node()
         executor = make_executor(node.config.executor)
         executor.add_node(node)
-        while stop.signal is None and rclpy.ok():
+        while stop.signal is None and rclpy.ok() and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=min(node.poll(), 0.1))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
