@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -245,7 +246,13 @@ def report(run_dir, config: ReportConfig = ReportConfig()) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="dog-report", description=__doc__)
+    argv = sys.argv[1:] if argv is None else argv
+    if any(a == "--bag" or a.startswith("--bag=") for a in argv):
+        from .bag_report import main as bag_main
+
+        return bag_main(argv)
+    parser = argparse.ArgumentParser(prog="dog-report", description=__doc__,
+                                     epilog="dog-report --bag BAG [--episode N] [--out DIR]: the gait figures of a recorded bag")
     parser.add_argument("run_dir", help="run folder written by dog-train")
     add_dataclass_flags(parser, ReportConfig)
     args = parser.parse_args(argv)

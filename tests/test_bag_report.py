@@ -1,0 +1,121 @@
+"""dog-report --bag: the gait figures of a recorded run; the kinematics rebuilt from the bag's odometry and joint
+states are those of the run itself."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dqn_decision.bag_report import BagReportConfig, bag_report, episodes_from_bag, recording
+from dqn_decision.report import main as report_main
+from sim_bridge.bag import BagWriter
+from sim_bridge.ros_params import step_to_stamp
+
+NS = "/dog"
+
+
+def _env_episode(seconds: float, seed: int):
+    """An open-loop trot episode of the env: its gait recording and the qpos of every physics step."""
+    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dqn_decision.policies import OpenLoopTrot
+
+    env = BionicDogEnv(EnvConfig(episode_s=seconds), record=True)
+    qpos = []
+    record = env.recorder.record
+    env.recorder.record = lambda physics: (qpos.append(physics.data.qpos.copy()), record(physics))
+    policy = OpenLoopTrot(env)
+    obs, _ = env.reset(seed=seed)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        done = terminated or truncated
+    return env.recorder.arrays(), np.array(qpos)
+
+
+def _write_bag(folder, episodes):
+    """The sim node's messages for each episode: odometry and joint states every step, reward terms every period."""
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from sim_bridge import robot
+
+    bag = BagWriter(folder)
+    for topic, kind in (("odom", "nav_msgs/msg/Odometry"), ("joint_states", "sensor_msgs/msg/JointState"),
+                        ("reward_terms", "std_msgs/msg/Float64MultiArray")):
+        bag.add_topic(f"{NS}/{topic}", kind)
+    t_ns = 1_700_000_000_000_000_000
+    for qpos in episodes:
+        for step, q in enumerate(qpos):
+            t_ns += 2_000_000
+            sec, nanosec = step_to_stamp(step)
+            joints = JointState(name=list(robot.JOINT_NAMES), position=[float(v) for v in q[7:]])
+            odom = Odometry()
+            for msg in (joints, odom):
+                msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+            p, o = odom.pose.pose.position, odom.pose.pose.orientation
+            p.x, p.y, p.z = (float(v) for v in q[:3])
+            o.w, o.x, o.y, o.z = (float(v) for v in q[3:7])
+            bag.write(f"{NS}/joint_states", serialize_message(joints), t_ns)
+            bag.write(f"{NS}/odom", serialize_message(odom), t_ns)
+            if step and step % 25 == 0:
+                terms = Float64MultiArray(data=[0.0] * 7)
+                terms.layout.data_offset = step
+                bag.write(f"{NS}/reward_terms", serialize_message(terms), t_ns)
+    bag.close()
+
+
+@pytest.fixture(scope="module")
+def run_bag(tmp_path_factory):
+    first, first_q = _env_episode(0.4, seed=1)
+    second, second_q = _env_episode(1.0, seed=2)
+    folder = tmp_path_factory.mktemp("bags") / "trot"
+    _write_bag(folder, [first_q, second_q])
+    return folder, [first, second]
+
+
+def test_the_bag_gives_back_the_runs_kinematics(run_bag):
+    folder, env_recordings = run_bag
+    episodes = episodes_from_bag(folder, NS)
+    assert len(episodes) == 2
+    for episode, env_rec in zip(episodes, env_recordings):
+        rec = recording(episode)
+        assert len(rec["time_s"]) == len(env_rec["time_s"])
+        np.testing.assert_allclose(rec["time_s"], env_rec["time_s"], atol=1e-9)
+        for key in ("torso_m", "rpy_rad"):
+            np.testing.assert_allclose(rec[key], env_rec[key], atol=1e-9, err_msg=key)
+        # After mj_step MuJoCo's body and site positions are those of the step's start (the qpos before it), so the
+        # env's feet and hips lag its qpos by one step; the bag's are computed from the qpos itself.
+        for key in ("feet_m", "hips_m"):
+            np.testing.assert_allclose(rec[key][:-1], env_rec[key][1:], atol=1e-9, err_msg=key)
+
+
+def test_dog_report_bag_draws_the_gait_figures(run_bag, tmp_path, capsys):
+    folder, env_recordings = run_bag
+    assert report_main(["--bag", str(folder), "--out", str(tmp_path / "rep")]) == 0
+    assert "figures in" in capsys.readouterr().out
+    for name in ("displacement.png", "height.png", "foot_trajectory.png", "attitude.png"):
+        data = (tmp_path / "rep" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, name
+
+    def refuse(name):
+        raise ValueError(name)
+
+    summary = json.loads((tmp_path / "rep" / "summary.json").read_text(), parse_constant=refuse)
+    assert summary["episode"] == 1 and summary["episodes_in_bag"] == 2, "the longest episode by default"
+    env = env_recordings[1]
+    assert summary["gait"]["distance_m"] == pytest.approx(env["torso_m"][-1, 0] - env["torso_m"][0, 0], abs=1e-9)
+    assert summary["gait"]["fell"] is False
+    first = bag_report(BagReportConfig(bag=str(folder), episode=0, out=str(tmp_path / "rep0")))
+    assert json.loads((first / "summary.json").read_text())["samples"] == len(env_recordings[0]["time_s"])
+
+
+def test_bad_bags_are_refused_clearly(run_bag, tmp_path, capsys):
+    folder, _ = run_bag
+    assert report_main(["--bag", str(tmp_path / "missing")]) == 2
+    assert "no such bag" in capsys.readouterr().err
+    assert report_main(["--bag", str(folder), "--namespace", "/cat"]) == 2
+    assert "no /cat/odom" in capsys.readouterr().err
+    assert report_main(["--bag", str(folder), "--episode", "5"]) == 2
+    assert "the bag holds 2" in capsys.readouterr().err
