@@ -19,5 +19,6 @@ setup(
     description="Perception: MuJoCo simulation of the Bionic Dog; publishes joint states, IMU, odometry, reward and clock; applies joint efforts.",
     license="Apache-2.0",
     entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main", "dog-urdf = sim_bridge.urdf:main",
-                                     "dog-record = sim_bridge.record_node:main", "dog-play = sim_bridge.play_node:main"]},
+                                     "dog-record = sim_bridge.record_node:main", "dog-play = sim_bridge.play_node:main",
+                                     "dog-view = sim_bridge.viewer_node:main"]},
 )
