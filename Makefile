@@ -18,9 +18,9 @@ test: venv
 	$(PY) -m pytest -q $(COV) tests
 
 # The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all start
-# orders in train mode, 10 episodes across network namespaces); about 15 minutes here.
+# orders in train mode, 10 episodes across network namespaces, a 60 s recording); about 16 minutes here.
 soak: venv
-	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py
+	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py tests/test_record_soak.py
 
 bench: venv
 	$(PY) bench/run_all.py
