@@ -180,10 +180,11 @@ def test_gains_are_range_checked_by_name_and_take_twelve_values():
         InProcessDog(executor={"torque_limit_nm": 500.0}, nodes=("executor",), probe=False)
 
 
-def test_decision_node_restarts_the_gait_after_a_hold():
+def test_decision_node_restarts_the_gait_after_a_hold_once_the_dog_is_still():
     with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0},
                       executor={"mode": "realtime"}) as dog:
         sim, decision = dog.sim, dog.decision
+        cfg = decision.config
         assert dog.spin_until(lambda: decision.decisions > 20, 10.0)
         dog.spinner.remove_node(decision)  # the decision node stalls for 0.4 s
         stalled_at = sim.step
@@ -194,11 +195,29 @@ def test_decision_node_restarts_the_gait_after_a_hold():
         dog.nodes.append(decision)
         assert dog.spin_until(lambda: decision.restarts == 1, 2.0)
         resumed_at, decisions = sim.step, decision.decisions
-        stand = round(decision.config.restart_stand_s / 0.002)
-        assert dog.spin_until(lambda: sim.step >= resumed_at + stand - 30, 5.0)
-        assert decision.decisions == decisions and dog.executor.holding, "it lets the executor hold while the dog settles"
-        assert dog.spin_until(lambda: not dog.executor.holding, 3.0), "then it restarts the gait"
-        assert dog.executor.targets_step >= resumed_at + stand - 25
+        still = {}  # sim step -> still, while the executor holds
+
+        def sample():
+            p = sim.physics
+            still[sim.step] = still.get(sim.step, True) and bool(
+                np.max(np.abs(p.joint_velocities_radps)) < cfg.still_joint_velocity_radps
+                and np.max(np.abs(p.imu_angular_velocity_radps)) < cfg.still_angular_velocity_radps)
+            return not dog.executor.holding
+
+        assert dog.spin_until(sample, 5.0), "the gait restarts"
+        restart, period = dog.executor.targets_step, decision.steps_per_decision
+        window = round(cfg.restart_still_s / 0.002)
+        assert resumed_at + window <= restart <= resumed_at + round(cfg.restart_stand_s / 0.002) + period
+        def still_until(end: int, margin: int) -> bool:
+            seen = [still[step] for step in range(end - window + margin, end - margin) if step in still]
+            return len(seen) > window // 2 and all(seen)
+
+        # The restart comes at the first decision after the dog has been still for restart_still_s.
+        assert any(still_until(end, 3) for end in range(restart - period, restart + 1)), \
+            "it lets the executor hold until the dog has been still for restart_still_s"
+        assert not any(still_until(end, -3) for end in range(resumed_at + window, restart - period - 3)), \
+            "and no longer"
+        assert decision.decisions == decisions + 1
         assert decision.actions.stride_m <= 0.05, "from the stance, with its ramp"
-        assert dog.spin_until(lambda: sim.step > resumed_at + stand + 1500, 6.0)
+        assert dog.spin_until(lambda: sim.step > restart + 1500, 6.0)
         assert sim.falls == 0

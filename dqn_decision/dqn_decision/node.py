@@ -82,12 +82,17 @@ class DecisionNode(Node):
         self.last_step = -1
         self.last_q = np.full(robot.NUM_JOINTS, np.nan)
         self.decided_step = -1
+        self.standing = False
+        """True from a hold until the gait restarts (the dog is still, or restart_stand_s has passed)."""
         self.decisions = 0
         self.rejected_states = 0
         self.restarts = 0
         """Times the gait restarted from the stance after a gap (the executor held the dog)."""
         self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
         self.stand_steps = round(self.config.restart_stand_s / robot.PHYSICS_DT_S)
+        self.still_steps_needed = max(1, round(self.config.restart_still_s / robot.PHYSICS_DT_S))
+        self.still_steps = 0
+        self.stand_from_step = 0
         self._new_episode()
 
         self.trainer = None
@@ -107,6 +112,7 @@ class DecisionNode(Node):
         self._restart_gait()
         self.next_decision_step = 0
         self.decided_step = -1
+        self.standing = False
         self._imu.clear()
         self._imu_newest = -1
         if getattr(self, "trainer", None) is not None:
@@ -135,23 +141,41 @@ class DecisionNode(Node):
         elif self.decided_step >= 0 and step - self.decided_step > self.hold_after_steps:
             self._stand_then_restart(step, f"{(step - self.decided_step) * robot.PHYSICS_DT_S:.2f} sim-s since the last "
                                            "decision: the executor held the dog")
+        elif self.standing:
+            self._watch_stillness(step, qd)
         self.last_step = step
         self.last_q = q.copy()
         self.state = (step, q.copy(), qd.copy())
         self._try_decide()
 
+    def _watch_stillness(self, step: int, qd: np.ndarray) -> None:
+        """While standing: restart the gait at the next decision once the dog has been still for restart_still_s."""
+        gyro = self._imu[self._imu_newest][1] if self._imu_newest in self._imu else None
+        still = (gyro is not None and float(np.max(np.abs(qd))) < self.config.still_joint_velocity_radps
+                 and float(np.max(np.abs(gyro))) < self.config.still_angular_velocity_radps)
+        self.still_steps = self.still_steps + (step - self.last_step) if still else 0
+        if step >= self.next_decision_step:
+            self.standing = False
+        elif self.still_steps >= self.still_steps_needed:
+            self.standing = False
+            self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
+            self.get_logger().info(f"the dog is still after {(step - self.stand_from_step) * robot.PHYSICS_DT_S:.2f} "
+                                   "sim-s of standing: restarting the gait")
+
     def _stand_then_restart(self, step: int, why: str) -> None:
-        """Restart the gait from the stance after the executor's hold has had restart_stand_s to settle the dog.
+        """Restart the gait from the stance once the executor's hold has settled the dog (still, or restart_stand_s).
 
         Continuing the old gait phase would jerk the dog; restarting at once from a stance entered at speed fell in
-        about 1 of 16 tries (the feet are not yet under the hips); after 2 s of standing, in none of 48.
+        about 1 of 16 tries (the feet are not yet under the hips and the body rocks).
         """
         self.restarts += 1
         self._restart_gait()
         self.decided_step = -1
         # No targets until then: the executor keeps holding the dog.
         self.next_decision_step = -(-(step + self.stand_steps) // self.steps_per_decision) * self.steps_per_decision
-        self.get_logger().warning(f"{why}; restarting the gait from the stance in {self.config.restart_stand_s} sim-s")
+        self.standing, self.still_steps, self.stand_from_step = True, 0, step
+        self.get_logger().warning(f"{why}; restarting the gait from the stance when the dog is still "
+                                  f"(at most {self.config.restart_stand_s} sim-s)")
 
     def _on_imu(self, msg: Imu) -> None:
         o, w = msg.orientation, msg.angular_velocity

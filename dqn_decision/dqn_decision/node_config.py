@@ -45,8 +45,14 @@ class DecisionNodeConfig:
     """train: keep only this many newest training checkpoints (each holds the replay buffer), as dog-train --keep-checkpoints."""
     hold_after_s: float = ExecutorNodeConfig().hold_after_s
     """The executor's hold_after_s: a state this much sim time after the last decision means the executor held the dog, so the gait restarts from the stance."""
-    restart_stand_s: float = 1.2
-    """After a hold (the node starts mid-episode, or its decisions stopped for hold_after_s) it publishes nothing for this long (sim s), so the executor's hold lets the dog settle before the gait restarts."""
+    restart_stand_s: float = 3.0
+    """After a hold (the node starts mid-episode, or its decisions stopped for hold_after_s) it publishes nothing for at most this long (sim s), so the executor's hold lets the dog settle before the gait restarts."""
+    restart_still_s: float = 0.1
+    """The gait restarts sooner, once the held dog has been still for this long (sim s): every joint slower than still_joint_velocity_radps and the IMU's angular velocity below still_angular_velocity_radps."""
+    still_joint_velocity_radps: float = 0.1
+    """Stillness before a restart: the largest joint speed (rad/s)."""
+    still_angular_velocity_radps: float = 0.05
+    """Stillness before a restart: the largest IMU angular velocity component (rad/s)."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
@@ -63,5 +69,10 @@ class DecisionNodeConfig:
             raise ValueError(f"hold_after_s must be > 0, got {self.hold_after_s!r}")
         if not 0 <= self.restart_stand_s < 60:
             raise ValueError(f"restart_stand_s must be >= 0 (and < 60), got {self.restart_stand_s!r}")
+        if not 0 < self.restart_still_s <= 10:
+            raise ValueError(f"restart_still_s must be > 0 (and <= 10), got {self.restart_still_s!r}")
+        for name in ("still_joint_velocity_radps", "still_angular_velocity_radps"):
+            if not 0 < getattr(self, name) <= 10:
+                raise ValueError(f"{name} must be > 0 (and <= 10), got {getattr(self, name)!r}")
         if not self.train_output_dir:
             raise ValueError("train_output_dir must not be empty")
