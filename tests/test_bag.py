@@ -31,6 +31,7 @@ class Peer:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
+        from nav_msgs.msg import Odometry
         from std_msgs.msg import Float32, String
 
         from sim_bridge.ros_common import DESCRIPTION_QOS
@@ -40,10 +41,11 @@ class Peer:
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node("peer", namespace=namespace, context=self.context)
         deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # the test, not the recorder, must not drop
-        self.types = {"joint_states": JointState, "reward": Float32, "clock": Clock, "description": String}
+        self.types = {"joint_states": JointState, "reward": Float32, "clock": Clock, "description": String, "odom": Odometry}
         self.pubs = {"joint_states": self.node.create_publisher(JointState, "joint_states", deep),
                      "reward": self.node.create_publisher(Float32, "reward", deep),
                      "clock": self.node.create_publisher(Clock, "/clock", deep),
+                     "odom": self.node.create_publisher(Odometry, "odom", deep),
                      "description": self.node.create_publisher(String, "robot_description", DESCRIPTION_QOS)}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -72,6 +74,10 @@ class Peer:
     def publish_states(self, start: int, count: int, spacing_s: float) -> None:
         for i in range(start, start + count):
             self.pubs["joint_states"].publish(self.joint_state(i))
+            odom = self.types["odom"]()
+            odom.header.stamp.sec, odom.header.frame_id = i, "odom"
+            odom.pose.pose.position.x, odom.pose.pose.position.z, odom.pose.pose.orientation.w = i * 0.001, 0.7, 1.0
+            self.pubs["odom"].publish(odom)
             if i % 5 == 0:
                 clock = self.types["clock"]()
                 clock.clock.sec = i
@@ -101,8 +107,8 @@ def recorded(tmp_path_factory):
     peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
     try:
         peer.pubs["description"].publish(peer.types["description"](data="<robot name='x'/>"))  # before the recorder
-        rec = _recorder(bag, ns, env)
-        peer.wait_for_subscribers(["joint_states", "reward", "clock", "description"])
+        rec = _recorder(bag, ns, env, "--scene-hz", "20")
+        peer.wait_for_subscribers(["joint_states", "reward", "clock", "description", "odom"])
         peer.publish_states(0, N_STATES, 0.002)
         peer.spin(0.5)
         rec.send_signal(signal.SIGINT)
@@ -121,14 +127,17 @@ def test_ctrl_c_closes_the_bag_and_rosbags_reads_it_back_exactly(recorded):
     bag, ns = recorded["bag"], recorded["ns"]
     assert sorted(p.name for p in bag.iterdir()) == ["metadata.yaml", "run1_0.mcap"]
     reader = BagReader(bag)
-    assert len(list(reader.messages())) == N_STATES + 2 * N_REWARDS + 1 and reader.complete, "footer written on Ctrl-C"
+    scenes = sum(1 for m in reader.messages() if m.topic == f"{ns}/scene_markers")
+    total = 2 * N_STATES + 2 * N_REWARDS + 1 + scenes
+    assert reader.complete, "footer written on Ctrl-C"
+    assert scenes >= 5, "--scene-hz 20 adds the dog's markers while the states come"
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
         counts = {c.topic: c.msgcount for c in r.connections}
         types = {c.topic: c.msgtype for c in r.connections}
-        assert counts == {f"{ns}/joint_states": N_STATES, f"{ns}/reward": N_REWARDS, "/clock": N_REWARDS,
-                          f"{ns}/robot_description": 1}
+        assert counts == {f"{ns}/joint_states": N_STATES, f"{ns}/odom": N_STATES, f"{ns}/reward": N_REWARDS,
+                          "/clock": N_REWARDS, f"{ns}/robot_description": 1, f"{ns}/scene_markers": scenes}
         assert types[f"{ns}/joint_states"] == "sensor_msgs/msg/JointState" and types["/clock"] == "rosgraph_msgs/msg/Clock"
-        states, rewards, description = [], [], None
+        states, rewards, description, markers = [], [], None, None
         for conn, stamp_ns, raw in r.messages():
             msg = r.deserialize(raw, conn.msgtype)
             if conn.topic.endswith("joint_states"):
@@ -137,7 +146,12 @@ def test_ctrl_c_closes_the_bag_and_rosbags_reads_it_back_exactly(recorded):
                 rewards.append(msg.data)
             elif conn.topic.endswith("robot_description"):
                 description = msg.data
-        assert r.message_count == N_STATES + 2 * N_REWARDS + 1
+            elif conn.topic.endswith("scene_markers"):
+                markers = msg.markers
+        assert r.message_count == total
+    torso = markers[0]
+    assert len(markers) == 41 and torso.type == 1 and (torso.scale.x, torso.scale.y, torso.scale.z) == pytest.approx((0.8, 0.3, 0.1))
+    assert torso.header.frame_id == "odom" and torso.pose.position.x == pytest.approx(torso.header.stamp.sec * 0.001)
     assert description == "<robot name='x'/>", "the latched description was recorded"
     assert rewards == [float(i) for i in range(0, N_STATES, 5)], "every reward, in order"
     assert [s.header.stamp.sec for s in states] == list(range(N_STATES))
@@ -146,7 +160,7 @@ def test_ctrl_c_closes_the_bag_and_rosbags_reads_it_back_exactly(recorded):
     np.testing.assert_array_equal(s.position, [0.123 + j for j in range(12)])
     np.testing.assert_array_equal(s.velocity, [-123.0] * 12)
     info = read_metadata(bag)
-    assert info["message_count"] == N_STATES + 2 * N_REWARDS + 1 and info["storage_identifier"] == "mcap"
+    assert info["message_count"] == total and info["storage_identifier"] == "mcap"
     qos = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in info["topics_with_message_count"]}
     assert qos[f"{ns}/joint_states"]["type_description_hash"].startswith("RIHS01_")
     # mcap_ros2 decodes the same messages from the schemas written into the file.

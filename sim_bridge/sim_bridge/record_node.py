@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -45,6 +46,12 @@ class RecordConfig:
     """Look for new topics this often (wall s)."""
     progress_period_s: float = 1.0
     """Print the progress line this often (wall s; 0 = never)."""
+    scene_hz: float = 0.0
+    """Also record the dog as visualization_msgs/MarkerArray on NAMESPACE/scene_markers this often (wall Hz; 0 = no),
+    posed from the recorded odometry and joint states, so that the bag shows the dog in Foxglove's 3D panel."""
+    nice: int = 10
+    """Lower the recorder's CPU priority by this much (os.nice), so that on a busy machine the nodes it records get
+    the CPU first; its queues (--queue-depth) absorb the delay."""
     executor: str = "events"
     """rclpy executor: events or single."""
 
@@ -53,10 +60,12 @@ class RecordConfig:
         check_choice("executor", self.executor, ("events", "single"))
         if self.chunk_size_kb < 1 or self.queue_depth < 1:
             raise ValueError("chunk_size_kb and queue_depth must be >= 1")
+        if not 0 <= self.nice <= 19:
+            raise ValueError("nice must be in 0..19")
         if not (self.flush_period_s > 0 and self.discovery_period_s > 0):
             raise ValueError("flush_period_s and discovery_period_s must be > 0")
-        if min(self.max_duration_s, self.max_size_mb, self.progress_period_s) < 0:
-            raise ValueError("max_duration_s, max_size_mb and progress_period_s must be >= 0")
+        if min(self.max_duration_s, self.max_size_mb, self.progress_period_s, self.scene_hz) < 0:
+            raise ValueError("max_duration_s, max_size_mb, progress_period_s and scene_hz must be >= 0")
         for topic in self.topics:
             if not topic.startswith("/"):
                 raise ValueError(f"topic {topic!r}: give absolute names (/dog/joint_states)")
@@ -94,6 +103,27 @@ def subscription_qos(endpoints, depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+SCENE_TOPIC = "scene_markers"
+MARKER_TYPES = {"cube": 1, "sphere": 2, "cylinder": 3}
+"""visualization_msgs/Marker type of each scene primitive (CUBE, SPHERE, CYLINDER)."""
+
+
+def scene_markers(scene, stamp, frame_id: str = "odom"):
+    """The dog's scene (sim_bridge.scene) as a MarkerArray: one marker per primitive, in `frame_id`."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    markers = []
+    for i, p in enumerate(scene.primitives()):
+        m = Marker(ns="dog", id=i, type=MARKER_TYPES[p.kind], action=Marker.ADD, frame_locked=False)
+        m.header.stamp, m.header.frame_id = stamp, frame_id
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = p.position_m
+        m.pose.orientation.w, m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z = p.orientation_wxyz
+        m.scale.x, m.scale.y, m.scale.z = p.size_m
+        m.color.r, m.color.g, m.color.b, m.color.a = p.rgba
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
 class RecorderNode(Node):
     """Subscribes (raw CDR) to the chosen topics as they appear and appends every message to the bag."""
 
@@ -114,6 +144,17 @@ class RecorderNode(Node):
         self._progress_count = 0
         self._progress_time = now
         self._tty = sys.stderr.isatty()
+        ns = config.namespace.rstrip("/")
+        self._scene_inputs = (f"{ns}/odom", f"{ns}/joint_states")
+        self._scene_topic = f"{ns}/{SCENE_TOPIC}"
+        self._latest = {}
+        self._next_scene = now
+        self.scene = None
+        if config.scene_hz:
+            from .scene import DogScene
+
+            self.scene = DogScene()
+            self.scenes_written = 0
 
     def wanted(self, topic: str) -> bool:
         if self.config.topics:
@@ -140,6 +181,29 @@ class RecorderNode(Node):
 
     def _on_message(self, topic: str, data: bytes) -> None:
         self.bag.write(topic, data, time.time_ns())
+        if self.scene is not None and topic in self._scene_inputs:
+            self._latest[topic] = data
+
+    def write_scene(self) -> None:
+        """One MarkerArray of the dog from the newest recorded odometry and joint states."""
+        from nav_msgs.msg import Odometry
+        from rclpy.serialization import deserialize_message, serialize_message
+        from sensor_msgs.msg import JointState
+
+        odom_topic, joints_topic = self._scene_inputs
+        if odom_topic not in self._latest or joints_topic not in self._latest:
+            return
+        odom = deserialize_message(self._latest[odom_topic], Odometry)
+        joints = deserialize_message(self._latest[joints_topic], JointState)
+        if len(joints.position) != len(self.scene.data.qpos) - 7:
+            return
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
+        if self._scene_topic not in self.bag.topics:
+            self.bag.add_topic(self._scene_topic, "visualization_msgs/msg/MarkerArray")
+        markers = scene_markers(self.scene, odom.header.stamp, odom.header.frame_id or "odom")
+        self.bag.write(self._scene_topic, serialize_message(markers), time.time_ns())
+        self.scenes_written += 1
 
     def poll(self) -> float:
         """Discovery, flushing, progress and limits; returns the seconds until the next of them is due."""
@@ -150,6 +214,9 @@ class RecorderNode(Node):
         if now >= self._next_flush:
             self.bag.flush()
             self._next_flush = now + cfg.flush_period_s
+        if self.scene is not None and now >= self._next_scene:
+            self.write_scene()
+            self._next_scene = now + 1.0 / cfg.scene_hz
         if cfg.progress_period_s and now >= self._next_progress:
             self._print_progress(now)
             self._next_progress = now + cfg.progress_period_s
@@ -157,7 +224,8 @@ class RecorderNode(Node):
             self.done, self.stop_reason = True, f"the duration limit of {cfg.max_duration_s:g} s"
         if cfg.max_size_mb and self.bag.file_bytes >= cfg.max_size_mb * 1e6:
             self.done, self.stop_reason = True, f"the size limit of {cfg.max_size_mb:g} MB"
-        due = [self._next_discovery, self._next_flush] + ([self._next_progress] if cfg.progress_period_s else [])
+        due = ([self._next_discovery, self._next_flush] + ([self._next_progress] if cfg.progress_period_s else [])
+               + ([self._next_scene] if self.scene is not None else []))
         return max(0.0, min(due) - time.monotonic())
 
     def _print_progress(self, now: float) -> None:
@@ -193,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     except (BagError, ValueError, OSError) as exc:
         print(f"dog-record: {exc}", file=sys.stderr)
         return 2
+    if config.nice:
+        os.nice(config.nice)
     return run_node("dog-record", lambda: RecorderNode(config), lambda node: node.close())
 
 

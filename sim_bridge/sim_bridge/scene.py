@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import robot
@@ -11,6 +13,21 @@ TERRAIN_ENTITY = "terrain"
 PLANE_HALF_SIZE_M = 25.0
 """Half the side of the square drawn for an infinite MJCF plane."""
 PLANE_THICKNESS_M = 0.002
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One shape of the scene: cube, sphere or cylinder (axis z), its world pose, full extents and colour."""
+
+    kind: str
+    position_m: tuple[float, float, float]
+    orientation_wxyz: tuple[float, float, float, float]
+    size_m: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+def _floats(values) -> tuple:
+    return tuple(float(v) for v in values)
 
 
 def _quat(xmat) -> np.ndarray:
@@ -44,50 +61,51 @@ class DogScene:
         self.data.qpos[:3], self.data.qpos[3:7], self.data.qpos[7:] = torso_xyz_m, torso_wxyz, joint_positions_rad
         mujoco.mj_kinematics(self.model, self.data)
 
-    def _primitives(self, geoms, into: dict) -> None:
+    def primitives(self, entity: str = DOG_ENTITY) -> list[Primitive]:
+        """The shapes of `entity` (DOG_ENTITY or TERRAIN_ENTITY) where the current state puts them, in the world frame."""
         import mujoco
-        from foxglove.messages import Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SpherePrimitive, Vector3
-
-        def pose(pos, quat):
-            return Pose(position=Vector3(x=float(pos[0]), y=float(pos[1]), z=float(pos[2])),
-                        orientation=Quaternion(w=float(quat[0]), x=float(quat[1]), y=float(quat[2]), z=float(quat[3])))
 
         kinds = mujoco.mjtGeom
-        for g in geoms:
+        out = []
+        for g in self._body_geoms if entity == DOG_ENTITY else self._terrain_geoms:
             kind, size = int(self.model.geom_type[g]), self.model.geom_size[g]
-            pos, xmat = self.data.geom_xpos[g], self.data.geom_xmat[g]
-            quat = _quat(xmat)
-            r, gr, b, a = (float(v) for v in self.model.geom_rgba[g])
-            color = Color(r=r, g=gr, b=b, a=a)
+            pos, xmat = self.data.geom_xpos[g].copy(), self.data.geom_xmat[g].reshape(3, 3)
+            quat, rgba = _floats(_quat(xmat)), _floats(self.model.geom_rgba[g])
             if kind == int(kinds.mjGEOM_BOX):
-                into["cubes"].append(CubePrimitive(pose=pose(pos, quat), color=color,
-                                                   size=Vector3(x=2 * size[0], y=2 * size[1], z=2 * size[2])))
+                out.append(Primitive("cube", _floats(pos), quat, _floats(2 * size), rgba))
             elif kind == int(kinds.mjGEOM_PLANE):
-                into["cubes"].append(CubePrimitive(pose=pose(pos - xmat.reshape(3, 3)[:, 2] * PLANE_THICKNESS_M / 2, quat),
-                                                   color=color, size=Vector3(x=2 * (size[0] or PLANE_HALF_SIZE_M),
-                                                                             y=2 * (size[1] or PLANE_HALF_SIZE_M),
-                                                                             z=PLANE_THICKNESS_M)))
+                half = (size[0] or PLANE_HALF_SIZE_M, size[1] or PLANE_HALF_SIZE_M)
+                centre = pos - xmat[:, 2] * PLANE_THICKNESS_M / 2
+                out.append(Primitive("cube", _floats(centre), quat, _floats((2 * half[0], 2 * half[1], PLANE_THICKNESS_M)), rgba))
             elif kind == int(kinds.mjGEOM_SPHERE):
                 d = 2 * float(size[0])
-                into["spheres"].append(SpherePrimitive(pose=pose(pos, quat), color=color, size=Vector3(x=d, y=d, z=d)))
+                out.append(Primitive("sphere", _floats(pos), quat, (d, d, d), rgba))
             elif kind in (int(kinds.mjGEOM_CAPSULE), int(kinds.mjGEOM_CYLINDER)):
                 d, length = 2 * float(size[0]), 2 * float(size[1])
-                into["cylinders"].append(CylinderPrimitive(pose=pose(pos, quat), color=color, size=Vector3(x=d, y=d, z=length),
-                                                           bottom_scale=1.0, top_scale=1.0))
+                out.append(Primitive("cylinder", _floats(pos), quat, (d, d, length), rgba))
                 if kind == int(kinds.mjGEOM_CAPSULE):
-                    axis = xmat.reshape(3, 3)[:, 2]
                     for end in (-1.0, 1.0):
-                        into["spheres"].append(SpherePrimitive(pose=pose(pos + end * size[1] * axis, quat), color=color,
-                                                               size=Vector3(x=d, y=d, z=d)))
+                        out.append(Primitive("sphere", _floats(pos + end * size[1] * xmat[:, 2]), quat, (d, d, d), rgba))
+        return out
 
     def update(self, stamp_ns: int, terrain: bool = False):
         """A SceneUpdate with the dog entity (and the terrain entity when `terrain`), in frame `frame_id`."""
-        from foxglove.messages import SceneEntity, SceneUpdate, Timestamp
+        from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity, SceneUpdate,
+                                       SpherePrimitive, Timestamp, Vector3)
 
         stamp = Timestamp(sec=int(stamp_ns // 1_000_000_000), nsec=int(stamp_ns % 1_000_000_000))
         entities = []
-        for name, geoms in ((DOG_ENTITY, self._body_geoms),) + (((TERRAIN_ENTITY, self._terrain_geoms),) if terrain else ()):
+        for name in (DOG_ENTITY, TERRAIN_ENTITY) if terrain else (DOG_ENTITY,):
             parts = {"cubes": [], "spheres": [], "cylinders": []}
-            self._primitives(geoms, parts)
+            for p in self.primitives(name):
+                (x, y, z), (w, qx, qy, qz), (sx, sy, sz), (r, g, b, a) = p.position_m, p.orientation_wxyz, p.size_m, p.rgba
+                common = {"pose": Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(w=w, x=qx, y=qy, z=qz)),
+                          "size": Vector3(x=sx, y=sy, z=sz), "color": Color(r=r, g=g, b=b, a=a)}
+                if p.kind == "cube":
+                    parts["cubes"].append(CubePrimitive(**common))
+                elif p.kind == "sphere":
+                    parts["spheres"].append(SpherePrimitive(**common))
+                else:
+                    parts["cylinders"].append(CylinderPrimitive(**common, bottom_scale=1.0, top_scale=1.0))
             entities.append(SceneEntity(timestamp=stamp, frame_id=self.frame_id, id=name, frame_locked=False, **parts))
         return SceneUpdate(entities=entities)
