@@ -3,7 +3,6 @@ closes it cleanly; after SIGKILL it reads up to the last flush and repairs; repl
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
