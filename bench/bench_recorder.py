@@ -1,6 +1,4 @@
-"""Recorder overhead: the three nodes as processes with and without dog-record (every topic of the dog and /clock),
-in realtime (the achieved real-time factor, slipped steps, pacing lateness) and lockstep (full speed), cases
-interleaved; and what the bag holds: every reward period present (no gap in the step tags), against the sim's count."""
+"""Recorder overhead: the nodes with and without dog-record (realtime and lockstep, interleaved), and the bag's reward periods."""
 
 from __future__ import annotations
 

@@ -178,10 +178,10 @@ def test_sigkill_leaves_the_bag_readable_up_to_the_last_flush_and_repairable(tmp
     bag = tmp_path / "killed"
     peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
     try:
-        rec = _recorder(bag, ns, env, "--flush-period-s", "0.2", "--chunk-size-kb", "4096")  # only flushes write chunks
+        rec = _recorder(bag, ns, env, "--flush-period-s", "0.1", "--chunk-size-kb", "4096")  # only flushes write chunks
         peer.wait_for_subscribers(["joint_states", "reward", "clock"])
-        peer.publish_states(0, 400, 0.001)
-        peer.spin(0.8)  # several flushes: all 400 are on disk
+        peer.publish_states(0, 400, 0.0005)
+        peer.spin(0.5)  # several flushes: all 400 are on disk
         peer.publish_states(400, 100, 0.0)
         rec.kill()
         rec.wait(timeout=10)

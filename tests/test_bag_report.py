@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from dqn_decision.bag_report import BagReportConfig, bag_report, episodes_from_bag, recording
+from dqn_decision.bag_report import episodes_from_bag, recording
 from dqn_decision.report import main as report_main
 from sim_bridge.bag import BagWriter
 from sim_bridge.ros_params import step_to_stamp
@@ -107,8 +107,7 @@ def test_dog_report_bag_draws_the_gait_figures(run_bag, tmp_path, capsys):
     env = env_recordings[1]
     assert summary["gait"]["distance_m"] == pytest.approx(env["torso_m"][-1, 0] - env["torso_m"][0, 0], abs=1e-9)
     assert summary["gait"]["fell"] is False
-    first = bag_report(BagReportConfig(bag=str(folder), episode=0, out=str(tmp_path / "rep0")))
-    assert json.loads((first / "summary.json").read_text())["samples"] == len(env_recordings[0]["time_s"])
+    assert summary["samples"] == len(env_recordings[1]["time_s"])
 
 
 def test_bad_bags_are_refused_clearly(run_bag, tmp_path, capsys):

@@ -3,8 +3,6 @@ loop; bad files are refused; the decision node acts with an ONNX policy exactly 
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -110,13 +108,14 @@ def test_bad_onnx_files_are_refused(exported, tmp_path):
         ckpt.load_policy(onnx_path, expected)
 
 
-def test_dog_export_refuses_bad_arguments_clearly(tmp_path):
-    missing = subprocess.run([sys.executable, "-m", "dqn_decision.export", "--policy", str(tmp_path / "no.safetensors"),
-                              "--out", str(tmp_path / "p.onnx")], capture_output=True, text=True, timeout=120)
-    assert missing.returncode == 2 and "dog-export:" in missing.stderr and "no such checkpoint" in missing.stderr
-    suffix = subprocess.run([sys.executable, "-m", "dqn_decision.export", "--out", str(tmp_path / "p.bin")],
-                            capture_output=True, text=True, timeout=120)
-    assert suffix.returncode == 2 and "must end in .onnx" in suffix.stderr
+def test_dog_export_refuses_bad_arguments_clearly(tmp_path, capsys):
+    from dqn_decision.export import main
+
+    assert main(["--policy", str(tmp_path / "no.safetensors"), "--out", str(tmp_path / "p.onnx")]) == 2
+    err = capsys.readouterr().err
+    assert "dog-export:" in err and "no such checkpoint" in err
+    assert main(["--out", str(tmp_path / "p.bin")]) == 2
+    assert "must end in .onnx" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
 

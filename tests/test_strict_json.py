@@ -38,8 +38,8 @@ def test_dog_eval_json_is_strict_and_an_undefined_fall_time_is_null(tmp_path, ca
 
     agent = DQNAgent(56, 12, PRESETS["tuned"], seed=0)
     path = ckpt.save_policy(agent, tmp_path / "policy.safetensors", ckpt.policy_contract(EnvConfig(observation="extended"), "tuned"))
-    assert main(["--policy", str(path), "--episodes", "1", "--episode-s", "0.3", "--json"]) == 0
+    assert main(["--policy", str(path), "--episodes", "1", "--episode-s", "0.3", "--no-baseline", "--json"]) == 0
     out = strict_loads(capsys.readouterr().out)
-    trot = out["results"][str(path)]["trot"]
-    assert trot["falls"] == 0 and trot["fall_time_s"] is None, "no fall: the fall time is undefined"
-    assert isinstance(trot["forward_speed_mps"], float)
+    dqn = out["results"][str(path)]["dqn"]
+    assert dqn["falls"] == 0 and dqn["fall_time_s"] is None, "no fall: the fall time is undefined"
+    assert isinstance(dqn["forward_speed_mps"], float)

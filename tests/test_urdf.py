@@ -2,8 +2,6 @@
 kinematics put the toes where MuJoCo puts them; the sim node publishes it on robot_description."""
 
 import io
-import subprocess
-import sys
 
 import mujoco
 import numpy as np
@@ -111,15 +109,16 @@ def test_unsupported_joints_are_refused(tmp_path):
         robot_description(model_file=str(path))
 
 
-def test_dog_urdf_writes_the_file_and_refuses_a_missing_model(tmp_path):
+def test_dog_urdf_writes_the_file_and_refuses_a_missing_model(tmp_path, capsys):
+    from sim_bridge.urdf import main
+
     out = tmp_path / "dog.urdf"
-    run = subprocess.run([sys.executable, "-m", "sim_bridge.urdf", "-o", str(out), "--imu-link", "imu"],
-                         capture_output=True, text=True, timeout=60)
-    assert run.returncode == 0, run.stderr
+    assert main(["-o", str(out), "--imu-link", "imu"]) == 0
     assert out.read_text() == robot_description(UrdfConfig(imu_link="imu"))
-    bad = subprocess.run([sys.executable, "-m", "sim_bridge.urdf", "--model", str(tmp_path / "none.xml")],
-                         capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 2 and "dog-urdf:" in bad.stderr and "none.xml" in bad.stderr
+    capsys.readouterr()
+    assert main(["--model", str(tmp_path / "none.xml")]) == 2
+    err = capsys.readouterr().err
+    assert "dog-urdf:" in err and "none.xml" in err
 
 
 def test_sim_node_latches_the_robot_description():

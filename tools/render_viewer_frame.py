@@ -1,5 +1,4 @@
-"""One frame of what dog-view shows, rendered offscreen with MuJoCo: the shipped policy walks for a while in the env,
-the viewer's scene (sim_bridge.scene) is posed from that state, and its model is drawn by MuJoCo from a camera beside the dog."""
+"""One frame of what dog-view shows (the shipped policy walking, its scene posed from the env), drawn offscreen by MuJoCo."""
 
 from __future__ import annotations
 

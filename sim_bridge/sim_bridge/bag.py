@@ -1,5 +1,4 @@
-"""rosbag2 folders with MCAP storage: raw CDR messages with their schemas written by the `mcap` library, read back
-in file order (a file cut short by a crash reads up to its last complete chunk), repaired, and decoded."""
+"""rosbag2 folders with MCAP storage: raw CDR with schemas written by `mcap`, read back (after a crash too), repaired, decoded."""
 
 from __future__ import annotations
 
@@ -311,8 +310,7 @@ def read_metadata(folder) -> dict:
 
 
 def repair(folder) -> int:
-    """Rewrite a bag cut short by a crash so that every reader opens it: the complete messages, a summary, a footer
-    and metadata.yaml to match. Returns the number of messages kept."""
+    """Rewrite a bag cut short by a crash (its complete messages, a summary, a footer, metadata.yaml); returns the count kept."""
     folder = Path(folder)
     source = mcap_file(folder)
     info = read_metadata(folder) if (folder / METADATA_FILE).is_file() else {"topics_with_message_count": []}

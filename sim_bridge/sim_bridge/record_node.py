@@ -47,11 +47,9 @@ class RecordConfig:
     progress_period_s: float = 1.0
     """Print the progress line this often (wall s; 0 = never)."""
     scene_hz: float = 0.0
-    """Also record the dog as visualization_msgs/MarkerArray on NAMESPACE/scene_markers this often (wall Hz; 0 = no),
-    posed from the recorded odometry and joint states, so that the bag shows the dog in Foxglove's 3D panel."""
+    """Also record the dog as a MarkerArray on NAMESPACE/scene_markers this often (wall Hz, from the recorded odometry and joint states; 0 = no)."""
     nice: int = 10
-    """Lower the recorder's CPU priority by this much (os.nice), so that on a busy machine the nodes it records get
-    the CPU first; its queues (--queue-depth) absorb the delay."""
+    """Lower the recorder's CPU priority by this much (os.nice): on a busy machine the recorded nodes get the CPU first."""
     executor: str = "events"
     """rclpy executor: events or single."""
 

@@ -1,5 +1,4 @@
-"""dog-view: a Foxglove WebSocket server (foxglove-sdk) showing the running dog: a 3D scene from the MuJoCo model
-posed by the odometry and joint states, the dog's topics (ROS 2 CDR, for plots) and its attitude and speed."""
+"""dog-view: a Foxglove WebSocket server (foxglove-sdk) with the dog's 3D scene, its topics for plots, and its attitude."""
 
 from __future__ import annotations
 
