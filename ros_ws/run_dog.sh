@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
-# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|shipped|PATH] [--namespace NS]
-#                          [--respawn-delay S] [--max-restarts N] [--no-respawn]
+# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|shipped|PATH] [--namespace NS]
+#                          [--command] [--respawn-delay S] [--max-restarts N] [--no-respawn]
+# --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs
+# policy steering unless --policy names a command-following policy; episodes last 600 s); with no cmd_vel it stands.
 # A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
 # a node that exits with status 2 (bad parameter) is not, and one that exits 0 (it was stopped) stops the others.
 # Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
@@ -14,6 +16,8 @@ fi
 params="$here/config/dog.yaml"
 mode_args=()
 policy_args=()
+sim_args=()
+command=0
 ns_args=()
 respawn_delay=0.2
 max_restarts=5
@@ -23,14 +27,16 @@ while [ $# -gt 0 ]; do
     --params) params="$2"; shift ;;
     --policy) policy_args=(-p "policy:=$2"); shift ;;
     --namespace) ns_args=(-r "__ns:=/${2#/}"); shift ;;
+    --command) command=1; sim_args=(-p "task:=command" -p "episode_s:=600.0") ;;
     --respawn-delay) respawn_delay="$2"; shift ;;
     --max-restarts) max_restarts="$2"; shift ;;
     --no-respawn) max_restarts=0 ;;
-    -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
     *) echo "run_dog.sh: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
 done
+if [ "$command" = 1 ] && [ ${#policy_args[@]} -eq 0 ]; then policy_args=(-p "policy:=steering"); fi
 case "$max_restarts" in ''|*[!0-9]*) echo "run_dog.sh: --max-restarts needs a whole number, got '$max_restarts'" >&2; exit 2 ;; esac
 case "$respawn_delay" in ''|*[!0-9.]*) echo "run_dog.sh: --respawn-delay needs seconds, got '$respawn_delay'" >&2; exit 2 ;; esac
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
@@ -43,6 +49,7 @@ start() {
   local package="$1" args=()
   case "$package" in
     dqn_decision) args=("${policy_args[@]}") ;;
+    sim_bridge) args=("${mode_args[@]}" "${sim_args[@]}") ;;
     *) args=("${mode_args[@]}") ;;
   esac
   "$python" -m "$package.node" --ros-args --params-file "$params" "${ns_args[@]}" "${args[@]}" &

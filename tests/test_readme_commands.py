@@ -92,6 +92,20 @@ COMMANDS: dict[str, Run | Skip] = {
     "cd ros_ws && colcon build --symlink-install": Skip("tests/test_colcon_build.py runs it into a temporary folder"),
     "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
     "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
+    # Velocity commands
+    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; the nodes with task command and policy steering are driven "
+                                        "over DDS by tests/test_ros_command.py"),
+    'ros2 topic pub -r 10 /dog/cmd_vel geometry_msgs/msg/Twist "{linear: {x: 0.6}, angular: {z: 0.0}}"':
+        Skip(NEEDS_A_RUNNING_DOG),
+    "dog-train --task command --seed 0 --out runs/CMD":
+        Run(f"{{bin}}/dog-train --task command --episodes 2 --seed 0 --out {{tmp}}/CMD {TRAIN_SHORT}", "train_command"),
+    "dog-eval --policy runs/CMD/policy.safetensors --commands fixed --episodes 20":
+        Run("{bin}/dog-eval --policy {tmp}/CMD/policy.safetensors --commands fixed --episodes 1", "eval_commands"),
+    "dog-eval --policy runs/CMD/policy.safetensors --commands random --episodes 20 --json":
+        Run("{bin}/dog-eval --policy {tmp}/CMD/policy.safetensors --commands random --episodes 1 --episode-s 2 --json",
+            "eval_commands_json"),
+    ".venv/bin/python bench/probes/probe_turning.py": Skip("a probe of about 2 minutes; its figures are in "
+                                                          "bench/results/turning.md"),
 }
 
 
@@ -182,6 +196,31 @@ def check_eval_json(result, tmp):
     assert policy.endswith("NAME/policy.safetensors")
     assert got["dqn"]["episodes"] == 1 and got["trot"]["episodes"] == 1
     assert np.isfinite(got["dqn"]["forward_speed_mps"])
+
+
+def check_train_command(result, tmp):
+    from dqn_decision import checkpoint as ckpt
+
+    _ok(result)
+    contract = ckpt.load_policy(tmp / "CMD" / "policy.safetensors").contract
+    assert (contract.task, contract.action_set, contract.observation, contract.n_actions) == ("command", "steering",
+                                                                                             "command", 9)
+
+
+def check_eval_commands(result, tmp):
+    _ok(result)
+    assert "DQN: falls" in result.stdout and "open-loop map: falls" in result.stdout
+    for label in ("segment", "straight 0.3", "drift/10m", "stop s"):  # a 2-episode policy may fall before the stop
+        assert label in result.stdout, label
+
+
+def check_eval_commands_json(result, tmp):
+    _ok(result)
+    text = result.stdout[result.stdout.index("{"):]
+    data = json.loads(text, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    (_, got), = data["results"].items()
+    assert got["dqn"]["episodes"] == 1 and np.isfinite(got["dqn"]["speed_rmse_mps"])
+    assert len(got["dqn"]["trace_first_episode"]) == 40
 
 
 def check_eval_run(result, tmp):

@@ -7,10 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim_bridge.command import STOP, VelocityCommand
 
-from .gait import TrotConfig, trot_targets
+from .gait import TrotConfig, steering_targets, trot_targets
 
-ACTION_SETS = ("phase_stride", "paper")
+ACTION_SETS = ("phase_stride", "paper", "steering")
 
 
 @dataclass(frozen=True)
@@ -148,10 +149,131 @@ class PaperPoseActions(ActionSet):
         return (decision + 1) % 12
 
 
-def make_action_set(name: str, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float) -> ActionSet:
+@dataclass(frozen=True)
+class SteeringConfig:
+    """The steering action set: the command mapped to left and right strides, corrected by the policy's choice."""
+
+    speed_at_zero_stride_mps: float = 0.19
+    """Open-loop map: the trot's forward speed when it marches in place (m/s; measured, see the README)."""
+    speed_per_stride_mps_per_m: float = 3.63
+    """Open-loop map: extra forward speed per metre of stride (measured, see the README)."""
+    yaw_rate_per_difference_radps_per_m: float = 4.0
+    """Open-loop map: yaw rate per metre of (right − left)/2 stride while walking (measured, see the README)."""
+    max_difference_walking_m: float = 0.03
+    """Open-loop map: the largest (right − left)/2 stride it asks for while walking (more rolled the dog over)."""
+    max_difference_in_place_m: float = 0.1
+    """... and when turning on the spot (zero forward command)."""
+    stride_correction_m: float = 0.03
+    """How far one action moves both strides from the map's (−, 0, +)."""
+    turn_correction_m: float = 0.015
+    """How far one action moves the half-difference of the strides from the map's (−, 0, +)."""
+    min_stride_m: float = -0.06
+    """Smallest stride (negative: the feet sweep forward in stance, against the march-in-place creep)."""
+    max_stride_m: float = 0.3
+    """Largest stride of either side."""
+    max_stride_change_m: float = 0.05
+    """Largest change of a side's stride between two decisions (rate limit)."""
+    stop_stride_change_m: float = 0.02
+    """... while stopping (a gentler deceleration: at 0.05 the body rocked fore and aft for 2 s)."""
+    swing_change: float = 0.25
+    """Largest change of the toe-lift scale (0 = feet down, 1 = the trot's lift) between two decisions."""
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not math.isfinite(value) or (value <= 0 and name != "min_stride_m"):
+                raise ValueError(f"SteeringConfig.{name} must be finite and > 0, got {value!r}")
+        if not -0.1 <= self.min_stride_m <= 0 < self.max_stride_m <= 0.4:
+            raise ValueError("need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4")
+
+
+class SteeringActions(ActionSet):
+    """9 actions = stride correction × turn correction (each −, 0, +) around the command's open-loop strides.
+
+    The command (set_command) gives a stride s and a half-difference d through the open-loop map; the right legs
+    stride s + d, the left ones s − d. A stop command ramps both strides to 0 and then lowers the feet (toe lift
+    0): a stand on all four feet, whatever the action. Action 4 (no correction) is the open-loop map itself.
+    """
+
+    name = "steering"
+    n = 9
+    NO_CORRECTION = 4
+
+    def __init__(self, trot: TrotConfig, config: SteeringConfig, decision_period_s: float) -> None:
+        self.trot = trot
+        self.config = config
+        self.decision_period_s = decision_period_s
+        self.command = STOP
+        self.reset()
+
+    def reset(self) -> None:
+        self._phase = 0.0
+        self._left = self._right = 0.0
+        self._swing = 0.0
+
+    def set_command(self, command: VelocityCommand) -> None:
+        self.command = command
+
+    def decode(self, action: int) -> tuple[int, int]:
+        """(stride correction, turn correction) of an action index, each −1, 0 or +1."""
+        index = self._check(action)
+        return index // 3 - 1, index % 3 - 1
+
+    def open_loop(self, command: VelocityCommand) -> tuple[float, float]:
+        """(stride, half-difference) of the open-loop map for a walking `command`."""
+        c = self.config
+        stride = (command.forward_mps - c.speed_at_zero_stride_mps) / c.speed_per_stride_mps_per_m
+        stride = min(max(stride, c.min_stride_m), c.max_stride_m)
+        limit = c.max_difference_in_place_m if command.forward_mps == 0.0 else c.max_difference_walking_m
+        diff = min(max(command.yaw_rate_radps / c.yaw_rate_per_difference_radps_per_m, -limit), limit)
+        return stride, diff
+
+    def targets(self, action: int) -> np.ndarray:
+        ds, dd = self.decode(action)
+        c = self.config
+        if self.command.is_stop:
+            left = right = 0.0
+        else:
+            stride, diff = self.open_loop(self.command)
+            stride += ds * c.stride_correction_m
+            diff += dd * c.turn_correction_m
+            left = min(max(stride - diff, c.min_stride_m), c.max_stride_m)
+            right = min(max(stride + diff, c.min_stride_m), c.max_stride_m)
+        step = c.stop_stride_change_m if self.command.is_stop else c.max_stride_change_m
+        self._left += min(step, max(-step, left - self._left))
+        self._right += min(step, max(-step, right - self._right))
+        moving = not self.command.is_stop or max(abs(self._left), abs(self._right)) > 1e-9
+        self._swing = min(1.0, self._swing + c.swing_change) if moving else max(0.0, self._swing - c.swing_change)
+        self._phase = (self._phase + self.trot.frequency_hz * self.decision_period_s) % 1.0
+        return steering_targets(self._phase, self._left, self._right, self._swing, self.trot)
+
+    @property
+    def phase(self) -> float:
+        return self._phase
+
+    @property
+    def stride_m(self) -> float:
+        return 0.5 * (self._left + self._right)
+
+    @property
+    def stride_difference_m(self) -> float:
+        """(right − left)/2 stride now (m)."""
+        return 0.5 * (self._right - self._left)
+
+    @property
+    def swing_scale(self) -> float:
+        return self._swing
+
+    def trot_action(self, decision: int) -> int:
+        return self.NO_CORRECTION
+
+
+def make_action_set(name: str, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float,
+                    steering: SteeringConfig | None = None) -> ActionSet:
     """The action set called `name` (one of ACTION_SETS)."""
     if name == "phase_stride":
         return PhaseStrideActions(trot, config, decision_period_s)
     if name == "paper":
         return PaperPoseActions(trot, config, decision_period_s)
+    if name == "steering":
+        return SteeringActions(trot, steering or SteeringConfig(), decision_period_s)
     raise ValueError(f"unknown action set {name!r}; choose one of {ACTION_SETS}")

@@ -50,6 +50,10 @@ class PolicyContract:
     """TrotConfig values of the generator the actions drive."""
     preset: str | None = None
     """Hyperparameter preset the policy was trained with (None in an expected contract = any)."""
+    task: str = "forward"
+    """forward or command (EnvConfig.task)."""
+    steering: dict | None = None
+    """SteeringConfig values (the command task's open-loop map and corrections); None for the forward task."""
 
     def to_json(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -57,7 +61,7 @@ class PolicyContract:
     @classmethod
     def from_json(cls, data: dict) -> "PolicyContract":
         names = {f.name for f in dataclasses.fields(cls)}
-        missing = names - set(data) - {"preset"}
+        missing = names - set(data) - {"preset", "task", "steering"}
         if missing:
             raise CheckpointError(f"contract lacks {sorted(missing)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
@@ -89,14 +93,17 @@ def policy_contract(env_config, preset_name: str | None = None) -> PolicyContrac
     """The contract of a policy acting in an env built from `env_config` (an EnvConfig)."""
     from sim_bridge import robot
 
+    from .actions import make_action_set
     from .observation import observation_size
 
     pd = env_config.pd
+    command = env_config.task == "command"
     return PolicyContract(
         observation=env_config.observation,
         observation_size=observation_size(env_config.observation),
         action_set=env_config.action_set,
-        n_actions=12,
+        n_actions=make_action_set(env_config.action_set, env_config.trot, env_config.actions, env_config.decision_period_s,
+                                  env_config.steering).n,
         joint_names=tuple(robot.JOINT_NAMES),
         decision_period_s=float(env_config.decision_period_s),
         pd_kp_nm_per_rad=tuple(float(v) for v in pd.vector("kp_nm_per_rad")),
@@ -105,6 +112,8 @@ def policy_contract(env_config, preset_name: str | None = None) -> PolicyContrac
         actions=json.loads(json.dumps(dataclasses.asdict(env_config.actions))),
         trot=json.loads(json.dumps(dataclasses.asdict(env_config.trot))),
         preset=preset_name,
+        task=env_config.task,
+        steering=json.loads(json.dumps(dataclasses.asdict(env_config.steering))) if command else None,
     )
 
 
@@ -112,13 +121,16 @@ def env_config_for(contract: PolicyContract, **overrides):
     """An EnvConfig that satisfies `contract` (episode length, pushes etc. from `overrides`)."""
     from joint_executor.pd import PDGains
 
-    from .actions import ActionSetConfig
+    from .actions import ActionSetConfig, SteeringConfig
     from .env import EnvConfig
     from .gait import TrotConfig
 
     actions = {k: tuple(v) if isinstance(v, list) else v for k, v in contract.actions.items()}
+    if contract.steering is not None:
+        overrides.setdefault("steering", SteeringConfig(**contract.steering))
     return EnvConfig(
-        action_set=contract.action_set, observation=contract.observation, decision_period_s=contract.decision_period_s,
+        task=contract.task, action_set=contract.action_set, observation=contract.observation,
+        decision_period_s=contract.decision_period_s,
         pd=PDGains(contract.pd_kp_nm_per_rad, contract.pd_kd_nms_per_rad, contract.pd_torque_limit_nm),
         actions=ActionSetConfig(**actions), trot=TrotConfig(**contract.trot), **overrides,
     )

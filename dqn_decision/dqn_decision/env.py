@@ -9,28 +9,35 @@ import gymnasium as gym
 import numpy as np
 
 from joint_executor.pd import PDController, PDGains
+from sim_bridge.command import STOP, CommandLimits
 from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
-from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
-from sim_bridge.reward import RewardConfig, RewardSample, compute_reward, sample_physics
+from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged, quat_to_rpy
+from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, compute_command_reward, compute_reward,
+                               sample_physics)
 
-from .actions import ACTION_SETS, ActionSetConfig, make_action_set
+from .actions import ACTION_SETS, ActionSetConfig, SteeringConfig, make_action_set
+from .command import CommandSampler, CommandSampling, HeadingReference, command_at
 from .gait import TrotConfig
 from .metrics import GaitRecorder
-from .observation import OBSERVATIONS, build_observation, observation_size
+from .observation import OBSERVATIONS, build_observation, command_features, observation_size
 
 
 _EPISODE = EpisodeConfig()
 """Episode timing and termination defaults, shared with the sim_bridge node."""
+
+TASKS = ("forward", "command")
 
 
 @dataclass(frozen=True)
 class EnvConfig:
     """Task and timing of one episode; shared by the env, the trainer and the nodes."""
 
+    task: str = "forward"
+    """forward: walk ahead (the paper's reward); command: follow velocity commands (steering actions, command observation, tracking reward)."""
     action_set: str = "phase_stride"
-    """Discrete action set: phase_stride (rates × strides over a trot generator) or paper (12 poses)."""
+    """Discrete action set: phase_stride (rates × strides over a trot generator), paper (12 poses) or steering (command task)."""
     observation: str = "paper"
-    """Observation: paper ([a_t, a_{t−1}], 24-D) or extended (adds IMU, joint states, gait phase)."""
+    """Observation: paper ([a_t, a_{t−1}], 24-D), extended (adds IMU, joint states, gait phase) or command (adds the command)."""
     decision_period_s: float = _EPISODE.decision_period_s
     """Time between two decisions (targets are held in between)."""
     episode_s: float = _EPISODE.episode_s
@@ -51,8 +58,16 @@ class EnvConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     trot: TrotConfig = field(default_factory=TrotConfig)
     actions: ActionSetConfig = field(default_factory=ActionSetConfig)
+    steering: SteeringConfig = field(default_factory=SteeringConfig)
+    command_limits: CommandLimits = field(default_factory=CommandLimits)
+    command_sampling: CommandSampling = field(default_factory=CommandSampling)
+    command_reward: CommandRewardConfig = field(default_factory=CommandRewardConfig)
 
     def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
+        if (self.task == "command") != (self.action_set == "steering") or (self.task == "command") != (self.observation == "command"):
+            raise ValueError("the command task goes with action_set steering and observation command, and only it")
         if self.action_set not in ACTION_SETS:
             raise ValueError(f"action_set must be one of {ACTION_SETS}, got {self.action_set!r}")
         if self.observation not in OBSERVATIONS:
@@ -92,7 +107,7 @@ class BionicDogEnv(gym.Env):
         self.render_mode = render_mode
         self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=config.reset_joint_noise_rad))
         self.pd = PDController(config.pd, self.physics.joint_lower_rad, self.physics.joint_upper_rad)
-        self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s)
+        self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s, config.steering)
         self.n_substeps = config.substeps(self.physics.dt_s)
         self.max_decisions = int(round(config.episode_s / config.decision_period_s))
         self.action_space = gym.spaces.Discrete(self.actions.n)
@@ -100,6 +115,12 @@ class BionicDogEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self.recorder = GaitRecorder() if record else None
         self._renderer = None
+        self.command = STOP
+        """The velocity command of the coming decision period (command task)."""
+        self.heading = HeadingReference()
+        self._schedule = None
+        self._sampler = None
+        self._next_change_s = math.inf
         self._decision = 0
         self._targets = self.physics.home_joint_positions_rad.copy()
         self._prev_targets = self._targets.copy()
@@ -120,6 +141,8 @@ class BionicDogEnv(gym.Env):
         self.physics.data.xfrc_applied[:] = 0.0
         self._push_until_s = -1.0
         self._next_push_s = self._draw_push_time(0.0)
+        if self.config.task == "command":
+            self._start_commands(options or {}, physics_seed)
         if self.recorder is not None:
             self.recorder.clear()
             self.recorder.record(self.physics)
@@ -128,6 +151,9 @@ class BionicDogEnv(gym.Env):
 
     def step(self, action):
         start = self._sample
+        command = self.command
+        if self.config.task == "command":
+            self.actions.set_command(command)
         self._prev_targets = self._targets
         self._targets = self.pd.validate_targets(self.actions.targets(action))
         physics, targets = self.physics, self._targets
@@ -155,14 +181,24 @@ class BionicDogEnv(gym.Env):
             info.update(diverged=True, fell=True)
             return self._observation(), 0.0, True, False, info
         rpy = physics.rpy_rad
-        end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0])
-        terms = compute_reward(start, end, self.config.reward)
+        if self.config.task == "command":
+            end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0],
+                                              physics.data.qpos[1], rpy[2])
+            terms = compute_command_reward(start, end, command.forward_mps, command.yaw_rate_radps,
+                                           self.config.decision_period_s, self.config.command_reward, self.config.reward)
+            self.heading.update(command, self._imu_yaw(), self.config.decision_period_s)
+            self._advance_command(physics.data.time)
+        else:
+            end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0])
+            terms = compute_reward(start, end, self.config.reward)
         limit = self.config.fall_angle_rad
         fell = physics.data.qpos[2] < self.config.fall_height_m or abs(rpy[0]) > limit or abs(rpy[1]) > limit
         truncated = not fell and self._decision >= self.max_decisions
         info = self._info(rpy)
         info.update(zip(terms._fields, terms))
         info["fell"] = fell
+        if self.config.task == "command":
+            info.update(command_forward_mps=command.forward_mps, command_yaw_rate_radps=command.yaw_rate_radps)
         return self._observation(), float(terms.r_total), fell, truncated, info
 
     def render(self):
@@ -207,7 +243,46 @@ class BionicDogEnv(gym.Env):
             p.joint_velocities_view,
             self.actions.phase,
             self.actions.stride_m,
+            self._command_features() if self.config.task == "command" else None,
         )
+
+    def _command_features(self):
+        c, a = self.command, self.actions
+        return command_features(a.stride_difference_m, a.swing_scale, c.forward_mps, c.yaw_rate_radps,
+                                self.heading.error(self._imu_yaw()))
+
+    def _imu_yaw(self) -> float:
+        """Yaw as the decision node reads it (from the IMU's orientation)."""
+        return quat_to_rpy(*self.physics.imu_orientation_wxyz)[2]
+
+    def _start_commands(self, options: dict, physics_seed: int) -> None:
+        """The episode's first command: from options["schedule"] (Segments) or drawn with a seed of this reset.
+
+        The command seed comes from the physics seed, so the episode seeds stay the ones the sim node draws.
+        """
+        command_seed = int(np.random.SeedSequence([physics_seed, 0xC0DE]).generate_state(1)[0])
+        self._schedule = options.get("schedule")
+        self._sampler = None
+        if self._schedule is not None:
+            self.command = command_at(self._schedule, 0.0)[1]
+            self._next_change_s = math.inf
+        else:
+            cfg = self.config
+            self._sampler = CommandSampler(cfg.command_sampling, cfg.command_limits, command_seed)
+            self.command = self._sampler.draw()
+            self._next_change_s = self._sampler.next_change_s(0.0)
+        self.heading.reset(self._imu_yaw())
+
+    def _advance_command(self, now_s: float) -> None:
+        if self._schedule is not None:
+            self.command = command_at(self._schedule, now_s)[1]
+        elif now_s >= self._next_change_s - 1e-9:
+            self.command = self._sampler.draw()
+            self._next_change_s = self._sampler.next_change_s(now_s)
+
+    def set_command(self, command) -> None:
+        """Override the command from now on (until the schedule or the sampler changes it)."""
+        self.command = command
 
     def _info(self, rpy: tuple[float, float, float] | None = None) -> dict:
         p = self.physics

@@ -16,6 +16,8 @@ from . import checkpoint as ckpt
 from .env import BionicDogEnv, EnvConfig
 from .flags import add_dataclass_flags
 from .metrics import GaitMetrics, gait_metrics
+from .command import FIXED_SCHEDULE, random_schedule, schedule_duration_s
+from .command_eval import schedule_metrics, summarize_segments, trace_row
 from .policies import OpenLoopTrot
 
 
@@ -40,7 +42,9 @@ class EvalConfig:
     push_interval_s: float = EnvConfig.push_interval_s
     """Mean time between pushes (s)."""
     baseline: bool = True
-    """Also run the open-loop trot on the same seeds."""
+    """Also run the open-loop baseline on the same seeds (the trot; for --commands, the command's open-loop strides)."""
+    commands: str = ""
+    """Command-following policies: fixed (the documented 40 s schedule) or random (schedules drawn like the training commands, episode_s long); empty = forward walking."""
     json: bool = False
     """Print the results as JSON instead of a table."""
 
@@ -119,6 +123,77 @@ def evaluate(policy, config: EvalConfig) -> dict:
     return {"dqn": dqn, "trot": trot}
 
 
+def run_command_episodes(make_policy, env_config, config: EvalConfig) -> dict:
+    """Falls and per-segment tracking of the policy `make_policy(env)` on the command schedules."""
+    env = BionicDogEnv(env_config)
+    policy = make_policy(env)
+    per_episode, falls, traces = [], 0, []
+    for i in range(config.episodes):
+        seed = eval_seed(config.seed, i)
+        schedule = FIXED_SCHEDULE if config.commands == "fixed" else random_schedule(seed, config.episode_s)
+        obs, _ = env.reset(seed=seed, options={"schedule": schedule})
+        policy.reset()
+        rows = []
+        while True:
+            obs, _, terminated, truncated, info = env.step(policy(obs))
+            rows.append(trace_row(info))
+            if terminated or truncated:
+                break
+        falls += int(bool(info["fell"]))
+        trace = np.array(rows)
+        traces.append(trace)
+        per_episode.append(schedule_metrics(trace, schedule, env_config.decision_period_s))
+    env.close()
+    out = {"episodes": config.episodes, "falls": falls}
+    if config.commands == "fixed":
+        out["segments"] = summarize_segments(per_episode)
+    else:
+        all_rows = np.concatenate(traces)
+        out["speed_rmse_mps"] = float(np.sqrt(np.mean((all_rows[:, 3] - all_rows[:, 1]) ** 2)))
+        out["yaw_rate_rmse_radps"] = float(np.sqrt(np.mean((all_rows[:, 4] - all_rows[:, 2]) ** 2)))
+    out["trace_first_episode"] = traces[0].tolist()
+    return out
+
+
+def evaluate_commands(policy, config: EvalConfig) -> dict:
+    """{"dqn": ..., "baseline": ... or None} on the command schedules."""
+    if policy.contract.task != "command":
+        raise SystemExit("dog-eval: --commands needs a command-following policy (task command); this one walks forward only")
+    duration = schedule_duration_s(FIXED_SCHEDULE) if config.commands == "fixed" else config.episode_s
+    env_cfg = ckpt.env_config_for(policy.contract, **{**_push(config), "episode_s": duration})
+    dqn = run_command_episodes(lambda env: policy, env_cfg, config)
+    base = run_command_episodes(OpenLoopTrot, env_cfg, config) if config.baseline else None
+    return {"dqn": dqn, "baseline": base}
+
+
+def _push(config: EvalConfig) -> dict:
+    return dict(push_force_n=config.push_force_n, push_duration_s=config.push_duration_s,
+                push_interval_s=config.push_interval_s) if config.push else {}
+
+
+COMMAND_SHOWN = (("speed_mean_mps", "speed", "{:.3f}"), ("speed_error_mean_mps", "err", "{:+.3f}"),
+                 ("speed_rmse_mps", "rmse", "{:.3f}"), ("yaw_rate_mean_radps", "yaw", "{:+.3f}"),
+                 ("yaw_rate_error_mean_radps", "err", "{:+.3f}"), ("yaw_rate_rmse_radps", "rmse", "{:.3f}"),
+                 ("drift_per_10m_m", "drift/10m", "{:.3f}"), ("time_to_stop_s", "stop s", "{:.2f}"))
+
+
+def format_command_table(result: dict, title: str) -> str:
+    lines = [title]
+    for who in ("dqn", "baseline"):
+        r = result[who]
+        if r is None:
+            continue
+        lines.append(f"  {'DQN' if who == 'dqn' else 'open-loop map'}: falls {r['falls']} of {r['episodes']}")
+        if "segments" in r:
+            lines.append(f"    {'segment':14s} {'cmd v':>6s} {'cmd w':>6s} " + " ".join(f"{h:>9s}" for _, h, _ in COMMAND_SHOWN))
+            for seg in r["segments"]:
+                cells = " ".join(f"{fmt.format(seg[k]) if math.isfinite(seg[k]) else '-':>9s}" for k, _, fmt in COMMAND_SHOWN)
+                lines.append(f"    {seg['label']:14s} {seg['command_forward_mps']:6.2f} {seg['command_yaw_rate_radps']:+6.2f} {cells}")
+        else:
+            lines.append(f"    speed RMSE {r['speed_rmse_mps']:.3f} m/s, yaw-rate RMSE {r['yaw_rate_rmse_radps']:.3f} rad/s")
+    return "\n".join(lines)
+
+
 def policy_files(target: str) -> list[Path]:
     """The policy file itself, or a run folder's snapshots (by episode) and its final policy."""
     if not target:
@@ -148,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     add_dataclass_flags(parser, EvalConfig)
     args = parser.parse_args(argv)
     config = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
+    if config.commands not in ("", "fixed", "random"):
+        parser.error(f"--commands must be fixed or random, got {config.commands!r}")
     files = policy_files(config.policy)
     results = {}
     trot = None
@@ -157,6 +234,13 @@ def main(argv: list[str] | None = None) -> int:
         except ckpt.CheckpointError as exc:
             print(f"dog-eval: {exc}", file=sys.stderr)
             return 2
+        if config.commands:
+            result = evaluate_commands(policy, config)
+            results[_display(path)] = result
+            if not config.json:
+                print(format_command_table(result, f"{_display(path)} ({config.episodes} episodes, {config.commands} "
+                                                   f"commands, seed {config.seed})"))
+            continue
         # The trot baseline is the same for every snapshot of one run: run it once.
         one = dataclasses.replace(config, baseline=config.baseline and trot is None)
         result = evaluate(policy, one)

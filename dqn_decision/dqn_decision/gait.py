@@ -69,3 +69,28 @@ def trot_targets(phase: float, stride_m: float, config: TrotConfig) -> np.ndarra
             angles[offset] = robot.leg_ik(*foot_offset((phase + offset) % 1.0, stride_m, config))
         targets[3 * leg : 3 * leg + 3] = angles[offset]
     return targets
+
+
+LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
+"""fl and hl are on the left (+y), fr and hr on the right."""
+
+
+def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, swing_scale: float,
+                     config: TrotConfig) -> np.ndarray:
+    """Trot targets with one stride for the left legs and another for the right ones, and the toe lift scaled.
+
+    A negative stride sweeps the foot forward in stance (that side steps backwards); unequal strides turn the dog;
+    zero strides with swing_scale 0 are a stand on all four feet.
+    """
+    duty, lift = config.duty_factor, config.swing_height_m * swing_scale
+    targets = np.empty(robot.NUM_JOINTS)
+    for leg, offset in enumerate(LEG_PHASE_OFFSETS):
+        stride = stride_left_m if LEG_IS_LEFT[leg] else stride_right_m
+        leg_phase, half = (phase + offset) % 1.0, 0.5 * stride
+        if leg_phase < duty:
+            x, z = half - stride * leg_phase / duty, 0.0
+        else:
+            s = (leg_phase - duty) / (1.0 - duty)
+            x, z = -half + stride * (0.5 - 0.5 * math.cos(math.pi * s)), lift * math.sin(math.pi * s)
+        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x + config.foot_x_offset_m, z - config.stance_height_m)
+    return targets

@@ -8,7 +8,10 @@ import math
 import sys
 from pathlib import Path
 
+import time
+
 import numpy as np
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -16,15 +19,18 @@ from std_srvs.srv import Trigger
 
 from joint_executor.pd import PDController
 from sim_bridge import robot
+from sim_bridge.command import CommandInput, CommandLimits, InvalidCommand
 from sim_bridge.node import REWARD_TERM_LABELS
-from sim_bridge.ros_common import COMMAND_QOS, EVENT_QOS, STATE_QOS, as_vector, declare_parameters, run_node
+from sim_bridge.physics import quat_to_rpy
+from sim_bridge.ros_common import CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, as_vector, declare_parameters, run_node
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
 from .actions import make_action_set
 from .env import EnvConfig
 from .node_config import AUTO, DecisionNodeConfig
-from .observation import build_observation
+from .command import HeadingReference
+from .observation import build_observation, command_features
 
 TERM_INDEX = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
 """Positions in reward_terms."""
@@ -32,7 +38,8 @@ TERM_INDEX = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
-    return specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(EnvConfig, fields=("decision_period_s",))
+    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(EnvConfig, fields=("decision_period_s",))
+            + specs_from_dataclass(CommandLimits))
 
 
 def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
@@ -43,9 +50,18 @@ def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
 
     if config.policy == "trot":
         return None, env_for(config.observation, config.action_set)
+    if config.policy == "steering":
+        return None, dataclasses.replace(base, task="command", observation="command", action_set="steering")
     path = ckpt.default_policy_path() if config.policy == "shipped" else Path(config.policy)
     policy = ckpt.load_policy(path)
     have = policy.contract
+    if have.task == "command":
+        env_config = ckpt.env_config_for(have)
+        for name in ("observation", "action_set"):
+            if getattr(config, name) not in (AUTO, getattr(have, name)):
+                raise ckpt.PolicyContractError(f"{path}: the policy's {name} is {getattr(have, name)!r}, "
+                                               f"not {getattr(config, name)!r}")
+        return policy, env_config
     env_config = env_for(have.observation if config.observation == AUTO else config.observation,
                          have.action_set if config.action_set == AUTO else config.action_set)
     problems = have.mismatches(ckpt.policy_contract(env_config))
@@ -65,7 +81,15 @@ class DecisionNode(Node):
         base = dataclass_from_values(EnvConfig, {"decision_period_s": values["decision_period_s"]})
         self.policy, self.env_config = resolve_policy(self.config, base)
         cfg = self.env_config
-        self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s)
+        self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s, cfg.steering)
+        self.commanded = cfg.task == "command"
+        if self.commanded and self.config.mode == "train":
+            raise ValueError("mode train learns the forward task; command-following policies are trained offline "
+                             "(dog-train --task command)")
+        self.command_input = CommandInput(dataclass_from_values(CommandLimits, values), self.config.cmd_timeout_s)
+        self.heading = HeadingReference()
+        self._heading_fresh = True
+        self._period_command = None
         self.steps_per_decision = decision_steps(cfg.decision_period_s)
         lower_rad, upper_rad, self.home_rad = robot.joint_limits_and_home()
         self.pd = PDController(cfg.pd, lower_rad, upper_rad)
@@ -73,6 +97,7 @@ class DecisionNode(Node):
         self._pub = self.create_publisher(Float64MultiArray, "joint_targets", COMMAND_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
         self.create_subscription(Imu, "imu", self._on_imu, STATE_QOS)
+        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self._msg = Float64MultiArray()
         self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
         self._imu: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -99,12 +124,15 @@ class DecisionNode(Node):
         if self.config.mode == "train":
             self.trainer = OnlineTrainer(self)
             self.create_subscription(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS)
-        name = "open-loop trot" if self.policy is None else f"policy {self.config.policy}"
+        name = f"policy {self.config.policy}"
+        if self.policy is None:
+            name = "the open-loop steering map" if self.commanded else "open-loop trot"
         self.get_logger().info(f"{self.config.mode} mode, {name}, observation {cfg.observation}, action set {cfg.action_set}")
 
     def _restart_gait(self) -> None:
         """Start the gait anew from the stance (as at an episode's start)."""
         self.actions.reset()
+        self._heading_fresh = True
         self.targets_now = self.home_rad.copy()
         self.targets_prev = self.home_rad.copy()
 
@@ -177,6 +205,23 @@ class DecisionNode(Node):
         self.get_logger().warning(f"{why}; restarting the gait from the stance when the dog is still "
                                   f"(at most {self.config.restart_stand_s} sim-s)")
 
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        if not self.commanded:
+            self.get_logger().info("cmd_vel ignored: this policy walks forward only (a command-following policy "
+                                   "or policy:=steering follows it)", throttle_duration_sec=10.0)
+            return
+        try:
+            command = self.command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
+        except InvalidCommand as exc:
+            self.get_logger().warning(f"rejected cmd_vel: {exc}; the previous command stays "
+                                      f"({self.command_input.rejected} rejected so far)", throttle_duration_sec=1.0)
+            return
+        if command != (msg.linear.x, msg.angular.z):
+            self.get_logger().warning(f"cmd_vel clamped to {command.forward_mps:.2f} m/s, {command.yaw_rate_radps:+.2f} rad/s"
+                                      f" (linear.x in [0, {self.command_input.limits.max_forward_mps}], angular.z within "
+                                      f"±{self.command_input.limits.max_yaw_rate_radps}; {self.command_input.clamped} "
+                                      "clamped so far)", throttle_duration_sec=1.0)
+
     def _on_imu(self, msg: Imu) -> None:
         o, w = msg.orientation, msg.angular_velocity
         quat = np.array([o.w, o.x, o.y, o.z])
@@ -207,8 +252,9 @@ class DecisionNode(Node):
 
     def _decide(self, step: int, q: np.ndarray, qd: np.ndarray, imu) -> None:
         decision = step // self.steps_per_decision
+        features = self._command_features(imu[0]) if self.commanded else None
         obs = build_observation(self.env_config.observation, self.targets_now, self.targets_prev, imu[0], imu[1], q, qd,
-                                self.actions.phase, self.actions.stride_m)
+                                self.actions.phase, self.actions.stride_m, features)
         if self.trainer is not None:
             action = self.trainer.act(step, obs)
             if action is None:
@@ -217,6 +263,8 @@ class DecisionNode(Node):
             action = self.actions.trot_action(decision)
         else:
             action = self.policy(obs)
+        if self.commanded:
+            self.actions.set_command(self._period_command)
         self.targets_prev = self.targets_now
         self.targets_now = self.pd.validate_targets(self.actions.targets(action))
         self._msg.data = array.array("d", self.targets_now.tobytes())
@@ -225,6 +273,18 @@ class DecisionNode(Node):
         self.decided_step = step
         self.decisions += 1
         self.next_decision_step = (decision + 1) * self.steps_per_decision
+
+    def _command_features(self, quat_wxyz) -> tuple:
+        """The command observation's features at this decision, as the env builds them (heading, then command)."""
+        yaw = quat_to_rpy(*quat_wxyz)[2]
+        if self._heading_fresh:
+            self.heading.reset(yaw)
+            self._heading_fresh = False
+        else:
+            self.heading.update(self._period_command, yaw, self.env_config.decision_period_s)
+        self._period_command = command = self.command_input.current(time.perf_counter())
+        return command_features(self.actions.stride_difference_m, self.actions.swing_scale, command.forward_mps,
+                                command.yaw_rate_radps, self.heading.error(yaw))
 
     def poll(self) -> float:
         """Start training with a reset of the sim when due; return how long the spin loop may block."""

@@ -22,7 +22,7 @@ class DecisionNodeConfig:
     mode: str = "run"
     """run: act with the policy; train: learn online from reward_terms (ε-greedy, replay, target network), resetting through the sim's service."""
     policy: str = "shipped"
-    """trot (the open-loop trot: the action set's trot action), shipped (the policy in the package's data/), or the path of a policy or training checkpoint."""
+    """trot (the open-loop trot: the action set's trot action), steering (the command's open-loop strides, no learning), shipped (the policy in the package's data/), or the path of a policy or training checkpoint."""
     observation: str = AUTO
     """Policy observation (paper or extended); auto takes the policy's; any other value must match the policy's contract."""
     action_set: str = AUTO
@@ -53,6 +53,8 @@ class DecisionNodeConfig:
     """Stillness before a restart: the largest joint speed (rad/s)."""
     still_angular_velocity_radps: float = 0.05
     """Stillness before a restart: the largest IMU angular velocity component (rad/s)."""
+    cmd_timeout_s: float = 0.5
+    """Command-following policies: a cmd_vel older than this (wall s), or none at all, means stop (stand)."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
@@ -69,6 +71,8 @@ class DecisionNodeConfig:
             raise ValueError(f"hold_after_s must be > 0, got {self.hold_after_s!r}")
         if not 0 <= self.restart_stand_s < 60:
             raise ValueError(f"restart_stand_s must be >= 0 (and < 60), got {self.restart_stand_s!r}")
+        if not (self.cmd_timeout_s > 0 and self.cmd_timeout_s < 3600):
+            raise ValueError(f"cmd_timeout_s must be > 0, got {self.cmd_timeout_s!r}")
         if not 0 < self.restart_still_s <= 10:
             raise ValueError(f"restart_still_s must be > 0 (and <= 10), got {self.restart_still_s!r}")
         for name in ("still_joint_velocity_radps", "still_angular_velocity_radps"):

@@ -218,6 +218,28 @@ def _band(p95: float) -> str:
     return "small (p95 ≤ 0.05)" if p95 <= 0.05 else "**differs**: p95 > 0.05 rad"
 
 
+def command_figure(dqn_trace: np.ndarray, map_trace: np.ndarray, out: Path) -> Path:
+    """Commanded vs achieved forward speed and yaw rate over the fixed command schedule (command_tracking.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for ax, cmd, got, unit in ((axes[0], 1, 3, "forward speed (m/s)"), (axes[1], 2, 4, "yaw rate (rad/s)")):
+        ax.plot(dqn_trace[:, 0], dqn_trace[:, cmd], "k--", lw=1.5, label="commanded")
+        ax.plot(dqn_trace[:, 0], dqn_trace[:, got], lw=1, label="DQN")
+        ax.plot(map_trace[:, 0], map_trace[:, got], lw=1, alpha=0.7, label="open-loop map")
+        ax.set_ylabel(unit)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[1].set_xlabel("time (s)")
+    axes[0].set_title("Command following on the fixed schedule (per decision period)")
+    path = out / "command_tracking.png"
+    _figure(plt, path, fig)
+    return path
+
+
 def report(run_dir, config: ReportConfig = ReportConfig()) -> Path:
     """Write the figures and summary.md of `run_dir`; returns the report folder."""
     run = Path(run_dir)
@@ -232,6 +254,12 @@ def report(run_dir, config: ReportConfig = ReportConfig()) -> Path:
     dqn_row = run_episodes(lambda env: policy, env_cfg, 1, config.seed, keep_recordings=True)[0]
     trot_row = run_episodes(OpenLoopTrot, env_cfg, 1, config.seed, keep_recordings=True)[0]
     gait_figures(dqn_row["recording"], trot_row["recording"], out)
+    if policy.contract.task == "command":
+        from .evaluate import EvalConfig, evaluate_commands
+
+        tracked = evaluate_commands(policy, EvalConfig(episodes=1, seed=config.seed, commands="fixed"))
+        command_figure(np.array(tracked["dqn"]["trace_first_episode"]), np.array(tracked["baseline"]["trace_first_episode"]),
+                       out)
     gait = summarize([{k: v for k, v in dqn_row.items() if k != "recording"}])
     trot = summarize([{k: v for k, v in trot_row.items() if k != "recording"}])
     x, _ = foot_relative(dqn_row["recording"], LEG)

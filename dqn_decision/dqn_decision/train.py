@@ -32,6 +32,8 @@ class TrainConfig:
 
     preset: str = DEFAULT_PRESET
     """Hyperparameter preset: paper (the paper's table) or tuned (what learns on this robot)."""
+    task: str = "forward"
+    """forward (walk ahead, the paper's reward) or command (follow random velocity commands: steering actions, command observation, tracking reward)."""
     seed: int = 0
     """Seed of the network initialisation, exploration, replay sampling and episode resets."""
     out: str = "runs/dqn"
@@ -167,7 +169,14 @@ class TrainResult:
 
 
 def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
+    if config.task == "command":
+        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s)
     return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s)
+
+
+TERM_COLUMNS = {"forward": {t: t for t in ("r_forward", "r_roll", "r_pitch", "r_step")},
+                "command": {"r_forward": "r_track_forward", "r_roll": "r_roll", "r_pitch": "r_pitch", "r_step": "r_step"}}
+"""metrics.csv column → info term; in the command task the r_forward column sums the forward-tracking term."""
 
 
 def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> TrainResult:
@@ -202,6 +211,7 @@ def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> Train
     progress = Progress(dqn.episodes, config.progress)
     falls = int(read_metrics(out / "metrics.csv")["fell"].sum()) if start else 0
     t0, steps0, updates0 = time.perf_counter(), agent.steps, agent.updates
+    columns = TERM_COLUMNS[env_config.task]
     for episode in range(start, dqn.episodes):
         obs, info = env.reset(seed=episode_seed(config.seed, episode))
         x0 = info["x_m"]
@@ -217,8 +227,8 @@ def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> Train
                 loss_sum += loss
                 loss_n += 1
             sums["return"] += reward
-            for term in ("r_forward", "r_roll", "r_pitch", "r_step"):
-                sums[term] += info.get(term, 0.0)
+            for column, term in columns.items():
+                sums[column] += info.get(term, 0.0)
             steps += 1
             obs = next_obs
             if terminated or truncated:
@@ -276,6 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     config = TrainConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)})
     if config.preset not in PRESETS:
         raise SystemExit(f"dog-train: unknown preset {config.preset!r}; choose one of {tuple(PRESETS)}")
+    if config.task not in ("forward", "command"):
+        raise SystemExit(f"dog-train: unknown task {config.task!r}; choose forward or command")
     dqn = preset(config.preset, **overrides_from_args(args, DQNConfig))
     result = train(config, dqn)
     return 0 if result.finished or config.stop_after_episodes else 1

@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -19,9 +20,11 @@ from std_srvs.srv import Trigger
 from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
-from .reward import TERM_NAMES, RewardConfig, compute_reward, sample_physics
+from .command import CommandInput, CommandLimits, InvalidCommand
+from .reward import (COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, RewardConfig, compute_command_reward, compute_reward,
+                     sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
-from .ros_common import (CLOCK_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
+from .ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
                          as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
                          parameter_values, run_node)
 from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
@@ -32,13 +35,17 @@ DAMPING_FALL_STEPS = round(1.0 / robot.PHYSICS_DT_S)
 while no executor drove it, and a returning executor cannot stand it up at once."""
 REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
 """Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
+COMMAND_TERM_LABELS = COMMAND_TERM_NAMES[:5] + ("fell", "truncated") + COMMAND_TERM_NAMES[5:]
+"""reward_terms of the command task: the same places (r_track_forward first, r_total fifth, the flags), then r_track_yaw."""
 
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
     return (specs_from_dataclass(SimNodeConfig, live=("realtime_factor", "status_period_s"))
             + specs_from_dataclass(EpisodeConfig)
-            + specs_from_dataclass(RewardConfig, prefix="reward.", read_only=False))
+            + specs_from_dataclass(RewardConfig, prefix="reward.", read_only=False)
+            + specs_from_dataclass(CommandLimits)
+            + specs_from_dataclass(CommandRewardConfig, prefix="command_reward.", read_only=False))
 
 
 class SimBridgeNode(Node):
@@ -49,8 +56,11 @@ class SimBridgeNode(Node):
         super().__init__("sim_bridge", **kwargs)
         self.specs = parameter_specs()
         self.values = declare_parameters(self, self.specs)
-        self.config, self.episode_config, self.reward_config = self._configs(self.values)
+        self.config, self.episode_config, self.reward_config, self.command_reward_config = self._configs(self.values)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.commanded = self.config.task == "command"
+        self.command_input = CommandInput(dataclass_from_values(CommandLimits, self.values), self.config.cmd_timeout_s)
+        self._period_command = self.command_input.current(time.perf_counter())
 
         self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad))
         if abs(self.physics.dt_s - robot.PHYSICS_DT_S) > 1e-12:
@@ -71,6 +81,8 @@ class SimBridgeNode(Node):
         self._pub_description.publish(String(data=urdf_from_model(self.physics.model, UrdfConfig(
             base_link=self.config.base_frame, imu_link=self.config.imu_frame))))
         self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS)
+        if self.commanded:
+            self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self.create_service(Trigger, "reset", self._on_reset)
         self._make_messages()
         cfg = self.config
@@ -112,7 +124,8 @@ class SimBridgeNode(Node):
     # ----------------------------------------------------------------- parameters
     def _configs(self, values: dict):
         return (dataclass_from_values(SimNodeConfig, values), dataclass_from_values(EpisodeConfig, values),
-                dataclass_from_values(RewardConfig, values, prefix="reward."))
+                dataclass_from_values(RewardConfig, values, prefix="reward."),
+                dataclass_from_values(CommandRewardConfig, values, prefix="command_reward."))
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         values = dict(self.values)
@@ -122,7 +135,7 @@ class SimBridgeNode(Node):
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values = values
-        self.config, _, self.reward_config = configs
+        self.config, _, self.reward_config, self.command_reward_config = configs
         self.pacer.set_realtime_factor(self.config.realtime_factor)
         return SetParametersResult(successful=True)
 
@@ -138,8 +151,8 @@ class SimBridgeNode(Node):
         self._odom_msg.child_frame_id = cfg.base_frame
         self._clock_msg = Clock()
         self._terms_msg = Float64MultiArray()
-        self._terms_msg.layout.dim = [MultiArrayDimension(label=",".join(REWARD_TERM_LABELS), size=len(REWARD_TERM_LABELS),
-                                                          stride=len(REWARD_TERM_LABELS))]
+        labels = COMMAND_TERM_LABELS if self.commanded else REWARD_TERM_LABELS
+        self._terms_msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(labels), stride=len(labels))]
 
     def publish_state(self) -> None:
         """Publish joint states, IMU, odometry and /clock of the current step, all stamped with its sim time."""
@@ -182,8 +195,20 @@ class SimBridgeNode(Node):
         self._pub_reward.publish(Float32(data=float(terms[4])))
         msg = self._terms_msg
         msg.layout.data_offset = self.step
-        msg.data = array.array("d", [float(v) for v in terms[:5]] + [float(fell), float(truncated)])
+        extra = [float(terms[5]) if len(terms) > 5 else 0.0] if self.commanded else []
+        msg.data = array.array("d", [float(v) for v in terms[:5]] + [float(fell), float(truncated)] + extra)
         self._pub_terms.publish(msg)
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        try:
+            command = self.command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
+        except InvalidCommand as exc:
+            self.get_logger().warning(f"rejected cmd_vel: {exc} ({self.command_input.rejected} so far)",
+                                      throttle_duration_sec=1.0)
+            return
+        if command != (msg.linear.x, msg.angular.z):
+            self.get_logger().warning(f"cmd_vel clamped to {command.forward_mps:.2f} m/s, {command.yaw_rate_radps:+.2f} rad/s "
+                                      f"({self.command_input.clamped} so far)", throttle_duration_sec=1.0)
 
     # ----------------------------------------------------------------- episodes and stepping
     def _start_episode(self) -> None:
@@ -194,6 +219,7 @@ class SimBridgeNode(Node):
         self.finished = False
         self.episode_return = 0.0
         self._period_start = sample_physics(self.physics)
+        self._period_command = self.command_input.current(time.perf_counter())
         self._next_status_step = max(1, round(self.config.status_period_s / robot.PHYSICS_DT_S))
         now = time.perf_counter()
         self.pacer.stop(now)
@@ -241,7 +267,14 @@ class SimBridgeNode(Node):
         self.total_steps += 1
         if self.step % self.steps_per_decision == 0:
             end = sample_physics(self.physics)
-            terms = compute_reward(self._period_start, end, self.reward_config)
+            if self.commanded:
+                c = self._period_command
+                terms = compute_command_reward(self._period_start, end, c.forward_mps, c.yaw_rate_radps,
+                                               self.episode_config.decision_period_s, self.command_reward_config,
+                                               self.reward_config)
+                self._period_command = self.command_input.current(time.perf_counter())
+            else:
+                terms = compute_reward(self._period_start, end, self.reward_config)
             self._period_start = end
             fell = self._fallen()
             truncated = not fell and self.step >= self.max_steps

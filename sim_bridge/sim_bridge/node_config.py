@@ -41,6 +41,9 @@ class EpisodeConfig:
         decision_steps(self.decision_period_s)
 
 
+TASKS = ("forward", "command")
+
+
 @dataclass(frozen=True)
 class SimNodeConfig:
     """How the sim_bridge node runs."""
@@ -69,6 +72,10 @@ class SimNodeConfig:
     """Log time, distance and reward every this many sim seconds (0 = never)."""
     executor: str = "events"
     """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""
+    task: str = "forward"
+    """Reward: forward (the paper's, forward progress) or command (velocity tracking of cmd_vel instead of forward progress; reward_terms then holds r_track_forward first and r_track_yaw last)."""
+    cmd_timeout_s: float = 0.5
+    """task command: a cmd_vel older than this (wall s) counts as a stop command."""
     odom_frame: str = "odom"
     """frame_id of the odometry (world-fixed, the start pose's frame)."""
     base_frame: str = "base_link"
@@ -83,6 +90,8 @@ class SimNodeConfig:
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, TIMINGS)
         check_choice("executor", self.executor, EXECUTORS)
+        check_choice("task", self.task, TASKS)
+        check_positive("cmd_timeout_s", self.cmd_timeout_s)
         check_positive("realtime_factor", self.realtime_factor)
         check_positive("lockstep_resend_s", self.lockstep_resend_s)
         check_positive("status_period_s", self.status_period_s, allow_zero=True)

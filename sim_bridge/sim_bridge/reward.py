@@ -1,4 +1,5 @@
-"""The paper's reward: forward progress, roll and pitch stability, and stride regularity; no ROS."""
+"""The paper's reward (forward progress, roll and pitch stability, stride regularity) and its velocity-command
+variant (velocity tracking instead of forward progress); no ROS."""
 
 from __future__ import annotations
 
@@ -54,6 +55,8 @@ class RewardSample(NamedTuple):
     pitch_rad: float
     foot_x_m: np.ndarray
     """World-frame x of each toe, in leg order."""
+    torso_y_m: float = 0.0
+    yaw_rad: float = 0.0
 
 
 class RewardTerms(NamedTuple):
@@ -121,4 +124,80 @@ def compute_reward(start: RewardSample, end: RewardSample, config: RewardConfig 
 def sample_physics(physics) -> RewardSample:
     """The reward sample of a DogPhysics (or anything with the same read-outs)."""
     roll, pitch, _ = physics.rpy_rad
-    return RewardSample(float(physics.data.qpos[0]), roll, pitch, physics.foot_positions_world_m[:, 0])
+    return RewardSample(float(physics.data.qpos[0]), roll, pitch, physics.foot_positions_world_m[:, 0],
+                        float(physics.data.qpos[1]), physics.yaw_rad)
+
+
+# --------------------------------------------------------------------- velocity-command task
+@dataclass(frozen=True)
+class CommandRewardConfig:
+    """r_total = k_track_forward·r_track_forward + k_track_yaw·r_track_yaw + k2·(r_roll + r_pitch) + k3·r_step.
+
+    The roll, pitch and step terms and k2, k3 are the paper's (RewardConfig); velocity tracking replaces forward
+    progress with legged_gym's kernels exp(−error²/σ²).
+    """
+
+    k_track_forward: float = 0.4
+    """Weight of the forward-speed tracking term (the paper's k1)."""
+    k_track_yaw: float = 0.4
+    """Weight of the yaw-rate tracking term."""
+    forward_sigma_mps: float = 0.1
+    """σ of the forward-speed kernel (m/s)."""
+    yaw_sigma_radps: float = 0.3
+    """σ of the yaw-rate kernel (rad/s)."""
+    step_when_stopped: bool = False
+    """Whether the paper's stride term also applies under a stop command (off: standing still earns 0 there)."""
+
+    def __post_init__(self) -> None:
+        for name in ("k_track_forward", "k_track_yaw", "forward_sigma_mps", "yaw_sigma_radps"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"CommandRewardConfig.{name} must be finite and >= 0, got {value!r}")
+        if self.forward_sigma_mps <= 0 or self.yaw_sigma_radps <= 0:
+            raise ValueError("the tracking sigmas must be > 0")
+
+
+class CommandRewardTerms(NamedTuple):
+    """The command task's reward of one decision period, each term unweighted, plus the quantities behind them."""
+
+    r_track_forward: float
+    r_roll: float
+    r_pitch: float
+    r_step: float
+    r_total: float
+    r_track_yaw: float
+    forward_speed_mps: float
+    yaw_rate_radps: float
+    droll_rad: float
+    dpitch_rad: float
+    stride_m: float
+
+
+COMMAND_TERM_NAMES = ("r_track_forward", "r_roll", "r_pitch", "r_step", "r_total", "r_track_yaw")
+"""The command task's labelled terms, in the order they are published (r_total at the forward task's place)."""
+
+
+def body_velocity(start: RewardSample, end: RewardSample, dt_s: float) -> tuple[float, float]:
+    """(forward speed along the mean heading (m/s), yaw rate (rad/s)) over a period of `dt_s`."""
+    dyaw = wrap_angle(end.yaw_rad - start.yaw_rad)
+    heading = start.yaw_rad + 0.5 * dyaw
+    dx, dy = end.torso_x_m - start.torso_x_m, end.torso_y_m - start.torso_y_m
+    return (dx * math.cos(heading) + dy * math.sin(heading)) / dt_s, dyaw / dt_s
+
+
+def compute_command_reward(start: RewardSample, end: RewardSample, forward_cmd_mps: float, yaw_cmd_radps: float,
+                           dt_s: float, config: CommandRewardConfig = CommandRewardConfig(),
+                           paper: RewardConfig = RewardConfig()) -> CommandRewardTerms:
+    """The command task's reward for the decision period from `start` to `end` under the given command."""
+    forward, yaw_rate = body_velocity(start, end, dt_s)
+    droll = wrap_angle(end.roll_rad - start.roll_rad)
+    dpitch = wrap_angle(end.pitch_rad - start.pitch_rad)
+    stride = stride_length(start, end)
+    r_forward = math.exp(-((forward - forward_cmd_mps) / config.forward_sigma_mps) ** 2)
+    r_yaw = math.exp(-((yaw_rate - yaw_cmd_radps) / config.yaw_sigma_radps) ** 2)
+    r_roll, r_pitch = angle_term(droll, paper), angle_term(dpitch, paper)
+    stopped = forward_cmd_mps == 0.0 and yaw_cmd_radps == 0.0
+    r_step = step_term(stride, paper) if config.step_when_stopped or not stopped else 0.0
+    total = (config.k_track_forward * r_forward + config.k_track_yaw * r_yaw
+             + paper.k_stability * (r_roll + r_pitch) + paper.k_step * r_step)
+    return CommandRewardTerms(r_forward, r_roll, r_pitch, r_step, total, r_yaw, forward, yaw_rate, droll, dpitch, stride)

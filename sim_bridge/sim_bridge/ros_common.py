@@ -38,10 +38,14 @@ DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliabil
 DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """robot_description: latched as robot_state_publisher does, so a subscriber that joins later still gets it."""
+CMD_VEL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.VOLATILE)
+"""cmd_vel subscriptions: newest only; best effort, so that both reliable (ros2 topic pub, teleop, Nav2) and
+best-effort publishers match."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
 HARDWARE_ID = "bionic_dog"
 FASTDDS_PROFILES = Path(__file__).resolve().parent / "dds" / "fastdds_profiles.xml"
-"""Fast DDS participant profile of the nodes: announcements every 0.5 s, so late joiners discover them quickly."""
+"""Fast DDS participant profile of the nodes: announcements every 0.1 s, so late joiners discover them quickly."""
 
 
 def dds_environment(environ=os.environ) -> None:

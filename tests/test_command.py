@@ -1,0 +1,251 @@
+"""The command task's pure pieces: command validation and timeout, the tracking reward, the steering gait, the env,
+and the command-following metrics on a synthetic trace."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dqn_decision.actions import SteeringActions, SteeringConfig
+from dqn_decision.command import (FIXED_SCHEDULE, CommandSampler, CommandSampling, HeadingReference, Segment, command_at,
+                                  random_schedule, schedule_duration_s)
+from dqn_decision.command_eval import TRACE_FIELDS, schedule_metrics, segment_metrics
+from dqn_decision.gait import TrotConfig
+from sim_bridge.command import STOP, CommandInput, CommandLimits, InvalidCommand, VelocityCommand, validate_command
+from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, body_velocity, compute_command_reward,
+                               step_term)
+
+LIMITS = CommandLimits()
+
+
+def command_env(**overrides):
+    from dqn_decision.env import BionicDogEnv, EnvConfig
+
+    return BionicDogEnv(EnvConfig(task="command", action_set="steering", observation="command", **overrides))
+
+
+# --------------------------------------------------------------------- commands
+@pytest.mark.parametrize("given, expected, clamped", [
+    ((0.5, 0.3), (0.5, 0.3), False),
+    ((1.0, -0.5), (1.0, -0.5), False),
+    ((2.0, 0.0), (1.0, 0.0), True),
+    ((-0.4, 0.0), (0.0, 0.0), True),
+    ((0.2, 1.5), (0.2, 0.5), True),
+    ((0.2, -9.0), (0.2, -0.5), True),
+])
+def test_commands_are_clamped_into_the_documented_range(given, expected, clamped):
+    command, was = validate_command(*given, LIMITS)
+    assert tuple(command) == expected and was is clamped
+
+
+@pytest.mark.parametrize("bad", [(math.nan, 0.0), (0.0, math.inf), (-math.inf, 0.1)])
+def test_non_finite_commands_are_rejected_whole_and_the_previous_one_stays(bad):
+    inp = CommandInput(LIMITS, timeout_s=0.5)
+    inp.receive(0.6, 0.1, now_s=10.0)
+    with pytest.raises(InvalidCommand):
+        inp.receive(*bad, now_s=10.1)
+    assert inp.rejected == 1 and inp.current(10.2) == VelocityCommand(0.6, 0.1)
+
+
+def test_a_command_older_than_the_timeout_means_stop():
+    inp = CommandInput(LIMITS, timeout_s=0.5)
+    assert inp.current(0.0) == STOP, "no command at all: stop"
+    inp.receive(0.8, -0.2, now_s=100.0)
+    assert inp.current(100.5) == VelocityCommand(0.8, -0.2)
+    assert inp.current(100.51) == STOP
+    with pytest.raises(ValueError, match="cmd_timeout_s"):
+        CommandInput(LIMITS, timeout_s=0.0)
+
+
+def test_training_commands_are_seeded_and_within_range():
+    def draws(seed):
+        sampler = CommandSampler(CommandSampling(), LIMITS, seed)
+        return [sampler.draw() for _ in range(400)], [sampler.next_change_s(0.0) for _ in range(50)]
+
+    commands, changes = draws(7)
+    assert draws(7) == (commands, changes) and draws(8)[0] != commands
+    assert all(0.0 <= c.forward_mps <= 1.0 and abs(c.yaw_rate_radps) <= 0.5 for c in commands)
+    stops = sum(c.is_stop for c in commands) / len(commands)
+    straight = sum(c.yaw_rate_radps == 0.0 and not c.is_stop for c in commands) / len(commands)
+    assert 0.08 < stops < 0.25 and 0.25 < straight < 0.55
+    assert min(changes) >= CommandSampling().min_change_interval_s
+
+
+def test_schedules():
+    assert schedule_duration_s(FIXED_SCHEDULE) == 40.0
+    assert command_at(FIXED_SCHEDULE, 0.0) == (0, VelocityCommand(0.3, 0.0))
+    assert command_at(FIXED_SCHEDULE, 15.0) == (3, VelocityCommand(0.5, 0.3))
+    assert command_at(FIXED_SCHEDULE, 25.0)[1] == STOP and command_at(FIXED_SCHEDULE, 99.0)[0] == 6
+    random = random_schedule(3, 20.0)
+    assert random == random_schedule(3, 20.0) and schedule_duration_s(random) == pytest.approx(20.0)
+
+
+def test_heading_reference_integrates_the_yaw_command_and_follows_a_stopped_dog():
+    ref = HeadingReference()
+    ref.reset(0.2)
+    assert ref.update(VelocityCommand(0.5, 0.4), 0.2, 0.05) == pytest.approx(-0.02)
+    assert ref.update(STOP, 1.0, 0.05) == 0.0 and ref.reference_rad == 1.0
+    ref.reset(3.1)
+    assert ref.error(-3.1) == pytest.approx(2 * math.pi - 6.2), "wrapped"
+
+
+# --------------------------------------------------------------------- reward
+def sample(x=0.0, y=0.0, yaw=0.0, roll=0.0, pitch=0.0, feet=(0.0, 0.0, 0.0, 0.0)):
+    return RewardSample(x, roll, pitch, np.array(feet, dtype=float), y, yaw)
+
+
+def test_body_velocity_is_along_the_mean_heading():
+    v, w = body_velocity(sample(yaw=math.pi / 2), sample(y=0.05, yaw=math.pi / 2 + 0.01), 0.05)
+    assert v == pytest.approx(0.05 * math.cos(0.005) / 0.05) and w == pytest.approx(0.2)
+    v, _ = body_velocity(sample(yaw=math.pi), sample(x=-0.03, yaw=math.pi), 0.05)
+    assert v == pytest.approx(0.6), "walking along -x while facing -x is forward"
+
+
+def test_command_reward_terms_at_known_inputs_and_the_weighted_total():
+    cfg, paper = CommandRewardConfig(), RewardConfig()
+    start = sample(feet=(0.0, 0.0, 0.0, 0.0))
+    end = sample(x=0.03, yaw=0.01, roll=0.01, pitch=-0.02, feet=(0.1, 0.0, 0.0, 0.0))
+    t = compute_command_reward(start, end, 0.5, 0.3, 0.05, cfg, paper)
+    assert t.forward_speed_mps == pytest.approx(0.6 * math.cos(0.005)) and t.yaw_rate_radps == pytest.approx(0.2)
+    assert t.r_track_forward == pytest.approx(math.exp(-((t.forward_speed_mps - 0.5) / cfg.forward_sigma_mps) ** 2))
+    assert t.r_track_yaw == pytest.approx(math.exp(-(0.1 / cfg.yaw_sigma_radps) ** 2))
+    assert t.r_roll == pytest.approx((0.05 - 0.01) * 20) and t.r_pitch == pytest.approx((0.05 - 0.02) * 20)
+    assert t.r_step == step_term(0.1, paper) == pytest.approx(0.6)
+    assert t.r_total == pytest.approx(cfg.k_track_forward * t.r_track_forward + cfg.k_track_yaw * t.r_track_yaw
+                                      + paper.k_stability * (t.r_roll + t.r_pitch) + paper.k_step * t.r_step)
+    exact = compute_command_reward(start, end, t.forward_speed_mps, 0.2, 0.05, cfg, paper)
+    assert exact.r_track_forward == pytest.approx(1.0) and exact.r_track_yaw == pytest.approx(1.0)
+
+
+def test_under_a_stop_command_standing_still_is_not_penalised_by_the_stride_term():
+    still = compute_command_reward(sample(), sample(), 0.0, 0.0, 0.05)
+    assert still.r_step == 0.0 and still.r_track_forward == 1.0 and still.r_track_yaw == 1.0
+    walking = compute_command_reward(sample(), sample(), 0.5, 0.0, 0.05)
+    assert walking.r_step == RewardConfig().stride_penalty, "while walking is asked for, the paper's stride term applies"
+    on = compute_command_reward(sample(), sample(), 0.0, 0.0, 0.05, CommandRewardConfig(step_when_stopped=True))
+    assert on.r_step == RewardConfig().stride_penalty
+
+
+# --------------------------------------------------------------------- steering gait
+def test_steering_map_turns_with_the_stride_difference_and_stops_with_the_feet_down():
+    acts = SteeringActions(TrotConfig(), SteeringConfig(), 0.05)
+    c = acts.config
+    acts.set_command(VelocityCommand(0.5, 0.08))
+    for _ in range(20):
+        acts.targets(acts.NO_CORRECTION)
+    stride, diff = acts.open_loop(VelocityCommand(0.5, 0.08))
+    assert stride == pytest.approx((0.5 - c.speed_at_zero_stride_mps) / c.speed_per_stride_mps_per_m)
+    assert diff == pytest.approx(0.02) and acts.stride_m == pytest.approx(stride) and acts.stride_difference_m == pytest.approx(diff)
+    assert acts.swing_scale == 1.0
+    acts.targets(8)  # + stride, + turn
+    assert acts.stride_m == pytest.approx(stride + c.stride_correction_m)
+    assert acts.stride_difference_m == pytest.approx(diff + c.turn_correction_m)
+    assert acts.open_loop(VelocityCommand(0.5, 0.5))[1] == c.max_difference_walking_m, "the map's turn is limited"
+    assert acts.open_loop(VelocityCommand(0.0, 0.5))[1] == c.max_difference_in_place_m
+    acts.set_command(STOP)
+    for _ in range(20):
+        final = acts.targets(0)
+    assert acts.stride_m == 0.0 and acts.stride_difference_m == 0.0 and acts.swing_scale == 0.0
+    from sim_bridge import robot
+
+    stance = np.array([robot.leg_ik(TrotConfig().foot_x_offset_m, -TrotConfig().stance_height_m)] * 4).ravel()
+    np.testing.assert_allclose(final, stance, atol=1e-12)
+    assert acts.trot_action(0) == 4 and acts.decode(4) == (0, 0)
+
+
+# --------------------------------------------------------------------- env
+def test_command_env_passes_the_gymnasium_checker_and_is_deterministic():
+    from gymnasium.utils.env_checker import check_env
+
+    env = command_env(episode_s=2.0)
+    check_env(env, skip_render_check=True)
+
+    def rollout(seed):
+        obs, info = env.reset(seed=seed)
+        rows = [obs]
+        for i in range(40):
+            obs, reward, terminated, truncated, info = env.step(i % 9)
+            rows.append(np.append(obs, [reward, info["command_forward_mps"], info["command_yaw_rate_radps"]]))
+            if terminated or truncated:
+                break
+        return rows
+
+    a, b = rollout(5), rollout(5)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b)) and len(a) == len(b)
+    assert env.observation_space.shape == (61,) and env.action_space.n == 9
+
+
+def test_command_env_follows_a_schedule_and_reports_every_term():
+    env = command_env(episode_s=5.0)
+    schedule = (Segment("a", 2.0, VelocityCommand(0.6, 0.0)), Segment("b", 3.0, STOP))
+    obs, _ = env.reset(seed=1, options={"schedule": schedule})
+    assert obs[-3:-1].tolist() == pytest.approx([0.6, 0.0])
+    seen = []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(4)
+        cfg, paper = env.config.command_reward, env.config.reward
+        assert reward == pytest.approx(cfg.k_track_forward * info["r_track_forward"] + cfg.k_track_yaw * info["r_track_yaw"]
+                                       + paper.k_stability * (info["r_roll"] + info["r_pitch"]) + paper.k_step * info["r_step"])
+        seen.append((info["time_s"], info["command_forward_mps"], info["forward_speed_mps"]))
+        if terminated or truncated:
+            break
+    commands = {round(c, 3) for t, c, _ in seen if t <= 2.0 + 1e-9}
+    assert commands == {0.6} and {c for t, c, _ in seen if t > 2.05} == {0.0}
+    assert max(abs(v) for t, _, v in seen if t > 4.5) < 0.05, "stopped by the end of the stop segment"
+
+
+def test_the_forward_task_is_unchanged_by_the_command_fields():
+    from dqn_decision.env import BionicDogEnv, EnvConfig
+
+    with pytest.raises(ValueError, match="command task"):
+        EnvConfig(task="command")
+    with pytest.raises(ValueError, match="command task"):
+        EnvConfig(action_set="steering", observation="command")
+    env = BionicDogEnv(EnvConfig(observation="extended"))
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (56,) and "command_forward_mps" not in env.step(0)[4]
+
+
+# --------------------------------------------------------------------- metrics
+def synthetic_trace(schedule, speed_error=0.0, yaw_error=0.0, lateral_mps=0.0, stop_after_s=0.5, dt=0.05):
+    """A dog that follows `schedule` with given errors, walking along +x, and stops `stop_after_s` into a stop."""
+    rows, x, y, yaw, t = [], 0.0, 0.0, 0.0, 0.0
+    for seg in schedule:
+        for k in range(round(seg.duration_s / dt)):
+            t += dt
+            c = seg.command
+            if c.is_stop:
+                v = 0.3 if (k + 1) * dt <= stop_after_s + 1e-9 else 0.0
+            else:
+                v = c.forward_mps + speed_error
+            w = c.yaw_rate_radps + (yaw_error if c.yaw_rate_radps else 0.0)
+            yaw += w * dt
+            x, y = x + v * dt * math.cos(yaw), y + v * dt * math.sin(yaw) + lateral_mps * dt
+            rows.append((t, c.forward_mps, c.yaw_rate_radps, v, w, x, y, yaw, 0.01, -0.02))
+    return np.array(rows)
+
+
+def test_tracking_metrics_on_a_synthetic_trace():
+    assert len(TRACE_FIELDS) == 10
+    schedule = (Segment("straight", 10.0, VelocityCommand(0.5, 0.0)), Segment("turn", 5.0, VelocityCommand(0.5, 0.3)),
+                Segment("stop", 5.0, STOP))
+    trace = synthetic_trace(schedule, speed_error=0.04, yaw_error=-0.02, lateral_mps=0.01)
+    straight, turn, stop = schedule_metrics(trace, schedule, 0.05)
+    assert straight.speed_mean_mps == pytest.approx(0.54) and straight.speed_error_mean_mps == pytest.approx(0.04)
+    assert straight.speed_rmse_mps == pytest.approx(0.04)
+    # 0.01 m/s sideways for 10 s over 5.4 m walked: 0.1 m, i.e. 0.185 m per 10 m.
+    assert straight.drift_per_10m_m == pytest.approx(0.1 / math.hypot(5.4, 0.1) * 10, rel=1e-3)
+    assert math.isnan(turn.drift_per_10m_m) and turn.yaw_rate_error_mean_radps == pytest.approx(-0.02)
+    assert stop.time_to_stop_s == pytest.approx(0.5) and stop.standing_pitch_p95_rad == pytest.approx(0.02)
+    never = segment_metrics(synthetic_trace(schedule, stop_after_s=99.0), schedule[2], 15.0, 20.0, 0.05)
+    assert math.isnan(never.time_to_stop_s)
+
+
+def test_the_command_figure_is_drawn_from_traces(tmp_path):
+    from dqn_decision.report import command_figure
+
+    trace = synthetic_trace(FIXED_SCHEDULE[:2])
+    path = command_figure(trace, trace[:50], tmp_path)
+    assert path.name == "command_tracking.png" and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
