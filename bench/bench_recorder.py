@@ -7,6 +7,7 @@ import json
 import os
 import platform
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -81,6 +82,8 @@ def bag_check(bag: Path) -> dict:
         first_ns = m.log_time_ns if first_ns is None else first_ns
         last_ns = m.log_time_ns
     tags = [int(msg.layout.data_offset) for _, _, msg in decoded(bag, ["/dog/reward_terms"])]
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, _, m in decoded(bag, ["/dog/joint_states"])]
+    step_gaps = sum((b - a) // 2_000_000 - 1 for a, b in zip(stamps, stamps[1:]) if b > a + 2_000_000)
     missing = 0
     for a, b in zip(tags, tags[1:]):
         if b > a:  # within an episode; a smaller tag starts the next one
@@ -88,7 +91,8 @@ def bag_check(bag: Path) -> dict:
     span_s = (last_ns - first_ns) / 1e9 if counts else 0.0
     return {"counts": counts, "span_s": span_s, "reward_terms_missing_periods": missing,
             "reward_minus_reward_terms": counts.get("/dog/reward", 0) - counts.get("/dog/reward_terms", 0),
-            "joint_states_hz": counts.get("/dog/joint_states", 0) / span_s if span_s else 0.0}
+            "joint_states_hz": counts.get("/dog/joint_states", 0) / span_s if span_s else 0.0,
+            "joint_states_missing_steps": step_gaps}
 
 
 def run_case(mode: str, record: bool, window_s: float, domain_id: int, bag_dir: Path, nice: int) -> dict:
@@ -126,17 +130,19 @@ def markdown(results: dict) -> str:
              f"{results['machine']['cpus']} CPUs; window {results['window_s']:g} s per case, {results['repeats']} "
              f"interleaved repeats, recorder at nice {results['recorder_nice']}; realtime target factor 1.0, lockstep runs "
              "as fast as it can. Load (1 min) includes whatever else the machine ran.", "",
-             "| mode | recorder | load (1 min) | real-time factor | slipped steps | joint_states in bag (Hz) | missing reward periods | recorder CPU (core fraction) |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| mode | recorder | load (1 min) | real-time factor | slipped steps | joint_states in bag (Hz) | steps missing from joint_states | missing reward periods | recorder CPU (core fraction) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for c in results["cases"]:
         bag = c.get("bag", {})
         lines.append(f"| {c['mode']} | {'on' if c['recorder'] else 'off'} | {c['load_average_1min_at_start']:.2f} | {c['real_time_factor']:.3f} | {c['slipped_steps']} | "
-                     f"{bag.get('joint_states_hz', float('nan')):.0f} | {bag.get('reward_terms_missing_periods', '-')} | "
+                     f"{bag.get('joint_states_hz', float('nan')):.0f} | {bag.get('joint_states_missing_steps', '-')} | "
+                     f"{bag.get('reward_terms_missing_periods', '-')} | "
                      + (f"{c['recorder_cpu_s'] / c['recorder_wall_s']:.2f} |" if c["recorder"] else "- |"))
     lines += [""]
     for mode, s in results["summary"].items():
-        lines.append(f"- {mode}: mean real-time factor {s['off']:.3f} without, {s['on']:.3f} with the recorder "
-                     f"({s['change_percent']:+.1f} %).")
+        lines.append(f"- {mode}: real-time factor without / with the recorder: mean {s['off']:.3f} / {s['on']:.3f} "
+                     f"({s['change_percent']:+.1f} %), median {s['off_median']:.3f} / {s['on_median']:.3f} "
+                     f"({s['median_change_percent']:+.1f} %).")
     return "\n".join(lines) + "\n"
 
 
@@ -161,8 +167,10 @@ def main(argv=None) -> int:
     for mode in args.modes:
         off = [c["real_time_factor"] for c in cases if c["mode"] == mode and not c["recorder"]]
         on = [c["real_time_factor"] for c in cases if c["mode"] == mode and c["recorder"]]
-        summary[mode] = {"off": sum(off) / len(off), "on": sum(on) / len(on),
-                         "change_percent": 100.0 * (sum(on) / len(on) / (sum(off) / len(off)) - 1.0)}
+        summary[mode] = {"off": statistics.mean(off), "on": statistics.mean(on),
+                         "change_percent": 100.0 * (statistics.mean(on) / statistics.mean(off) - 1.0),
+                         "off_median": statistics.median(off), "on_median": statistics.median(on),
+                         "median_change_percent": 100.0 * (statistics.median(on) / statistics.median(off) - 1.0)}
     results = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(), "platform": platform.platform(),
                            "load_average_at_end": os.getloadavg()},
                "window_s": args.window, "repeats": args.repeats, "recorder_nice": args.nice, "target": "realtime factor changes by less than 5 %",
