@@ -245,6 +245,7 @@ def test_replay_keeps_order_spacing_and_rate(recorded):
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float32, String
 
     from sim_bridge.play_node import PlayConfig, PlayerNode
@@ -255,13 +256,14 @@ def test_replay_keeps_order_spacing_and_rate(recorded):
     env = isolated_env()
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
-    got, description = [], []
+    got, description, clocks = [], [], []
     try:
         listener = Node("listener", namespace=ns, context=context)
         listener.create_subscription(Float32, "reward", lambda m: got.append((time.monotonic(), m.data)),
                                      QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         listener.create_subscription(String, "robot_description", lambda m: description.append(m.data), DESCRIPTION_QOS)
-        player = PlayerNode(PlayConfig(bag=str(bag), rate=2.0, loop=True, delay_s=0.5,
+        listener.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)
+        player = PlayerNode(PlayConfig(bag=str(bag), rate=2.0, loop=True, delay_s=0.5, clock_hz=50.0,
                                        topics=(f"{ns}/reward", f"{ns}/robot_description")), context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(listener)
@@ -283,3 +285,9 @@ def test_replay_keeps_order_spacing_and_rate(recorded):
     expected = np.diff(recorded_ns) / 1e9 / 2.0
     assert abs(played.sum() - expected.sum()) < 0.1 * expected.sum() + 0.02, (played.sum(), expected.sum())
     assert np.median(np.abs(played - expected)) < 0.005
+    # --clock-hz: /clock from the bag's time, which runs at twice the wall rate and starts at the bag's start.
+    start_ns = next(BagReader(bag).messages([f"{ns}/reward", f"{ns}/robot_description"])).log_time_ns
+    first_pass = clocks[:np.argmin(np.diff(clocks)) + 1] if np.any(np.diff(clocks) < 0) else clocks
+    assert len(first_pass) >= 10 and 0 <= first_pass[0] - start_ns < 0.2e9
+    span_bag_s, span_wall_s = (first_pass[-1] - first_pass[0]) / 1e9, len(first_pass) / 50.0
+    assert 1.5 < span_bag_s / span_wall_s < 2.5, (span_bag_s, span_wall_s)
