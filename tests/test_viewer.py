@@ -1,5 +1,5 @@
-"""dog-view: a WebSocket client sees the Foxglove server's channels and decodes a scene update, a JointState and
-the attitude; the scene is the MJCF's geoms where MuJoCo puts them."""
+"""dog-view: a WebSocket client sees the Foxglove server's channels and decodes a scene update, a JointState, the
+attitude and the link transforms; the scene and the URDF's frames are where MuJoCo puts them."""
 
 import base64
 import json
@@ -38,7 +38,7 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
         channels, got = {}, {}
         subscribed = False
         deadline = time.monotonic() + 20.0
-        while time.monotonic() < deadline and not {"scene", "terrain", "joint_states", "attitude"} <= set(got):
+        while time.monotonic() < deadline and not {"scene", "terrain", "joint_states", "attitude", "tf"} <= set(got):
             dog.spin(0.02)
             try:
                 frame = ws.recv()
@@ -66,11 +66,13 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
                 got["joint_states"] = DecoderFactory().decoder_for("cdr", schema)(payload)
             elif topic == f"{ns}/attitude":
                 got["attitude"] = json.loads(payload)
+            elif topic == "/tf":
+                got["tf"] = _protobuf_class(channels[topic]["schema"], "foxglove.FrameTransforms").FromString(payload)
         ws.close()
         q_home = dog.sim.physics.joint_positions_rad
         toes = dog.sim.physics.foot_positions_world_m
         torso = dog.sim.physics.torso_position_m
-    assert {"scene", "terrain", "joint_states", "attitude"} <= set(got), f"got only {sorted(got)}"
+    assert {"scene", "terrain", "joint_states", "attitude", "tf"} <= set(got), f"got only {sorted(got)}"
     for name, encoding, schema in (("scene", "protobuf", "foxglove.SceneUpdate"), ("joint_states", "cdr", "sensor_msgs/msg/JointState"),
                                    ("odom", "cdr", "nav_msgs/msg/Odometry"), ("reward", "cdr", "std_msgs/msg/Float32"),
                                    ("robot_description", "cdr", "std_msgs/msg/String"), ("attitude", "json", None)):
@@ -92,6 +94,30 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
     assert np.all(gaps_m < 1e-9), f"no toe sphere where MuJoCo puts each toe: {gaps_m}"
     assert len(got["terrain"].cubes) == 1 and got["terrain"].cubes[0].size.x >= 10.0
     assert got["attitude"]["height_m"] == pytest.approx(torso[2]) and abs(got["attitude"]["roll_rad"]) < 1e-9
+    # /tf poses every link of the URDF on robot_description: chained from odom, the toe frames are MuJoCo's toes.
+    import io
+
+    import mujoco
+    import yourdfpy
+
+    from sim_bridge.urdf import robot_description
+
+    tf = {t.child_frame_id: t for t in got["tf"].transforms}
+    links = yourdfpy.URDF.load(io.StringIO(robot_description()), load_meshes=False, build_collision_scene_graph=False).link_map
+    assert set(tf) == set(links)
+
+    def in_odom(frame):
+        if frame == "odom":
+            return np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+        t = tf[frame]
+        origin, rotation = in_odom(t.parent_frame_id)
+        offset, combined = np.zeros(3), np.zeros(4)
+        mujoco.mju_rotVecQuat(offset, [t.translation.x, t.translation.y, t.translation.z], rotation)
+        mujoco.mju_mulQuat(combined, rotation, [t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z])
+        return origin + offset, combined
+
+    chained = np.array([in_odom(f"{leg}_toe")[0] for leg in robot.LEGS])
+    np.testing.assert_allclose(chained, toes, atol=1e-9)
 
 
 def test_bad_viewer_settings_are_refused():
@@ -108,6 +134,8 @@ def test_the_layout_file_shows_the_viewers_channels():
     layout = json.loads((Path(__file__).resolve().parents[1] / "foxglove" / "bionic_dog_layout.json").read_text())
     panels = layout["configById"]
     assert panels["3D!dog"]["topics"]["/dog/scene"]["visible"]
+    urdf = panels["3D!dog"]["layers"]["urdf"]
+    assert urdf["layerId"] == "foxglove.Urdf" and urdf["sourceType"] == "topic" and urdf["topic"] == "/dog/robot_description"
     paths = {p["value"] for key, panel in panels.items() if key.startswith("Plot!") for p in panel["paths"]}
     assert {"/dog/reward.data", "/dog/attitude.roll_rad", "/dog/attitude.pitch_rad", "/dog/odom.twist.twist.linear.x"} <= paths
 

@@ -88,6 +88,40 @@ class DogScene:
                         out.append(Primitive("sphere", _floats(pos + end * size[1] * xmat[:, 2]), quat, (d, d, d), rgba))
         return out
 
+    def link_transforms(self, base_link: str = "base_link", imu_link: str = "imu_link", toe_suffix: str = "_toe"):
+        """(parent, child, translation m, rotation wxyz) of each URDF joint (sim_bridge.urdf) now, and frame_id → base link."""
+        import mujoco
+
+        m, d = self.model, self.data
+        out = []
+        for b in range(1, m.nbody):
+            parent = m.body_parentid[b]
+            if parent == 0:
+                out.append((self.frame_id, base_link, _floats(d.xpos[b]), _floats(d.xquat[b])))
+                out.append((base_link, m.body(b).name, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)))
+                continue
+            inverse, offset, rotation = np.zeros(4), np.zeros(3), np.zeros(4)
+            mujoco.mju_negQuat(inverse, d.xquat[parent])
+            mujoco.mju_rotVecQuat(offset, d.xpos[b] - d.xpos[parent], inverse)
+            mujoco.mju_mulQuat(rotation, inverse, d.xquat[b])
+            out.append((m.body(parent).name, m.body(b).name, _floats(offset), _floats(rotation)))
+        for site in range(m.nsite):
+            name = m.site(site).name
+            child = imu_link if name == robot.IMU_SITE else name.removesuffix("_foot") + toe_suffix if name in robot.FOOT_SITES else None
+            if child is not None:
+                out.append((m.body(m.site_bodyid[site]).name, child, _floats(m.site_pos[site]), _floats(m.site_quat[site])))
+        return out
+
+    def frame_transforms(self, stamp_ns: int):
+        """foxglove.messages.FrameTransforms of link_transforms(), so a URDF viewer can pose robot_description."""
+        from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+
+        stamp = Timestamp(sec=int(stamp_ns // 1_000_000_000), nsec=int(stamp_ns % 1_000_000_000))
+        return FrameTransforms(transforms=[
+            FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                           translation=Vector3(x=t[0], y=t[1], z=t[2]), rotation=Quaternion(w=q[0], x=q[1], y=q[2], z=q[3]))
+            for parent, child, t, q in self.link_transforms()])
+
     def update(self, stamp_ns: int, terrain: bool = False):
         """A SceneUpdate with the dog entity (and the terrain entity when `terrain`), in frame `frame_id`."""
         from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity, SceneUpdate,

@@ -76,6 +76,7 @@ class ViewerNode(Node):
         self.scene = DogScene()
         self.scene_channel = foxglove.channels.SceneUpdateChannel(f"{ns}/scene", context=self.fox)
         self.attitude_channel = foxglove.Channel(f"{ns}/attitude", schema=ATTITUDE_SCHEMA, context=self.fox)
+        self.tf_channel = foxglove.channels.FrameTransformsChannel("/tf", context=self.fox)
         self.channels = {}
         stream_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                                 durability=DurabilityPolicy.VOLATILE)
@@ -132,6 +133,7 @@ class ViewerNode(Node):
                     "forward_speed_mps": v.x * math.cos(yaw) + v.y * math.sin(yaw), "height_m": p.z,
                     "sim_time_s": odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9}, log_time=stamp_ns)
         self.scene_channel.log(self.scene.update(stamp_ns, terrain=terrain), log_time=stamp_ns)
+        self.tf_channel.log(self.scene.frame_transforms(stamp_ns), log_time=stamp_ns)
         self.scenes_sent += 1
 
     def destroy_node(self) -> None:
