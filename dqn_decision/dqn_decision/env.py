@@ -10,7 +10,7 @@ import numpy as np
 
 from joint_executor.pd import PDController, PDGains
 from sim_bridge.command import STOP, CommandLimits
-from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
+from sim_bridge.node_config import TASKS, EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged, quat_to_rpy
 from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, compute_command_reward, compute_reward,
                                sample_physics)
@@ -24,8 +24,6 @@ from .observation import OBSERVATIONS, build_observation, command_features, obse
 
 _EPISODE = EpisodeConfig()
 """Episode timing and termination defaults, shared with the sim_bridge node."""
-
-TASKS = ("forward", "command")
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ import torch
 
 from . import checkpoint as ckpt
 from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, preset
-from .env import BionicDogEnv, EnvConfig
+from .env import TASKS, BionicDogEnv, EnvConfig
 from .flags import add_dataclass_flags, format_config, overrides_from_args
 
 METRIC_FIELDS = ("episode", "return", "r_forward", "r_roll", "r_pitch", "r_step", "mean_loss", "epsilon", "steps",
@@ -286,8 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     config = TrainConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)})
     if config.preset not in PRESETS:
         raise SystemExit(f"dog-train: unknown preset {config.preset!r}; choose one of {tuple(PRESETS)}")
-    if config.task not in ("forward", "command"):
-        raise SystemExit(f"dog-train: unknown task {config.task!r}; choose forward or command")
+    if config.task not in TASKS:
+        raise SystemExit(f"dog-train: unknown task {config.task!r}; choose one of {TASKS}")
     dqn = preset(config.preset, **overrides_from_args(args, DQNConfig))
     result = train(config, dqn)
     return 0 if result.finished or config.stop_after_episodes else 1
