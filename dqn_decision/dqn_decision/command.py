@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from sim_bridge.command import STOP, CommandLimits, VelocityCommand
+from sim_bridge.reward import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,3 @@ class HeadingReference:
     def error(self, yaw_rad: float) -> float:
         return wrap_angle(yaw_rad - self.reference_rad)
 
-
-def wrap_angle(angle_rad: float) -> float:
-    """Angle wrapped to [−π, π)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

@@ -110,9 +110,7 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def env_config(policy, config: EvalConfig):
-    push = dict(push_force_n=config.push_force_n, push_duration_s=config.push_duration_s,
-                push_interval_s=config.push_interval_s) if config.push else {}
-    return ckpt.env_config_for(policy.contract, episode_s=config.episode_s, **push)
+    return ckpt.env_config_for(policy.contract, episode_s=config.episode_s, **_push(config))
 
 
 def evaluate(policy, config: EvalConfig) -> dict:

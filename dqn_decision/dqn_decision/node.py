@@ -19,10 +19,11 @@ from std_srvs.srv import Trigger
 
 from joint_executor.pd import PDController
 from sim_bridge import robot
-from sim_bridge.command import CommandInput, CommandLimits, InvalidCommand
+from sim_bridge.command import CommandInput, CommandLimits
 from sim_bridge.node import REWARD_TERM_LABELS
 from sim_bridge.physics import quat_to_rpy
-from sim_bridge.ros_common import CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, as_vector, declare_parameters, run_node
+from sim_bridge.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, as_vector, declare_parameters, run_node,
+                                   take_cmd_vel)
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
@@ -210,17 +211,7 @@ class DecisionNode(Node):
             self.get_logger().info("cmd_vel ignored: this policy walks forward only (a command-following policy "
                                    "or policy:=steering follows it)", throttle_duration_sec=10.0)
             return
-        try:
-            command = self.command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
-        except InvalidCommand as exc:
-            self.get_logger().warning(f"rejected cmd_vel: {exc}; the previous command stays "
-                                      f"({self.command_input.rejected} rejected so far)", throttle_duration_sec=1.0)
-            return
-        if command != (msg.linear.x, msg.angular.z):
-            self.get_logger().warning(f"cmd_vel clamped to {command.forward_mps:.2f} m/s, {command.yaw_rate_radps:+.2f} rad/s"
-                                      f" (linear.x in [0, {self.command_input.limits.max_forward_mps}], angular.z within "
-                                      f"±{self.command_input.limits.max_yaw_rate_radps}; {self.command_input.clamped} "
-                                      "clamped so far)", throttle_duration_sec=1.0)
+        take_cmd_vel(self.get_logger(), self.command_input, msg)
 
     def _on_imu(self, msg: Imu) -> None:
         o, w = msg.orientation, msg.angular_velocity

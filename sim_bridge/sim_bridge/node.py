@@ -20,13 +20,13 @@ from std_srvs.srv import Trigger
 from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
-from .command import CommandInput, CommandLimits, InvalidCommand
+from .command import CommandInput, CommandLimits
 from .reward import (COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, RewardConfig, compute_command_reward, compute_reward,
                      sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
 from .ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
                          as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
-                         parameter_values, run_node)
+                         parameter_values, run_node, take_cmd_vel)
 from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 from .urdf import UrdfConfig, urdf_from_model
 
@@ -200,15 +200,7 @@ class SimBridgeNode(Node):
         self._pub_terms.publish(msg)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
-        try:
-            command = self.command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
-        except InvalidCommand as exc:
-            self.get_logger().warning(f"rejected cmd_vel: {exc} ({self.command_input.rejected} so far)",
-                                      throttle_duration_sec=1.0)
-            return
-        if command != (msg.linear.x, msg.angular.z):
-            self.get_logger().warning(f"cmd_vel clamped to {command.forward_mps:.2f} m/s, {command.yaw_rate_radps:+.2f} rad/s "
-                                      f"({self.command_input.clamped} so far)", throttle_duration_sec=1.0)
+        take_cmd_vel(self.get_logger(), self.command_input, msg)
 
     # ----------------------------------------------------------------- episodes and stepping
     def _start_episode(self) -> None:

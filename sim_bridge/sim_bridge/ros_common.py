@@ -6,6 +6,7 @@ import array
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -161,3 +162,20 @@ def run_node(name: str, make_node, on_exit=None, args=None) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return code
+
+
+def take_cmd_vel(logger, command_input, msg) -> None:
+    """Hand a geometry_msgs/Twist to `command_input` (sim_bridge.command.CommandInput), logging rejections and clamps."""
+    from .command import InvalidCommand
+
+    try:
+        command = command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
+    except InvalidCommand as exc:
+        logger.warning(f"rejected cmd_vel: {exc}; the previous command stays ({command_input.rejected} rejected so far)",
+                       throttle_duration_sec=1.0)
+        return
+    if command != (msg.linear.x, msg.angular.z):
+        limits = command_input.limits
+        logger.warning(f"cmd_vel clamped to {command.forward_mps:.2f} m/s, {command.yaw_rate_radps:+.2f} rad/s (linear.x in "
+                       f"[0, {limits.max_forward_mps}], angular.z within ±{limits.max_yaw_rate_radps}; "
+                       f"{command_input.clamped} clamped so far)", throttle_duration_sec=1.0)
