@@ -43,12 +43,12 @@ def test_walks_under_the_default_policy_for_10_sim_seconds():
         assert probe.imu_frame == "imu_link" and probe.clock_s > 0
 
 
-@pytest.mark.parametrize("seed", [3])
-def test_lockstep_trajectory_equals_the_gymnasium_env(seed):
+@pytest.mark.parametrize("seed, terrain", [(3, {}), (4, {"terrain": "bumps", "terrain_difficulty": 0.5})])
+def test_lockstep_trajectory_equals_the_gymnasium_env(seed, terrain):
     from dqn_decision.env import BionicDogEnv
     from dqn_decision.policies import OpenLoopTrot
 
-    with InProcessDog(sim={**SIM_10S, "seed": seed}) as dog:
+    with InProcessDog(sim={**SIM_10S, "seed": seed, **terrain}) as dog:
         assert dog.spin_until(lambda: dog.sim.finished, 120.0)
         assert dog.spin_until(lambda: len(dog.probe.reward_terms) == 200 and len(dog.probe.rewards) == 200, 10.0)
         ros_xyz = dog.sim.physics.torso_position_m
@@ -56,7 +56,7 @@ def test_lockstep_trajectory_equals_the_gymnasium_env(seed):
         ros_terms = list(dog.probe.reward_terms)
         ros_rewards = list(dog.probe.rewards)
         decision = dog.decision
-        env = BionicDogEnv(config=dataclasses.replace(decision.env_config, episode_s=10.0))
+        env = BionicDogEnv(config=dataclasses.replace(decision.env_config, episode_s=10.0, **terrain))
         policy = OpenLoopTrot(env) if decision.policy is None else decision.policy
     obs, _ = env.reset(seed=seed)
     done = False
@@ -67,6 +67,8 @@ def test_lockstep_trajectory_equals_the_gymnasium_env(seed):
         env_rows.append([info["r_forward"], info["r_roll"], info["r_pitch"], info["r_step"], reward,
                          float(terminated), float(truncated)])
     assert env.decision == 200
+    if terrain:
+        assert np.ptp(env.physics.terrain.heights_m) > 0.01, "the terrain case must run on rough ground"
     env_xyz = env.physics.torso_position_m
     assert np.max(np.abs(ros_xyz - env_xyz)) < 1e-3, f"DDS {ros_xyz} vs env {env_xyz}"
     assert np.max(np.abs(ros_q - env.physics.joint_positions_rad)) < 1e-6

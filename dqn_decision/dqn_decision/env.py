@@ -11,15 +11,19 @@ import numpy as np
 from joint_executor.pd import PDController, PDGains
 from sim_bridge.command import STOP, CommandLimits
 from sim_bridge.node_config import TASKS, EpisodeConfig, draw_episode_seeds, episode_rng
-from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged, quat_to_rpy
+from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged, has_fallen, quat_to_rpy
 from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, compute_command_reward, compute_reward,
                                sample_physics)
+from sim_bridge.randomization import (DynamicsApplier, EpisodeDynamics, LatencyBuffer, RandomizationRanges, SensorNoise,
+                                      check_components, draw_dynamics)
+from sim_bridge.terrain import TerrainConfig
 
 from .actions import ACTION_SETS, ActionSetConfig, SteeringConfig, make_action_set
 from .command import CommandSampler, CommandSampling, HeadingReference, command_at
 from .gait import TrotConfig
 from .metrics import GaitRecorder
-from .observation import OBSERVATIONS, build_observation, command_features, observation_size
+from .observation import (JOINT_VELOCITY_SCALE, OBSERVATIONS, SENSOR_SLICES, build_observation, command_features,
+                          observation_size)
 
 
 _EPISODE = EpisodeConfig()
@@ -41,11 +45,19 @@ class EnvConfig:
     episode_s: float = _EPISODE.episode_s
     """Episode length; reaching it truncates the episode."""
     fall_height_m: float = _EPISODE.fall_height_m
-    """The dog has fallen when the torso is lower than this."""
+    """The dog has fallen when the torso is lower than this above the ground under it."""
     fall_angle_rad: float = _EPISODE.fall_angle_rad
     """... or when |roll| or |pitch| exceeds this."""
     reset_joint_noise_rad: float = _EPISODE.reset_joint_noise_rad
     """Half-width of uniform noise on the home joint angles at reset."""
+    terrain: str = _EPISODE.terrain
+    """Ground: flat, bumps, slope, steps or mixed (generated from each episode's seed; sim_bridge.terrain)."""
+    terrain_difficulty: float = _EPISODE.terrain_difficulty
+    """Scale of the terrain's features, 0–3 (1 = bumps up to 4 cm, ±8° slopes, 4 cm steps)."""
+    randomize: tuple[str, ...] = ()
+    """Dynamics randomized per episode: any of friction, payload, motor_strength, gains, sensor_noise, latency, or all
+    (sim_bridge.randomization; empty = nominal)."""
+    randomization: RandomizationRanges = field(default_factory=RandomizationRanges)
     push_force_n: float = 0.0
     """Peak horizontal force of random pushes on the torso (0 = no pushes)."""
     push_duration_s: float = 0.1
@@ -74,10 +86,16 @@ class EnvConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        self.terrain_config()
+        object.__setattr__(self, "randomize", check_components(tuple(self.randomize)))
         for name in ("reset_joint_noise_rad", "push_force_n"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+    def terrain_config(self) -> TerrainConfig:
+        """The TerrainConfig of `terrain` and `terrain_difficulty`."""
+        return TerrainConfig(kind=self.terrain, difficulty=self.terrain_difficulty)
 
     def substeps(self, physics_dt_s: float) -> int:
         """Physics steps per decision period; the period must be a whole number of physics steps."""
@@ -103,7 +121,8 @@ class BionicDogEnv(gym.Env):
             config = EnvConfig(**{**config.__dict__, **overrides})
         self.config = config
         self.render_mode = render_mode
-        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=config.reset_joint_noise_rad))
+        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=config.reset_joint_noise_rad),
+                                  terrain=config.terrain_config())
         self.pd = PDController(config.pd, self.physics.joint_lower_rad, self.physics.joint_upper_rad)
         self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s, config.steering)
         self.n_substeps = config.substeps(self.physics.dt_s)
@@ -125,12 +144,23 @@ class BionicDogEnv(gym.Env):
         self._push_rng = np.random.default_rng()
         self._push_until_s = -1.0
         self._next_push_s = math.inf
+        self._applier = DynamicsApplier(self.physics) if config.randomize else None
+        self.dynamics = EpisodeDynamics()
+        """This episode's randomized dynamics (nominal when config.randomize is empty)."""
+        self._noise: SensorNoise | None = None
+        self._latency: LatencyBuffer | None = None
 
     # --------------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         physics_seed, push_seed = draw_episode_seeds(self.np_random)
+        if self._applier is not None:
+            self._randomize(physics_seed)
         self.physics.reset(physics_seed)
+        if self._renderer is not None and self.physics.hfield_id >= 0:
+            import mujoco
+
+            mujoco.mjr_uploadHField(self.physics.model, self._renderer._mjr_context, self.physics.hfield_id)
         self.actions.reset()
         self._decision = 0
         self._targets = self.physics.home_joint_positions_rad.copy()
@@ -159,7 +189,9 @@ class BionicDogEnv(gym.Env):
         compute, advance = self.pd.compute, physics.step
         diverged = False
         try:
-            if self.recorder is None and self.config.push_force_n == 0.0:
+            if self._applier is not None:
+                self._randomized_substeps(targets)
+            elif self.recorder is None and self.config.push_force_n == 0.0:
                 for _ in range(self.n_substeps):
                     compute(targets, q, qd, out=ctrl)
                     advance()
@@ -189,8 +221,8 @@ class BionicDogEnv(gym.Env):
         else:
             end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0])
             terms = compute_reward(start, end, self.config.reward)
-        limit = self.config.fall_angle_rad
-        fell = physics.data.qpos[2] < self.config.fall_height_m or abs(rpy[0]) > limit or abs(rpy[1]) > limit
+        fell = has_fallen(physics.torso_height_above_ground_m, rpy[0], rpy[1], self.config.fall_height_m,
+                          self.config.fall_angle_rad)
         truncated = not fell and self._decision >= self.max_decisions
         info = self._info(rpy)
         info.update(zip(terms._fields, terms))
@@ -229,7 +261,47 @@ class BionicDogEnv(gym.Env):
         """The open-loop trot's action for the next decision."""
         return self.actions.trot_action(self._decision)
 
+    def _randomize(self, physics_seed: int) -> None:
+        """Draw and apply this episode's dynamics; the seed comes from the physics seed, as the sim node's would."""
+        rng = np.random.default_rng(np.random.SeedSequence([physics_seed, 0xD1CE]))
+        self.dynamics = d = draw_dynamics(self.config.randomize, self.config.randomization, rng)
+        self._applier.apply(d)
+        gains = self.config.pd
+        self.pd = PDController(PDGains(tuple(gains.vector("kp_nm_per_rad") * d.kp_scale),
+                                       tuple(gains.vector("kd_nms_per_rad") * d.kd_scale), gains.torque_limit_nm),
+                               self.physics.joint_lower_rad, self.physics.joint_upper_rad)
+        self._noise = SensorNoise(self.config.randomization, rng) if d.sensor_noise else None
+        self._latency = LatencyBuffer(d.latency_steps, self.physics.home_joint_positions_rad)
+
+    def _randomized_substeps(self, targets: np.ndarray) -> None:
+        """One decision period with latency, sensor noise on what the PD law reads, pushes and recording."""
+        physics, noise, latency = self.physics, self._noise, self._latency
+        latency.push(targets)
+        for _ in range(self.n_substeps):
+            if self.config.push_force_n > 0.0:
+                self._update_push()
+            q, qd = physics.joint_positions_view, physics.joint_velocities_view
+            if noise is not None:
+                q, qd = noise.joints(q, qd)
+            self.pd.compute(latency.advance(), q, qd, out=physics.ctrl_view)
+            physics.step()
+            if self.recorder is not None:
+                self.recorder.record(physics)
+
     def _observation(self) -> np.ndarray:
+        obs = self._clean_observation()
+        if self._noise is not None and self.config.observation != "paper":
+            n = self._noise
+            roll, pitch = obs[SENSOR_SLICES["roll_pitch"]]
+            roll, pitch, gyro = n.imu(float(roll), float(pitch), obs[SENSOR_SLICES["gyro"]])
+            obs[SENSOR_SLICES["roll_pitch"]] = roll, pitch
+            obs[SENSOR_SLICES["gyro"]] = gyro
+            q, qd = n.joints(obs[SENSOR_SLICES["joint_positions"]], obs[SENSOR_SLICES["joint_velocities"]] / JOINT_VELOCITY_SCALE)
+            obs[SENSOR_SLICES["joint_positions"]] = q
+            obs[SENSOR_SLICES["joint_velocities"]] = qd * JOINT_VELOCITY_SCALE
+        return obs
+
+    def _clean_observation(self) -> np.ndarray:
         p = self.physics
         return build_observation(
             self.config.observation,
@@ -286,7 +358,7 @@ class BionicDogEnv(gym.Env):
         p = self.physics
         roll, pitch, yaw = rpy or p.rpy_rad
         x, y, z = p.data.qpos[0:3].tolist()
-        return {"time_s": p.data.time, "x_m": x, "y_m": y, "torso_height_m": z,
+        return {"time_s": p.data.time, "x_m": x, "y_m": y, "torso_height_m": z, "ground_height_m": p.ground_height_m(x, y),
                 "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw, "diverged": False}
 
     def _draw_push_time(self, now_s: float) -> float:

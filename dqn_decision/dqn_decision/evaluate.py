@@ -41,6 +41,13 @@ class EvalConfig:
     """Duration of each push (s)."""
     push_interval_s: float = EnvConfig.push_interval_s
     """Mean time between pushes (s)."""
+    terrain: str = "flat"
+    """Ground of the episodes: flat, bumps, slope, steps or mixed (sim_bridge.terrain)."""
+    terrain_difficulty: float = 1.0
+    """Scale of the terrain's features, 0–3 (1 = bumps up to 4 cm, ±8° slopes, 4 cm steps)."""
+    randomize: bool = False
+    """Randomize the dynamics of every episode (friction, payload, motor strength, gains, sensor noise, latency;
+    sim_bridge.randomization), the same draws for the DQN and the baseline."""
     baseline: bool = True
     """Also run the open-loop baseline on the same seeds (the trot; for --commands, the command's open-loop strides)."""
     commands: str = ""
@@ -110,7 +117,9 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def env_config(policy, config: EvalConfig):
-    return ckpt.env_config_for(policy.contract, episode_s=config.episode_s, **_push(config))
+    return ckpt.env_config_for(policy.contract, episode_s=config.episode_s, terrain=config.terrain,
+                               terrain_difficulty=config.terrain_difficulty, randomize=("all",) if config.randomize else (),
+                               **_push(config))
 
 
 def evaluate(policy, config: EvalConfig) -> dict:

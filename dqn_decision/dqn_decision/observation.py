@@ -16,6 +16,10 @@ HEADING_ERROR_LIMIT_RAD = 0.5
 JOINT_VELOCITY_SCALE = 0.1
 """Joint velocities are multiplied by this in the extended observation (rad/s → order 1)."""
 
+SENSOR_SLICES = {"roll_pitch": slice(24, 26), "gyro": slice(26, 29), "joint_positions": slice(29, 41),
+                 "joint_velocities": slice(41, 53)}
+"""Where the extended and command observations hold the sensor readings (for sensor noise)."""
+
 
 def observation_size(kind: str) -> int:
     """Length of the observation vector of `kind`."""

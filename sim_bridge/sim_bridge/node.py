@@ -19,7 +19,7 @@ from std_srvs.srv import Trigger
 
 from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
-from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
+from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged, has_fallen
 from .command import CommandInput, CommandLimits
 from .reward import (COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, RewardConfig, compute_command_reward, compute_reward,
                      sample_physics)
@@ -62,7 +62,8 @@ class SimBridgeNode(Node):
         self.command_input = CommandInput(dataclass_from_values(CommandLimits, self.values), self.config.cmd_timeout_s)
         self._period_command = self.command_input.current(time.perf_counter())
 
-        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad))
+        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad),
+                                  terrain=self.episode_config.terrain_config())
         if abs(self.physics.dt_s - robot.PHYSICS_DT_S) > 1e-12:
             raise ValueError(f"model timestep {self.physics.dt_s} differs from robot.PHYSICS_DT_S")
         self.lockstep = self.config.mode == "lockstep"
@@ -228,8 +229,8 @@ class SimBridgeNode(Node):
 
     def _fallen(self) -> bool:
         roll, pitch, _ = self.physics.rpy_rad
-        limit = self.episode_config.fall_angle_rad
-        return self.physics.torso_height_m < self.episode_config.fall_height_m or abs(roll) > limit or abs(pitch) > limit
+        cfg = self.episode_config
+        return has_fallen(self.physics.torso_height_above_ground_m, roll, pitch, cfg.fall_height_m, cfg.fall_angle_rad)
 
     def _end_episode(self, reason: str) -> None:
         if reason == "fell" and self._damped_step >= 0 and self.step - self._damped_step <= DAMPING_FALL_STEPS:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+from .terrain import TerrainConfig
 
 
 def episode_rng(seed: int) -> np.random.Generator:
@@ -28,17 +29,26 @@ class EpisodeConfig:
     episode_s: float = 10.0
     """Episode length in sim seconds; reaching it ends the episode (truncation)."""
     fall_height_m: float = 0.40
-    """The dog has fallen when the torso is lower than this at the end of a decision period."""
+    """The dog has fallen when the torso is lower than this above the ground under it, at the end of a decision period."""
     fall_angle_rad: float = 0.7
     """... or when |roll| or |pitch| exceeds this."""
     reset_joint_noise_rad: float = 0.02
     """Half-width of uniform noise on the home joint angles at reset."""
+    terrain: str = "flat"
+    """Ground: flat, bumps, slope, steps or mixed (a heightfield generated from each episode's seed; sim_bridge.terrain)."""
+    terrain_difficulty: float = 1.0
+    """Scale of the terrain's features, 0–3 (1 = bumps up to 4 cm, ±8° slopes, 4 cm steps)."""
 
     def __post_init__(self) -> None:
         for name in ("decision_period_s", "episode_s", "fall_height_m", "fall_angle_rad"):
             check_positive(name, getattr(self, name))
         check_positive("reset_joint_noise_rad", self.reset_joint_noise_rad, allow_zero=True)
         decision_steps(self.decision_period_s)
+        self.terrain_config()
+
+    def terrain_config(self) -> TerrainConfig:
+        """The TerrainConfig these settings select (ValueError if they are invalid)."""
+        return TerrainConfig(kind=self.terrain, difficulty=self.terrain_difficulty)
 
 
 TASKS = ("forward", "command")

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from . import robot
+from .terrain import GEOM_NAME, HFIELD_NAME, Terrain, TerrainConfig, model_xml, normalized_heights
 
 
 _mj_step = mujoco.mj_step
@@ -46,12 +47,25 @@ def quat_to_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, f
     return roll, pitch, yaw
 
 
+def has_fallen(height_above_ground_m: float, roll_rad: float, pitch_rad: float, fall_height_m: float,
+               fall_angle_rad: float) -> bool:
+    """The fall rule of the env and the sim node: torso below fall_height_m above the local ground, or tipped over."""
+    return height_above_ground_m < fall_height_m or abs(roll_rad) > fall_angle_rad or abs(pitch_rad) > fall_angle_rad
+
+
 class DogPhysics:
     """The simulated dog: reset, apply efforts, step, and read named quantities."""
 
-    def __init__(self, config: PhysicsConfig = PhysicsConfig(), model_file: str | None = None) -> None:
+    def __init__(self, config: PhysicsConfig = PhysicsConfig(), model_file: str | None = None,
+                 terrain: TerrainConfig = TerrainConfig()) -> None:
         self.config = config
-        self.model = mujoco.MjModel.from_xml_path(str(model_file or robot.model_path()))
+        self.terrain = Terrain(terrain)
+        path = str(model_file or robot.model_path())
+        if terrain.rough:
+            with open(path, encoding="utf-8") as f:
+                self.model = mujoco.MjModel.from_xml_string(model_xml(f.read(), terrain))
+        else:
+            self.model = mujoco.MjModel.from_xml_path(path)
         self.data = mujoco.MjData(self.model)
         names = tuple(self.model.actuator(i).name for i in range(self.model.nu))
         if names != robot.JOINT_NAMES:
@@ -65,6 +79,11 @@ class DogPhysics:
         self._foot_site_ids = np.array([self.model.site(s).id for s in robot.FOOT_SITES])
         self._toe_geom_ids = {self.model.geom(f"{leg}_toe").id: i for i, leg in enumerate(robot.LEGS)}
         self._floor_geom_id = self.model.geom("floor").id
+        self._ground_geom_ids = {self._floor_geom_id}
+        self._hfield_id = -1
+        if terrain.rough:
+            self._ground_geom_ids.add(self.model.geom(GEOM_NAME).id)
+            self._hfield_id = self.model.hfield(HFIELD_NAME).id
         self.torso_body_id = self.model.body(robot.TORSO_BODY).id
         # Views into MuJoCo's own arrays; they stay valid for the life of self.data.
         self.joint_positions_view = self.data.qpos[7:]
@@ -89,6 +108,11 @@ class DogPhysics:
         """Put the dog in the home pose (plus the configured noise, drawn from `seed`), at rest, time 0."""
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._key.id)
         rng = np.random.default_rng(seed)
+        if self.terrain.config.rough:
+            terrain_seed = int(rng.integers(2**31)) if seed is None else seed
+            self.terrain = Terrain.generate(self.terrain.config, terrain_seed)
+            adr = self.model.hfield_adr[self._hfield_id]
+            self.model.hfield_data[adr:adr + self.terrain.heights_m.size] = normalized_heights(self.terrain)
         if self.config.reset_joint_noise_rad > 0.0:
             noise = rng.uniform(-1.0, 1.0, robot.NUM_JOINTS) * self.config.reset_joint_noise_rad
             self.data.qpos[7:] = np.clip(self.data.qpos[7:] + noise, self.joint_lower_rad, self.joint_upper_rad)
@@ -160,6 +184,31 @@ class DogPhysics:
     def torso_height_m(self) -> float:
         return float(self.data.qpos[2])
 
+    def ground_height_m(self, x_m: float, y_m: float) -> float:
+        """Height of the ground (world z) under the point (x, y)."""
+        return self.terrain.height_at(x_m, y_m)
+
+    @property
+    def torso_height_above_ground_m(self) -> float:
+        """Torso-centre height above the ground right under it (the fall rule's height)."""
+        q = self.data.qpos
+        return float(q[2]) - self.terrain.height_at(float(q[0]), float(q[1]))
+
+    @property
+    def ground_geom_ids(self) -> set[int]:
+        """Geoms that are ground: the floor plane, and the terrain heightfield when there is one."""
+        return set(self._ground_geom_ids)
+
+    @property
+    def toe_geom_ids(self) -> tuple[int, ...]:
+        """The toe geoms, in leg order."""
+        return tuple(self._toe_geom_ids)
+
+    @property
+    def hfield_id(self) -> int:
+        """MuJoCo id of the terrain heightfield (-1 on flat ground); renderers re-upload it after a reset."""
+        return self._hfield_id
+
     @property
     def torso_quat_wxyz(self) -> np.ndarray:
         return self.data.qpos[3:7].copy()
@@ -215,15 +264,16 @@ class DogPhysics:
 
     @property
     def foot_contacts(self) -> np.ndarray:
-        """Whether each toe touches the floor, in leg order."""
+        """Whether each toe touches the ground (floor or terrain), in leg order."""
         touching = np.zeros(len(robot.LEGS), dtype=bool)
+        ground, toes = self._ground_geom_ids, self._toe_geom_ids
         for i in range(self.data.ncon):
             c = self.data.contact[i]
             g1, g2 = int(c.geom1), int(c.geom2)
-            if g1 == self._floor_geom_id and g2 in self._toe_geom_ids:
-                touching[self._toe_geom_ids[g2]] = True
-            elif g2 == self._floor_geom_id and g1 in self._toe_geom_ids:
-                touching[self._toe_geom_ids[g1]] = True
+            if g1 in ground and g2 in toes:
+                touching[toes[g2]] = True
+            elif g2 in ground and g1 in toes:
+                touching[toes[g1]] = True
         return touching
 
     # The IMU site sits at the torso origin, axes aligned: orientation and gyro are read from the current

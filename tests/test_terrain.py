@@ -1,0 +1,150 @@
+"""Terrain generation, the height-above-ground fall rule, randomized dynamics and the latency buffer."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from dqn_decision.env import BionicDogEnv, EnvConfig
+from sim_bridge.physics import DogPhysics, PhysicsConfig, has_fallen
+from sim_bridge.randomization import (COMPONENTS, EpisodeDynamics, LatencyBuffer, RandomizationRanges, check_components,
+                                      draw_dynamics)
+from sim_bridge.terrain import (CELL_M, TAPER_M, TERRAINS, X_MAX_M, Terrain, TerrainConfig, generate_heights, grid_axes,
+                                model_xml)
+
+ROUGH = [k for k in TERRAINS if k != "flat"]
+
+
+@pytest.mark.parametrize("kind", ROUGH)
+def test_same_seed_same_ground_and_heights_within_bounds(kind):
+    config = TerrainConfig(kind=kind)
+    a, b = generate_heights(config, 7), generate_heights(config, 7)
+    np.testing.assert_array_equal(a, b)
+    assert a.min() >= 0.0 and a.max() <= config.max_height_m + 1e-12
+    assert a.max() > 0.5 * config.max_height_m, "the asked size must be reached somewhere"
+    x, _ = grid_axes()
+    assert np.all(a[:, x < config.start_flat_m] == 0.0), "the dog starts on level ground"
+    assert np.all(a[:, x >= X_MAX_M] == 0.0), "the far end tapers back to the plane"
+    half = generate_heights(dataclasses.replace(config, difficulty=0.5), 7)
+    assert half.max() <= 0.5 * config.max_height_m + 1e-12
+    assert np.all(generate_heights(dataclasses.replace(config, difficulty=0.0), 7) == 0.0)
+
+
+def test_bumps_and_mixed_change_with_the_seed_and_features_have_their_sizes():
+    for kind in ("bumps", "mixed"):
+        assert not np.array_equal(generate_heights(TerrainConfig(kind=kind), 1), generate_heights(TerrainConfig(kind=kind), 2))
+    slope = TerrainConfig(kind="slope")
+    x, _ = grid_axes()
+    row = generate_heights(slope, 0)[0][x < X_MAX_M - TAPER_M]
+    grade = np.diff(row) / CELL_M
+    assert np.max(np.abs(grade)) == pytest.approx(np.tan(np.radians(slope.slope_deg)), rel=1e-6)
+    steps = TerrainConfig(kind="steps")
+    rises = np.diff(generate_heights(steps, 0)[0][x < X_MAX_M - TAPER_M])
+    assert set(np.round(np.abs(rises[rises != 0]), 9)) == {steps.step_rise_m}
+    with pytest.raises(ValueError, match="terrain must be one of"):
+        TerrainConfig(kind="lava")
+    with pytest.raises(ValueError, match="terrain_difficulty"):
+        TerrainConfig(kind="bumps", difficulty=float("nan"))
+
+
+def test_height_at_is_the_heightfield_mujoco_collides_with():
+    physics = DogPhysics(PhysicsConfig(), terrain=TerrainConfig(kind="bumps"))
+    physics.reset(11)
+    rng = np.random.default_rng(0)
+    geomgroup = np.zeros(6, dtype=np.uint8)
+    geomgroup[0] = 1
+    for x, y in zip(rng.uniform(1.0, 20.0, 50), rng.uniform(-2.0, 2.0, 50)):
+        geom_id = np.array([-1], dtype=np.int32)
+        distance = mujoco.mj_ray(physics.model, physics.data, np.array([x, y, 2.0]), np.array([0.0, 0.0, -1.0]),
+                                 geomgroup, 1, physics.torso_body_id, geom_id)
+        assert geom_id[0] in physics.ground_geom_ids
+        assert 2.0 - distance == pytest.approx(physics.ground_height_m(x, y), abs=1.5e-3)
+    assert physics.ground_height_m(-10.0, 0.0) == 0.0, "outside the heightfield the plane is the ground"
+
+
+def test_the_fall_rule_measures_height_above_the_local_ground():
+    physics = DogPhysics(PhysicsConfig(), terrain=TerrainConfig(kind="slope"))
+    physics.reset(0)
+    x = 3.5
+    ground = physics.ground_height_m(x, 0.0)
+    assert ground > 0.3
+    physics.data.qpos[0], physics.data.qpos[2] = x, ground + 0.35
+    assert physics.torso_height_m > 0.40 and physics.torso_height_above_ground_m == pytest.approx(0.35)
+    assert has_fallen(physics.torso_height_above_ground_m, 0.0, 0.0, 0.40, 0.7), "0.35 m above the slope is a fall"
+    physics.data.qpos[2] = ground + 0.6
+    assert not has_fallen(physics.torso_height_above_ground_m, 0.0, 0.0, 0.40, 0.7)
+    assert has_fallen(0.6, 0.0, -0.71, 0.40, 0.7) and has_fallen(0.6, 0.71, 0.0, 0.40, 0.7)
+
+
+def test_env_and_terrain_model_share_the_ground_and_flat_stays_the_plain_model():
+    assert model_xml("<x/>", TerrainConfig()) == "<x/>"
+    env = BionicDogEnv(EnvConfig(terrain="steps", terrain_difficulty=0.5))
+    _, info = env.reset(seed=5)
+    again = BionicDogEnv(EnvConfig(terrain="steps", terrain_difficulty=0.5))
+    again.reset(seed=5)
+    np.testing.assert_array_equal(env.physics.terrain.heights_m, again.physics.terrain.heights_m)
+    assert info["ground_height_m"] == pytest.approx(0.001)
+    assert BionicDogEnv().physics.hfield_id == -1
+
+
+def test_randomization_draws_within_ranges_and_is_nominal_when_off():
+    ranges = RandomizationRanges()
+    for seed in range(30):
+        d = draw_dynamics(COMPONENTS, ranges, np.random.default_rng(seed))
+        assert ranges.friction[0] <= d.friction <= ranges.friction[1]
+        assert ranges.payload_kg[0] <= d.payload_kg <= ranges.payload_kg[1]
+        assert max(abs(v) for v in d.com_offset_m) <= ranges.com_offset_m
+        assert all(ranges.motor_strength[0] <= v <= ranges.motor_strength[1] for v in d.motor_strength)
+        assert all(abs(v - 1) <= ranges.gain_error for v in d.kp_scale + d.kd_scale)
+        assert ranges.latency_steps[0] <= d.latency_steps <= ranges.latency_steps[1] and d.sensor_noise
+    assert draw_dynamics((), ranges, np.random.default_rng(3)) == EpisodeDynamics()
+    everything = draw_dynamics(COMPONENTS, ranges, np.random.default_rng(3))
+    only_friction = draw_dynamics(("friction",), ranges, np.random.default_rng(3))
+    assert only_friction == EpisodeDynamics(friction=everything.friction), "switching others off keeps this draw"
+    assert check_components(("all",)) == COMPONENTS
+    with pytest.raises(ValueError, match="unknown randomization"):
+        EnvConfig(randomize=("gravity",))
+
+
+def test_randomized_env_applies_the_draw_and_is_reproducible():
+    env = BionicDogEnv(EnvConfig(randomize=("all",), observation="extended"))
+    nominal = BionicDogEnv(EnvConfig(observation="extended"))
+    torso = env.physics.torso_body_id
+    base_mass = float(nominal.physics.model.body_mass[torso])
+    runs = []
+    for _ in range(2):
+        obs, _ = env.reset(seed=9)
+        d = env.dynamics
+        assert env.physics.model.body_mass[torso] == pytest.approx(base_mass + d.payload_kg)
+        np.testing.assert_allclose(env.physics.model.actuator_gear[:, 0], d.motor_strength)
+        np.testing.assert_allclose(env.pd.kp, 300.0 * np.array(d.kp_scale))
+        assert env.physics.model.geom_friction[env.physics.toe_geom_ids[0], 0] == pytest.approx(d.friction)
+        trajectory = [obs]
+        for _ in range(10):
+            trajectory.append(env.step(env.trot_action())[0])
+        runs.append(np.array(trajectory))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    nominal.reset(seed=9)
+    clean = [nominal.step(nominal.trot_action())[0] for _ in range(10)]
+    assert not np.allclose(runs[0][1:], clean)
+
+
+def test_latency_buffer_delays_targets_by_whole_physics_steps():
+    start, new = np.zeros(12), np.ones(12)
+    buffer = LatencyBuffer(3, start)
+    buffer.push(new)
+    applied = [buffer.advance()[0] for _ in range(5)]
+    assert applied == [0.0, 0.0, 0.0, 1.0, 1.0]
+    now = LatencyBuffer(0, start)
+    now.push(new)
+    assert now.advance()[0] == 1.0
+    with pytest.raises(ValueError):
+        LatencyBuffer(-1, start)
+
+
+def test_terrain_object_outside_grid_and_flat():
+    flat = Terrain(TerrainConfig())
+    assert flat.height_at(3.0, 1.0) == 0.0 and flat.lift_m == 0.0
