@@ -148,3 +148,57 @@ def test_latency_buffer_delays_targets_by_whole_physics_steps():
 def test_terrain_object_outside_grid_and_flat():
     flat = Terrain(TerrainConfig())
     assert flat.height_at(3.0, 1.0) == 0.0 and flat.lift_m == 0.0
+
+
+def test_uphill_speed_counts_only_the_rising_ground():
+    from dqn_decision.matrix import cells, uphill_speed_mps
+
+    config = TerrainConfig(kind="slope")
+    terrain = Terrain.generate(config, 0)
+    t = np.arange(0.0, 12.0, 0.01)
+    x = np.where(t < 6.0, 1.0 * t, 6.0 + 0.25 * (t - 6.0))  # 1 m/s over the first ramp up, then 0.25 m/s
+    torso = np.stack([x, np.zeros_like(x), np.full_like(x, 0.7)], axis=1)
+    speed = uphill_speed_mps({"time_s": t, "torso_m": torso}, terrain, config.slope_deg)
+    # Up from x = 1 to 4 m at 1 m/s, down to 6.75 m, then up from 7 m at 0.25 m/s: mostly the fast climb.
+    up_fast, up_slow = 3.0 / 1.0, 0.5 / 0.25
+    assert speed == pytest.approx((3.0 + 0.5) / (up_fast + up_slow), rel=0.05)
+    labels = [c.label for c in cells(("flat", "slope"), (0.5, 1.0), 50.0)]
+    assert labels == ["flat nominal", "flat randomized", "flat randomized + 50 N pushes", "slope ×0.5 nominal",
+                      "slope ×0.5 randomized", "slope ×1 nominal", "slope ×1 randomized"]
+
+
+def test_walk_gait_keeps_three_feet_down_and_old_contracts_read_as_trot():
+    from dqn_decision.checkpoint import default_policy_path, load_policy
+    from dqn_decision.gait import GAIT_PHASE_OFFSETS, TrotConfig, foot_offset, trot_targets
+
+    walk = TrotConfig(gait="walk", duty_factor=0.75)
+    for phase in np.linspace(0.0, 1.0, 40, endpoint=False):
+        lifted = [foot_offset((phase + o) % 1.0, 0.2, walk)[1] > -walk.stance_height_m + 1e-9 for o in GAIT_PHASE_OFFSETS["walk"]]
+        assert sum(lifted) <= 1
+    assert not np.allclose(trot_targets(0.1, 0.2, walk), trot_targets(0.1, 0.2, dataclasses.replace(walk, gait="trot")))
+    with pytest.raises(ValueError, match="gait"):
+        TrotConfig(gait="gallop")
+    assert load_policy(default_policy_path()).contract.trot["gait"] == "trot"
+
+
+def test_curriculum_climbs_on_good_episodes_and_drops_on_falls():
+    from dqn_decision.curriculum import CurriculumConfig, TerrainCurriculum
+
+    c = TerrainCurriculum(CurriculumConfig(levels=4), max_difficulty=1.0)
+    assert c.difficulty == 0.0
+    assert c.update(False, 4.0, 10.0) == 1 and c.difficulty == 0.25  # 4 m in 10 s ≥ 0.8 × 0.5 m/s × 10 s
+    assert c.update(False, 3.9, 10.0) == 1, "too short a walk keeps the level"
+    for _ in range(6):
+        c.update(False, 9.0, 10.0)
+    assert c.level == 4 and c.difficulty == 1.0
+    assert c.update(True, 9.0, 10.0) == 3
+    restored = TerrainCurriculum(CurriculumConfig(levels=4), 1.0)
+    restored.load_state_dict(c.state_dict())
+    assert restored.level == 3
+    with pytest.raises(ValueError):
+        restored.load_state_dict({"level": 9})
+    env = BionicDogEnv(EnvConfig(terrain="bumps", terrain_difficulty=1.0))
+    env.reset(seed=1, options={"terrain_difficulty": 0.25})
+    assert env.physics.terrain.heights_m.max() <= 0.25 * 0.04 + 1e-12
+    with pytest.raises(ValueError, match="terrain_difficulty"):
+        env.reset(seed=1, options={"terrain_difficulty": 2.0})

@@ -65,6 +65,8 @@ class PolicyContract:
         if missing:
             raise CheckpointError(f"contract lacks {sorted(missing)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
+        if isinstance(values.get("trot"), dict):
+            values["trot"] = {"gait": "trot", **values["trot"]}  # contracts written before gaits were selectable
         return cls(**values)
 
     def mismatches(self, expected: "PolicyContract") -> list[str]:

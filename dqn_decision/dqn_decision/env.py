@@ -156,7 +156,7 @@ class BionicDogEnv(gym.Env):
         physics_seed, push_seed = draw_episode_seeds(self.np_random)
         if self._applier is not None:
             self._randomize(physics_seed)
-        self.physics.reset(physics_seed)
+        self.physics.reset(physics_seed, (options or {}).get("terrain_difficulty"))
         if self._renderer is not None and self.physics.hfield_id >= 0:
             import mujoco
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from sim_bridge import strict_json
+from sim_bridge.terrain import TERRAINS
 
 from . import checkpoint as ckpt
 from .env import BionicDogEnv, EnvConfig
@@ -52,6 +53,13 @@ class EvalConfig:
     """Also run the open-loop baseline on the same seeds (the trot; for --commands, the command's open-loop strides)."""
     commands: str = ""
     """Command-following policies: fixed (the documented 40 s schedule) or random (schedules drawn like the training commands, episode_s long); empty = forward walking."""
+    matrix: bool = False
+    """Evaluate over the whole matrix instead: matrix_terrains × matrix_difficulties × nominal/randomized dynamics
+    (flat also with randomized dynamics and push_force_n pushes), the baseline beside on the same seeds."""
+    matrix_terrains: tuple[str, ...] = TERRAINS
+    """--matrix: the terrains (flat, bumps, slope, steps, mixed)."""
+    matrix_difficulties: tuple[float, ...] = (1.0,)
+    """--matrix: the difficulties of each rough terrain."""
     json: bool = False
     """Print the results as JSON instead of a table."""
 
@@ -232,6 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     config = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
     if config.commands not in ("", "fixed", "random"):
         parser.error(f"--commands must be fixed or random, got {config.commands!r}")
+    if config.matrix:
+        return _main_matrix(config)
     files = policy_files(config.policy)
     results = {}
     trot = None
@@ -267,6 +277,33 @@ def main(argv: list[str] | None = None) -> int:
                 print(_row(path.name, result["dqn"]))
     if config.json:
         strict_json.dump({"config": dataclasses.asdict(config), "results": results}, sys.stdout, indent=1)
+        print()
+    return 0
+
+
+def _main_matrix(config: EvalConfig) -> int:
+    from . import matrix
+
+    files = policy_files(config.policy)
+    if len(files) != 1:
+        print("dog-eval --matrix takes one policy file", file=sys.stderr)
+        return 2
+    try:
+        policy = ckpt.load_policy(files[0])
+        matrix_cells = matrix.cells(config.matrix_terrains, config.matrix_difficulties, config.push_force_n)
+    except (ckpt.CheckpointError, ValueError) as exc:
+        print(f"dog-eval: {exc}", file=sys.stderr)
+        return 2
+    base = ckpt.env_config_for(policy.contract, episode_s=config.episode_s, push_duration_s=config.push_duration_s,
+                               push_interval_s=config.push_interval_s)
+    title = (f"{_display(files[0])}: {config.episodes} episodes of {config.episode_s:g} s per cell, seed {config.seed}; "
+             "baseline = the policy's gait generator played open-loop")
+    if not config.json:
+        print(f"{title}\n\n{matrix.HEADER}", flush=True)
+    rows = matrix.evaluate_matrix(policy, base, config.episodes, lambda i: eval_seed(config.seed, i), matrix_cells,
+                                  config.baseline, log=None if config.json else lambda line: print(line, flush=True))
+    if config.json:
+        strict_json.dump({"config": dataclasses.asdict(config), "title": title, "matrix": rows}, sys.stdout, indent=1)
         print()
     return 0
 

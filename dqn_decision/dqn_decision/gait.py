@@ -9,8 +9,13 @@ import numpy as np
 
 from sim_bridge import robot
 
-LEG_PHASE_OFFSETS = (0.0, 0.5, 0.5, 0.0)
-"""Trot: diagonal pairs (fl, hr) and (fr, hl) half a cycle apart, in leg order."""
+GAIT_PHASE_OFFSETS = {
+    "trot": (0.0, 0.5, 0.5, 0.0),
+    "walk": (0.0, 0.5, 0.25, 0.75),
+}
+"""Each leg's phase offset, in leg order. trot: diagonal pairs (fl, hr) and (fr, hl) half a cycle apart. walk: one leg
+at a time in the order fl, hl, fr, hr (a lateral-sequence walk; with a duty factor above 0.75 three feet stay down)."""
+GAITS = tuple(GAIT_PHASE_OFFSETS)
 
 
 @dataclass(frozen=True)
@@ -29,8 +34,12 @@ class TrotConfig:
     """Vertical hip-to-toe-centre distance in stance."""
     foot_x_offset_m: float = 0.0
     """Fore-aft offset of the stride centre from the hip."""
+    gait: str = "trot"
+    """Leg phasing: trot (diagonal pairs) or walk (one leg at a time); see GAIT_PHASE_OFFSETS."""
 
     def __post_init__(self) -> None:
+        if self.gait not in GAIT_PHASE_OFFSETS:
+            raise ValueError(f"TrotConfig.gait must be one of {GAITS}, got {self.gait!r}")
         checks = {
             "frequency_hz": self.frequency_hz > 0,
             "stride_m": 0 <= self.stride_m <= 0.5,
@@ -64,7 +73,7 @@ def trot_targets(phase: float, stride_m: float, config: TrotConfig) -> np.ndarra
     """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`."""
     targets = np.empty(robot.NUM_JOINTS)
     angles = {}
-    for leg, offset in enumerate(LEG_PHASE_OFFSETS):
+    for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
         if offset not in angles:  # legs of a diagonal pair share their phase, hence their angles
             angles[offset] = robot.leg_ik(*foot_offset((phase + offset) % 1.0, stride_m, config))
         targets[3 * leg : 3 * leg + 3] = angles[offset]
@@ -84,7 +93,7 @@ def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, 
     """
     duty, lift = config.duty_factor, config.swing_height_m * swing_scale
     targets = np.empty(robot.NUM_JOINTS)
-    for leg, offset in enumerate(LEG_PHASE_OFFSETS):
+    for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
         stride = stride_left_m if LEG_IS_LEFT[leg] else stride_right_m
         leg_phase, half = (phase + offset) % 1.0, 0.5 * stride
         if leg_phase < duty:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -59,6 +60,8 @@ class DogPhysics:
     def __init__(self, config: PhysicsConfig = PhysicsConfig(), model_file: str | None = None,
                  terrain: TerrainConfig = TerrainConfig()) -> None:
         self.config = config
+        self.terrain_config = terrain
+        """The terrain the model was built for; a reset may ask for a lower difficulty."""
         self.terrain = Terrain(terrain)
         path = str(model_file or robot.model_path())
         if terrain.rough:
@@ -104,15 +107,22 @@ class DogPhysics:
         self.reset()
 
     # ----------------------------------------------------------------- episode control
-    def reset(self, seed: int | None = None) -> None:
-        """Put the dog in the home pose (plus the configured noise, drawn from `seed`), at rest, time 0."""
+    def reset(self, seed: int | None = None, terrain_difficulty: float | None = None) -> None:
+        """Put the dog in the home pose (plus the configured noise, drawn from `seed`), at rest, time 0.
+
+        Rough terrain is generated anew from `seed`, at `terrain_difficulty` (at most the model's; None = the model's).
+        """
         mujoco.mj_resetDataKeyframe(self.model, self.data, self._key.id)
         rng = np.random.default_rng(seed)
-        if self.terrain.config.rough:
+        built = self.terrain_config
+        if built.rough:
+            difficulty = built.difficulty if terrain_difficulty is None else float(terrain_difficulty)
+            if not 0.0 <= difficulty <= built.difficulty:
+                raise ValueError(f"terrain_difficulty must lie in [0, {built.difficulty}] (the model's), got {difficulty!r}")
             terrain_seed = int(rng.integers(2**31)) if seed is None else seed
-            self.terrain = Terrain.generate(self.terrain.config, terrain_seed)
+            self.terrain = Terrain.generate(dataclasses.replace(built, difficulty=difficulty), terrain_seed)
             adr = self.model.hfield_adr[self._hfield_id]
-            self.model.hfield_data[adr:adr + self.terrain.heights_m.size] = normalized_heights(self.terrain)
+            self.model.hfield_data[adr:adr + self.terrain.heights_m.size] = normalized_heights(self.terrain, built.max_height_m)
         if self.config.reset_joint_noise_rad > 0.0:
             noise = rng.uniform(-1.0, 1.0, robot.NUM_JOINTS) * self.config.reset_joint_noise_rad
             self.data.qpos[7:] = np.clip(self.data.qpos[7:] + noise, self.joint_lower_rad, self.joint_upper_rad)

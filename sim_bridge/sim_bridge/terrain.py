@@ -229,7 +229,8 @@ def model_xml(base_xml: str, config: TerrainConfig) -> str:
     return base_xml.replace("</asset>", f"  {asset}\n  </asset>", 1).replace("<worldbody>", f"<worldbody>\n    {geom}", 1)
 
 
-def normalized_heights(terrain: Terrain) -> np.ndarray:
-    """The heights as MuJoCo's hfield_data wants them: float32 in [0, 1] of the elevation range, row-major."""
-    elevation = max(terrain.config.max_height_m, 1e-3)
+def normalized_heights(terrain: Terrain, max_height_m: float) -> np.ndarray:
+    """The heights as MuJoCo's hfield_data wants them: float32 in [0, 1] of the model's elevation range
+    (heightfield_xml's, from `max_height_m`), row-major."""
+    elevation = max(max_height_m, 1e-3)
     return np.clip(terrain.heights_m / elevation, 0.0, 1.0).astype(np.float32).ravel()
