@@ -13,6 +13,7 @@ import time
 import numpy as np
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -20,10 +21,9 @@ from std_srvs.srv import Trigger
 from joint_executor.pd import PDController
 from sim_bridge import robot
 from sim_bridge.command import CommandInput, CommandLimits
-from sim_bridge.node import REWARD_TERM_LABELS
 from sim_bridge.physics import quat_to_rpy
-from sim_bridge.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, as_vector, declare_parameters, run_node,
-                                   take_cmd_vel)
+from sim_bridge.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
+                                   declare_parameters, read_imu, run_node, take_cmd_vel)
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
@@ -32,10 +32,6 @@ from .env import EnvConfig
 from .node_config import AUTO, DecisionNodeConfig
 from .command import HeadingReference
 from .observation import build_observation, command_features
-
-TERM_INDEX = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
-"""Positions in reward_terms."""
-
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
@@ -96,8 +92,11 @@ class DecisionNode(Node):
         self.pd = PDController(cfg.pd, lower_rad, upper_rad)
 
         self._pub = self.create_publisher(Float64MultiArray, "joint_targets", COMMAND_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
-        self.create_subscription(Imu, "imu", self._on_imu, STATE_QOS)
+        # Taken serialized: both come at the physics rate and a decision only every period, so building two messages
+        # a step cost more than all the rest; the readers take the few values used (see _on_joint_states, _on_imu).
+        self._joint_reader = JointStateReader(robot.JOINT_NAMES)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS, raw=True)
+        self.create_subscription(Imu, "imu", self._on_imu, STATE_QOS, raw=True)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self._msg = Float64MultiArray()
         self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
@@ -112,6 +111,8 @@ class DecisionNode(Node):
         """True from a hold until the gait restarts (the dog is still, or restart_stand_s has passed)."""
         self.decisions = 0
         self.rejected_states = 0
+        self.deserialized = 0
+        """joint_states and imu messages not in the layout the readers take, so deserialized in full."""
         self.restarts = 0
         """Times the gait restarted from the stance after a gap (the executor held the dog)."""
         self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
@@ -148,15 +149,23 @@ class DecisionNode(Node):
             self.trainer.new_episode()
 
     # ----------------------------------------------------------------- inputs
-    def _on_joint_states(self, msg: JointState) -> None:
-        q, qd = as_vector(msg.position), as_vector(msg.velocity)
-        if tuple(msg.name) != robot.JOINT_NAMES or q.shape != (robot.NUM_JOINTS,) or qd.shape != (robot.NUM_JOINTS,) \
-                or not math.isfinite(float(q.sum() + qd.sum())):
+    def _on_joint_states(self, data: bytes) -> None:
+        state = self._joint_reader.read(data)
+        if state is None:
+            self.deserialized += 1
+            msg = deserialize_message(data, JointState)
+            q, qd = as_vector(msg.position), as_vector(msg.velocity)
+            named = tuple(msg.name) == robot.JOINT_NAMES and q.shape == (robot.NUM_JOINTS,) == qd.shape
+            sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        else:
+            sec, nanosec, q, qd = state
+            named = True
+        if not (named and math.isfinite(float(q.sum() + qd.sum()))):
             self.rejected_states += 1
             self.get_logger().warning("ignored joint_states that are not 12 finite values in the documented joint order",
                                       throttle_duration_sec=1.0)
             return
-        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        step = stamp_to_step(sec, nanosec)
         if step == self.last_step and np.array_equal(q, self.last_q):
             if self.decided_step == step:
                 self._pub.publish(self._msg)
@@ -173,8 +182,9 @@ class DecisionNode(Node):
         elif self.standing:
             self._watch_stillness(step, qd)
         self.last_step = step
-        self.last_q = q.copy()
-        self.state = (step, q.copy(), qd.copy())
+        # Nothing writes to q and qd (views into the immutable message bytes, or into a message of this call's own).
+        self.last_q = q
+        self.state = (step, q, qd)
         self._try_decide()
 
     def _watch_stillness(self, step: int, qd: np.ndarray) -> None:
@@ -213,14 +223,19 @@ class DecisionNode(Node):
             return
         take_cmd_vel(self.get_logger(), self.command_input, msg)
 
-    def _on_imu(self, msg: Imu) -> None:
-        o, w = msg.orientation, msg.angular_velocity
-        quat = np.array([o.w, o.x, o.y, o.z])
-        gyro = np.array([w.x, w.y, w.z])
-        if not (np.all(np.isfinite(quat)) and np.all(np.isfinite(gyro))):
+    def _on_imu(self, data: bytes) -> None:
+        imu = read_imu(data)
+        if imu is None:
+            self.deserialized += 1
+            msg = deserialize_message(data, Imu)
+            o, w = msg.orientation, msg.angular_velocity
+            imu = msg.header.stamp.sec, msg.header.stamp.nanosec, np.array([o.w, o.x, o.y, o.z, w.x, w.y, w.z])
+        sec, nanosec, values = imu
+        if not np.isfinite(values).all():
             self.get_logger().warning("ignored a non-finite imu message", throttle_duration_sec=1.0)
             return
-        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        quat, gyro = values[:4], values[4:]
+        step = stamp_to_step(sec, nanosec)
         if len(self._imu) > 8:
             self._imu.clear()
         self._imu[step] = (quat, gyro)
@@ -288,8 +303,13 @@ class OnlineTrainer:
     """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
 
     def __init__(self, node: DecisionNode) -> None:
+        from sim_bridge.node import REWARD_TERM_LABELS
+
         from .agent import DQNAgent, preset
         from .observation import observation_size
+
+        self.term_index = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
+        """Positions in reward_terms."""
 
         self.node = node
         cfg = node.config
@@ -353,8 +373,8 @@ class OnlineTrainer:
             self.node.get_logger().warning("ignored malformed reward_terms", throttle_duration_sec=1.0)
             return
         step = int(msg.layout.data_offset)
-        self.reward_at[step] = (float(data[TERM_INDEX["r_total"]]), bool(data[TERM_INDEX["fell"]]),
-                                bool(data[TERM_INDEX["truncated"]]))
+        index = self.term_index
+        self.reward_at[step] = (float(data[index["r_total"]]), bool(data[index["fell"]]), bool(data[index["truncated"]]))
         self._complete(step)
 
     def _complete(self, step: int) -> None:

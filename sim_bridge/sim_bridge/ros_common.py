@@ -5,6 +5,7 @@ from __future__ import annotations
 import array
 import os
 import signal
+import struct
 import sys
 import time
 from pathlib import Path
@@ -65,6 +66,80 @@ def as_vector(data) -> np.ndarray:
     if isinstance(data, array.array) and data.typecode == "d":
         return np.frombuffer(data, dtype=np.float64)
     return np.asarray(data, dtype=np.float64)
+
+
+CDR_LE = b"\x00\x01"
+"""Encapsulation of little-endian plain CDR (XCDR1), as Fast DDS and Cyclone DDS serialize ROS messages."""
+_HEADER = struct.Struct("<iII")
+"""std_msgs/Header at the start of a CDR message: stamp.sec, stamp.nanosec, then frame_id's length (with its NUL)."""
+_COUNT = struct.Struct("<I")
+
+
+def _aligned(offset: int, size: int) -> int:
+    """`offset` in a serialized message moved on to a multiple of `size` (CDR aligns from after the encapsulation)."""
+    return offset + (-(offset - 4) % size)
+
+
+def cdr_string_sequence(strings) -> tuple[int, list[tuple[int, bytes]]]:
+    """A sequence<string> in little-endian CDR from a 4-aligned offset: its length and its [(offset, bytes)] runs."""
+    # The runs leave the alignment padding out: a serializer may leave those bytes uninitialised.
+    runs = [[0, _COUNT.pack(len(strings))]]
+    length = 4
+    for text in strings:
+        pad = -length % 4
+        raw = text.encode() + b"\0"
+        if pad:
+            runs.append([length + pad, b""])
+        runs[-1][1] += _COUNT.pack(len(raw)) + raw
+        length += pad + 4 + len(raw)
+    return length, [(offset, bytes(run)) for offset, run in runs]
+
+
+class JointStateReader:
+    """Stamp, positions and velocities of a serialized sensor_msgs/JointState naming `names`, not deserialized."""
+
+    def __init__(self, names) -> None:
+        self.n = len(names)
+        self._names_length, self._names = cdr_string_sequence(names)
+
+    def read(self, data: bytes):
+        """(sec, nanosec, positions, velocities), views into `data`; None for any other layout (deserialize it then)."""
+        if not data.startswith(CDR_LE) or len(data) < 16:
+            return None
+        sec, nanosec, frame_len = _HEADER.unpack_from(data, 4)
+        at = _aligned(16 + frame_len, 4)
+        for offset, run in self._names:
+            if not data.startswith(run, at + offset):
+                return None
+        at = _aligned(at + self._names_length, 4)
+        n, size = self.n, 8 * self.n
+        if len(data) < at + 4 or _COUNT.unpack_from(data, at)[0] != n:
+            return None
+        positions = _aligned(at + 4, 8)
+        at = positions + size
+        if len(data) < at + 4 or _COUNT.unpack_from(data, at)[0] != n:
+            return None
+        velocities = _aligned(at + 4, 8)
+        if len(data) < velocities + size:
+            return None
+        return (sec, nanosec, np.frombuffer(data, np.float64, n, positions),
+                np.frombuffer(data, np.float64, n, velocities))
+
+
+_IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
+_IMU_WXYZ_GYRO = np.array([3, 0, 1, 2, 13, 14, 15])
+"""Orientation as w, x, y, z and the angular velocity, among an Imu's doubles (orientation is stored x, y, z, w)."""
+
+
+def read_imu(data: bytes):
+    """(sec, nanosec, [w, x, y, z, wx, wy, wz]) of a serialized sensor_msgs/Imu; None for any other layout."""
+    if not data.startswith(CDR_LE) or len(data) < 16:
+        return None
+    sec, nanosec, frame_len = _HEADER.unpack_from(data, 4)
+    at = _aligned(16 + frame_len, 8)
+    if len(data) < at + 8 * _IMU_DOUBLES:
+        return None
+    return sec, nanosec, np.frombuffer(data, np.float64, _IMU_DOUBLES, at)[_IMU_WXYZ_GYRO]
 
 
 def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
