@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
 # Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|shipped|PATH] [--namespace NS]
-#                          [--command] [--respawn-delay S] [--max-restarts N] [--no-respawn]
+#                          [--command] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
+# --terrain: the sim's ground (flat, bumps, slope, steps, mixed; e.g. bumps:0.5), generated per episode seed.
 # --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs
 # policy steering unless --policy names a command-following policy; episodes last 600 s); with no cmd_vel it stands.
 # A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
@@ -27,11 +28,13 @@ while [ $# -gt 0 ]; do
     --params) params="$2"; shift ;;
     --policy) policy_args=(-p "policy:=$2"); shift ;;
     --namespace) ns_args=(-r "__ns:=/${2#/}"); shift ;;
-    --command) command=1; sim_args=(-p "task:=command" -p "episode_s:=600.0") ;;
+    --command) command=1; sim_args+=(-p "task:=command" -p "episode_s:=600.0") ;;
+    --terrain) terrain="${2%%:*}"; sim_args+=(-p "terrain:=$terrain")
+               if [ "$2" != "$terrain" ]; then sim_args+=(-p "terrain_difficulty:=${2#*:}"); fi; shift ;;
     --respawn-delay) respawn_delay="$2"; shift ;;
     --max-restarts) max_restarts="$2"; shift ;;
     --no-respawn) max_restarts=0 ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
     *) echo "run_dog.sh: unknown argument $1" >&2; exit 2 ;;
   esac
   shift

@@ -35,6 +35,12 @@ class VideoConfig:
     """Frame height (pixels)."""
     every: int = 2
     """Render every this many decisions (1 = 20 frames/s of simulated time)."""
+    terrain: str = "flat"
+    """Ground: flat, bumps, slope, steps or mixed (sim_bridge.terrain), as in dog-eval."""
+    terrain_difficulty: float = 1.0
+    """Scale of the terrain's features, 0–3."""
+    randomize: bool = False
+    """Randomized dynamics, as dog-eval --randomize draws them for the same seed."""
 
 
 def render_frames(config: VideoConfig) -> tuple[list, float]:
@@ -42,17 +48,21 @@ def render_frames(config: VideoConfig) -> tuple[list, float]:
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     import mujoco
 
+    ground = {"terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
+              "randomize": ("all",) if config.randomize else ()}
     if config.policy == "trot":
-        policy, env_cfg = None, EnvConfig(episode_s=config.seconds)
+        policy, env_cfg = None, EnvConfig(episode_s=config.seconds, **ground)
     else:
         policy = ckpt.load_policy(config.policy or None)
-        env_cfg = ckpt.env_config_for(policy.contract, episode_s=config.seconds)
+        env_cfg = ckpt.env_config_for(policy.contract, episode_s=config.seconds, **ground)
     env = BionicDogEnv(env_cfg)
     act = OpenLoopTrot(env) if policy is None else policy
     renderer = mujoco.Renderer(env.physics.model, height=config.height, width=config.width)
     frames = []
     try:
         obs, _ = env.reset(seed=eval_seed(config.seed, 0))
+        if env.physics.hfield_id >= 0:
+            mujoco.mjr_uploadHField(env.physics.model, renderer._mjr_context, env.physics.hfield_id)
         while True:
             if env.decision % config.every == 0:
                 renderer.update_scene(env.physics.data, camera="track")
