@@ -3,10 +3,12 @@
 Per source tree (--tree, default this checkout; e.g. a `git worktree add /tmp/old HEAD` of an older commit) and
 round: sim_bridge and joint_executor start in realtime (as ros_ws/config/dog.yaml), then dqn_decision (shipped
 policy) as its own process, in an own DDS domain with localhost discovery over UDP (as bench_realtime_stress.py).
-Measured: seconds from the decision node's process start to its "... mode" log line (imports and set-up) and to the
-first joint_targets a watcher receives, and the node's CPU seconds until then; then CPU seconds per wall second of each node over --seconds (utime + stime from /proc/PID/stat); then
---restarts SIGKILLs of the decision node, each followed by a fresh one, timed as the first. Trees alternate round by
-round, so that load from elsewhere falls on both alike. --hogs adds one CPU-bound process per core throughout.
+Measured: the wall seconds from the decision node's process start to its "... mode" log line (imports and set-up)
+and to the first joint_targets a watcher receives, and the node's CPU seconds until then; then, over --seconds, the
+CPU seconds per wall second of each node (utime + stime from /proc/PID/stat) and the targets whose step is not a
+decision step (a late decision: the node took that state late, or never); then --restarts SIGKILLs of the decision
+node, each followed by a fresh one, timed as the first. Trees alternate round by round, so that load from elsewhere
+falls on both alike. --hogs adds one CPU-bound process per core throughout.
 Also, per tree: the wall time of `python -c "import dqn_decision.node"` (median of 3), and the CPU time per physics
 step of the node's state callbacks (one imu and one joint_states, decisions included), fed serialized states of a
 walk directly (no DDS); a tree whose node takes typed messages is charged their deserialization, as the executor
@@ -24,6 +26,7 @@ import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -115,7 +118,8 @@ def tree_callback_cost(tree: Path, steps: int = 20000) -> dict:
 
 
 class Watcher:
-    """Counts joint_targets (serialized, not deserialized) and falls in reward_terms."""
+    """Counts joint_targets (and those of a step that is not a decision step: the node missed that state, or took it
+    late) and falls in reward_terms."""
 
     def __init__(self, env: dict, namespace: str) -> None:
         import rclpy
@@ -124,24 +128,29 @@ class Watcher:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
+        from joint_executor.node_config import ExecutorNodeConfig
         from sim_bridge.ros_common import COMMAND_QOS, EVENT_QOS, STATE_QOS
+        from sim_bridge.ros_params import decision_steps
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(env["ROS_DOMAIN_ID"]))
         self.node = Node("cpu_probe", namespace=namespace, context=self.context)
         self.targets = 0
+        self.off_grid = 0
+        self.period = decision_steps(ExecutorNodeConfig().decision_period_s)
         self.targets_wall = 0.0
         self.falls = 0
-        self.node.create_subscription(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS, raw=True)
+        self.node.create_subscription(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS)
         self.node.create_subscription(Float64MultiArray, "reward_terms", self._on_terms, EVENT_QOS)
         self.states = 0
         self._states = self.node.create_subscription(JointState, "joint_states", self._on_states, STATE_QOS, raw=True)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def _on_targets(self, _data: bytes) -> None:
+    def _on_targets(self, msg) -> None:
         self.targets += 1
+        self.off_grid += int(msg.layout.data_offset % self.period != 0)
         self.targets_wall = time.perf_counter()
 
     def _on_states(self, _data: bytes) -> None:
@@ -172,6 +181,7 @@ class DecisionProcess:
 
     def __init__(self, env: dict, namespace: str) -> None:
         self.started = time.perf_counter()
+        self.path = env["PYTHONPATH"]
         self.ready = None
         self.log: list[str] = []
         self.proc = start([sys.executable, "-m", "dqn_decision.node", "--ros-args", "-r", f"__ns:=/{namespace}"], env)
@@ -186,18 +196,18 @@ class DecisionProcess:
     def timed_start(self, watcher: Watcher, timeout_s: float = 30.0) -> tuple[float, float, float]:
         """Wall s from the process start to the set-up log line and to the first joint_targets; CPU s until then."""
         if not watcher.spin_until(lambda: watcher.targets_wall > self.started, timeout_s):
-            raise RuntimeError("the decision node published no targets:\n" + "".join(self.log[-30:]))
+            raise RuntimeError(f"no targets from the decision node of {self.path}:\n" + "".join(self.log[-30:]))
         first, cpu = watcher.targets_wall - self.started, cpu_seconds(self.proc.pid)
         watcher.spin_until(lambda: self.ready is not None, 5.0)
         return (float("nan") if self.ready is None else self.ready - self.started), first, cpu
 
 
-def run_round(tree: Path, seconds: float, restarts: int) -> dict:
+def run_round(tree: Path, seconds: float, restarts: int, logs: Path) -> dict:
     env, ns = tree_env(tree), unique_namespace()
     sim = start([sys.executable, "-m", "sim_bridge.node", "--ros-args", "-r", f"__ns:=/{ns}", "-p", "mode:=realtime",
-                 "-p", "status_period_s:=0.0"], env)
+                 "-p", "status_period_s:=0.0"], env, logs / f"{ns}_sim_bridge.log")
     executor = start([sys.executable, "-m", "joint_executor.node", "--ros-args", "-r", f"__ns:=/{ns}",
-                      "-p", "mode:=realtime"], env)
+                      "-p", "mode:=realtime"], env, logs / f"{ns}_joint_executor.log")
     watcher = Watcher(env, ns)
     decisions: list[DecisionProcess] = []
     try:
@@ -211,11 +221,12 @@ def run_round(tree: Path, seconds: float, restarts: int) -> dict:
         watcher.spin_until(lambda: False, 2.0)
         pids = {"sim_bridge": sim.pid, "joint_executor": executor.pid, "dqn_decision": decisions[-1].proc.pid}
         before = {name: cpu_seconds(pid) for name, pid in pids.items()}
-        t0, targets0 = time.perf_counter(), watcher.targets
+        t0, targets0, off_grid0 = time.perf_counter(), watcher.targets, watcher.off_grid
         watcher.spin_until(lambda: False, seconds)
         wall = time.perf_counter() - t0
         cpu = {name: round((cpu_seconds(pid) - before[name]) / wall, 3) for name, pid in pids.items()}
         targets_hz = (watcher.targets - targets0) / wall
+        off_grid = watcher.off_grid - off_grid0
         for _ in range(restarts):
             decisions[-1].proc.send_signal(signal.SIGKILL)
             decisions[-1].proc.wait(timeout=10)
@@ -223,7 +234,8 @@ def run_round(tree: Path, seconds: float, restarts: int) -> dict:
             decisions.append(DecisionProcess(env, ns))
             starts.append(decisions[-1].timed_start(watcher))
             watcher.spin_until(lambda: False, 1.0)
-        return {"tree": str(tree), "cpu_per_wall_s": cpu, "targets_hz": round(targets_hz, 1), "falls": watcher.falls,
+        return {"tree": str(tree), "cpu_per_wall_s": cpu, "targets_hz": round(targets_hz, 1), "off_grid": off_grid,
+                "falls": watcher.falls,
                 "ready_s": [round(s[0], 3) for s in starts], "first_targets_s": [round(s[1], 3) for s in starts],
                 "start_cpu_s": [round(s[2], 3) for s in starts]}
     finally:
@@ -234,8 +246,8 @@ def run_round(tree: Path, seconds: float, restarts: int) -> dict:
 def summary(trees, imports: dict, callbacks: dict, results: list[dict]) -> str:
     """The results per tree as a markdown table."""
     rows = ["| tree | import dqn_decision.node (s) | callbacks (µs CPU / step) | CPU per wall s: sim_bridge "
-            "| joint_executor | dqn_decision | targets/s | falls | set-up done (s, median) | first targets (s, median / max) "
-            "| CPU s to first targets (median) | starts |", "|---" * 12 + "|"]
+            "| joint_executor | dqn_decision | targets/s | off-grid targets | falls | set-up done (s, median) "
+            "| first targets (s, median / max) | CPU s to first targets (median) | starts |", "|---" * 13 + "|"]
     for tree in trees:
         mine = [r for r in results if r["tree"] == str(tree)]
         cpu = {n: statistics.mean(r["cpu_per_wall_s"][n] for r in mine) for n in PACKAGES}
@@ -243,7 +255,8 @@ def summary(trees, imports: dict, callbacks: dict, results: list[dict]) -> str:
                                    for key in ("ready_s", "first_targets_s", "start_cpu_s"))
         rows.append(f"| {tree} | {imports[str(tree)]:.3f} | {callbacks[str(tree)]['us_per_step']:.1f} "
                     f"| {cpu['sim_bridge']:.3f} | {cpu['joint_executor']:.3f} | {cpu['dqn_decision']:.3f} "
-                    f"| {statistics.mean(r['targets_hz'] for r in mine):.1f} | {sum(r['falls'] for r in mine)} "
+                    f"| {statistics.mean(r['targets_hz'] for r in mine):.1f} | {sum(r['off_grid'] for r in mine)} "
+                    f"| {sum(r['falls'] for r in mine)} "
                     f"| {statistics.median(ready):.2f} | {statistics.median(first):.2f} / {max(first):.2f} "
                     f"| {statistics.median(start_cpu):.2f} | {len(first)} |")
     return "\n".join(rows)
@@ -268,15 +281,17 @@ def main() -> int:
     callbacks = {str(t): tree_callback_cost(t) for t in trees}
     hogs = cpu_hogs(os.cpu_count() or 2, 3600.0) if args.hogs else []
     results = []
+    logs = Path(tempfile.mkdtemp(prefix="probe_decision_cpu_"))
     try:
         for r in range(args.rounds):
             for tree in trees:
-                res = run_round(tree, args.seconds, args.restarts)
+                res = run_round(tree, args.seconds, args.restarts, logs)
                 res["round"] = r
                 print(json.dumps(res), flush=True)
                 results.append(res)
     finally:
         kill_all(hogs)
+        print(f"node logs: {logs}")
     print(f"\n{platform.node()}, {os.cpu_count()} cores, hogs: {bool(args.hogs)}, {args.seconds:g} s CPU windows, "
           f"{args.rounds} round(s)\n")
     print(summary(trees, imports, callbacks, results))
