@@ -124,6 +124,7 @@ def _run(node, script) -> dict:
 
 def test_bytes_read_directly_decide_as_full_messages_do(monkeypatch):
     import rclpy
+    from rclpy.parameter import Parameter
 
     from dqn_decision import node as decision_node
 
@@ -131,8 +132,10 @@ def test_bytes_read_directly_decide_as_full_messages_do(monkeypatch):
     rclpy.init(context=context, domain_id=next_domain_id())
     fast = full = None
     try:
-        fast = decision_node.DecisionNode(namespace=unique_namespace(), context=context)
-        full = decision_node.DecisionNode(namespace=unique_namespace(), context=context)
+        # The script's joints stay near the stance whatever the targets: no stands for not following them.
+        untracked = [Parameter("restart_tracking_error_rad", value=10.0)]
+        fast = decision_node.DecisionNode(namespace=unique_namespace(), context=context, parameter_overrides=untracked)
+        full = decision_node.DecisionNode(namespace=unique_namespace(), context=context, parameter_overrides=untracked)
         assert {s.topic_name.rsplit("/", 1)[1] for s in fast.subscriptions if s.raw} == {"joint_states", "imu"}
         script = _script(fast.home_rad, fast.hold_after_steps)
         got = _run(fast, script)

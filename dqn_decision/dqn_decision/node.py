@@ -114,7 +114,7 @@ class DecisionNode(Node):
         self.deserialized = 0
         """joint_states and imu messages not in the layout the readers take, so deserialized in full."""
         self.restarts = 0
-        """Times the gait restarted from the stance after a gap (the executor held the dog)."""
+        """Times the gait restarted from the stance after a gap (the executor held the dog) or untracked targets."""
         self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
         self.stand_steps = round(self.config.restart_stand_s / robot.PHYSICS_DT_S)
         self.still_steps_needed = max(1, round(self.config.restart_still_s / robot.PHYSICS_DT_S))
@@ -254,6 +254,14 @@ class DecisionNode(Node):
             if self._imu_newest < step:
                 return
             imu = self._imu[self._imu_newest]
+        # Joints far from the last targets (the stance after a hold): nothing drives the dog to them (no executor,
+        # the drives in damping). Gait targets from such a pose would jerk it; the executor's hold settles it first.
+        # Not in training, whose transitions are the env's (it has no such stands; they come before many falls).
+        error = float(np.max(np.abs(q - self.targets_now)))
+        if self.trainer is None and error > self.config.restart_tracking_error_rad:
+            what = "the stance" if self.decided_step < 0 else "its target"
+            self._stand_then_restart(step, f"a joint is {error:.2f} rad from {what}: the dog is not following its targets")
+            return
         self._decide(step, q, qd, imu)
 
     def _decide(self, step: int, q: np.ndarray, qd: np.ndarray, imu) -> None:

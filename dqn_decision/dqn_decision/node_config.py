@@ -53,6 +53,8 @@ class DecisionNodeConfig:
     """Stillness before a restart: the largest joint speed (rad/s)."""
     still_angular_velocity_radps: float = 0.05
     """Stillness before a restart: the largest IMU angular velocity component (rad/s)."""
+    restart_tracking_error_rad: float = 0.5
+    """run: a decision whose joint state is farther than this (rad, any joint) from the last targets (after a hold: from the stance) publishes nothing and restarts the gait as after a hold: the dog is not following them (no executor, the drives in damping)."""
     cmd_timeout_s: float = 0.5
     """Command-following policies: a cmd_vel older than this (wall s), or none at all, means stop (stand)."""
 
@@ -78,5 +80,7 @@ class DecisionNodeConfig:
         for name in ("still_joint_velocity_radps", "still_angular_velocity_radps"):
             if not 0 < getattr(self, name) <= 10:
                 raise ValueError(f"{name} must be > 0 (and <= 10), got {getattr(self, name)!r}")
+        if not 0 < self.restart_tracking_error_rad <= 10:
+            raise ValueError(f"restart_tracking_error_rad must be > 0 (and <= 10), got {self.restart_tracking_error_rad!r}")
         if not self.train_output_dir:
             raise ValueError("train_output_dir must not be empty")
