@@ -147,6 +147,8 @@ class ReplayBuffer:
         self.discounts = np.zeros(capacity, dtype=np.float32)
         self.pos = 0
         self.size = 0
+        self.written = 0
+        """Transitions added since construction (not saved: only differences of it are used)."""
 
     def __len__(self) -> int:
         return self.size
@@ -160,9 +162,16 @@ class ReplayBuffer:
         self.discounts[i] = discount
         self.pos = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+        self.written += 1
 
     def sample(self, batch_size: int, rng: np.random.Generator, device: torch.device) -> ReplayBatch:
-        idx = rng.integers(0, self.size, size=batch_size)
+        return self.rows(self.draw(batch_size, rng), device)
+
+    def draw(self, batch_size: int, rng: np.random.Generator, size: int | None = None) -> np.ndarray:
+        """Indices of a uniform minibatch over the first `size` slots (default: the filled part)."""
+        return rng.integers(0, self.size if size is None else size, size=batch_size)
+
+    def rows(self, idx: np.ndarray, device: torch.device) -> ReplayBatch:
         arrays = (self.observations[idx], self.actions[idx, None], self.rewards[idx, None],
                   self.next_observations[idx], self.discounts[idx, None])
         return ReplayBatch(*(torch.from_numpy(a).to(device) for a in arrays))
@@ -207,6 +216,26 @@ def resolve_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+class NStepQueues(dict):
+    """Per-environment queues of the steps whose n-step return is not complete yet; false when all are empty."""
+
+    def __missing__(self, env: int) -> deque:
+        queue = self[env] = deque()
+        return queue
+
+    def __bool__(self) -> bool:
+        return any(self.values())
+
+
+class LearnerState(NamedTuple):
+    """A copy of what one gradient step changes, to undo it (see DQNAgent.snapshot)."""
+
+    params: torch.Tensor
+    optimizer: dict
+    rng: dict
+    updates: int
+
+
 class DQNAgent:
     """DQN with experience replay, a target network, ε-greedy exploration and Adam (+ Double, dueling, n-step)."""
 
@@ -230,15 +259,19 @@ class DQNAgent:
         """Gradient updates done."""
         self.episodes = 0
         """Episodes ended."""
-        self._pending: deque = deque()
+        self._pending = NStepQueues()
 
     # ----------------------------------------------------------------- acting
     @property
     def epsilon(self) -> float:
         """ε of the current episode: linear from start to end over exploration_fraction of the episodes."""
+        return self.epsilon_at(self.episodes)
+
+    def epsilon_at(self, episode: int) -> float:
+        """ε of episode number `episode` (counted from 0) of the schedule."""
         c = self.config
         span = c.exploration_fraction * c.episodes
-        frac = 1.0 if span <= 0 else min(1.0, self.episodes / span)
+        frac = 1.0 if span <= 0 else min(1.0, episode / span)
         return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
 
     def q_values(self, obs) -> np.ndarray:
@@ -253,9 +286,23 @@ class DQNAgent:
             return int(self.rng.integers(self.n_actions))
         return int(self.q_values(obs).argmax())
 
+    def act_batch(self, obs, epsilons) -> list[int]:
+        """ε-greedy actions for a batch of observations, one ε each; the greedy ones from one forward pass.
+
+        The random draws are those of act() called row by row; a single row is act() itself.
+        """
+        if len(epsilons) == 1:
+            return [self.act(obs[0], epsilons[0])]
+        actions = [int(self.rng.integers(self.n_actions)) if eps > 0 and self.rng.random() < eps else -1
+                   for eps in epsilons]
+        if -1 in actions:
+            greedy = self.q_values(obs).argmax(axis=1)
+            actions = [int(g) if a < 0 else a for a, g in zip(actions, greedy)]
+        return actions
+
     # ----------------------------------------------------------------- learning
-    def remember(self, obs, action: int, reward: float, next_obs, terminated: bool, truncated: bool) -> None:
-        """Store one environment step; n-step returns are assembled here and flushed at the episode's end.
+    def remember(self, obs, action: int, reward: float, next_obs, terminated: bool, truncated: bool, env: int = 0) -> None:
+        """Store one step of environment `env`; n-step returns are assembled here and flushed at the episode's end.
 
         A terminal step (fall, divergence) or a non-finite next state is never bootstrapped from; a time-limit
         truncation is, when bootstrap_timeouts is set.
@@ -265,24 +312,38 @@ class DQNAgent:
         if not (np.all(np.isfinite(next_obs)) and math.isfinite(reward)):
             next_obs, reward, terminated = np.zeros_like(next_obs), (reward if math.isfinite(reward) else 0.0), True
         self.steps += 1
-        self._pending.append((np.asarray(obs, dtype=np.float32), int(action), float(reward)))
+        pending = self._pending[env]
+        pending.append((np.asarray(obs, dtype=np.float32), int(action), float(reward)))
         done = terminated or truncated
         bootstrap = not terminated and (not truncated or c.bootstrap_timeouts)
-        while self._pending and (len(self._pending) >= c.n_step or done):
+        while pending and (len(pending) >= c.n_step or done):
             ret = 0.0
-            for k, (_, _, r) in enumerate(self._pending):
+            for k, (_, _, r) in enumerate(pending):
                 ret += (c.gamma ** k) * r
-            first_obs, first_action, _ = self._pending.popleft()
-            k = len(self._pending) + 1
+            first_obs, first_action, _ = pending.popleft()
+            k = len(pending) + 1
             discount = c.gamma ** k if bootstrap or not done else 0.0
             self.replay.add(first_obs, first_action, ret, next_obs, discount)
 
+    def stored_by_step(self, env: int) -> int:
+        """Transitions the next step of environment `env` adds to the replay buffer if it does not end the episode."""
+        return 1 if len(self._pending.get(env, ())) + 1 >= self.config.n_step else 0
+
     def update(self) -> float | None:
         """One gradient step when due (after learning_starts, every train_freq steps); returns the loss."""
-        c = self.config
-        if self.steps < c.learning_starts or len(self.replay) < c.batch_size or self.steps % c.train_freq:
+        if not self.update_due(self.steps, len(self.replay)):
             return None
-        batch = self.replay.sample(c.batch_size, self.rng, self.device)
+        return self.learn(self.replay.draw(self.config.batch_size, self.rng))
+
+    def update_due(self, steps: int, replay_size: int) -> bool:
+        """Whether a gradient step follows the step that brings the counters to `steps` and `replay_size`."""
+        c = self.config
+        return steps >= c.learning_starts and replay_size >= c.batch_size and steps % c.train_freq == 0
+
+    def learn(self, idx: np.ndarray) -> float:
+        """One gradient step on the replay rows `idx`; returns the loss."""
+        c = self.config
+        batch = self.replay.rows(idx, self.device)
         with torch.no_grad():
             next_target = self.target(batch.next_observations)
             if c.double_dqn:
@@ -301,9 +362,27 @@ class DQNAgent:
         self.updates += 1
         return loss.item()
 
-    def end_episode(self) -> None:
-        """Count the episode and copy the target network when it is due."""
-        self._pending.clear()
+    def snapshot(self) -> LearnerState:
+        """What a gradient step changes (weights, Adam state, RNG, update count), for restore()."""
+        state = self.optimizer.state.get(self._flat, {})
+        return LearnerState(self._flat.detach().clone(), {k: v.clone() for k, v in state.items()},
+                            self.rng.bit_generator.state, self.updates)
+
+    def restore(self, saved: LearnerState) -> None:
+        """Undo the gradient steps taken since `saved` was taken."""
+        with torch.no_grad():
+            self._flat.copy_(saved.params)
+        if saved.optimizer:
+            for key, value in self.optimizer.state[self._flat].items():
+                value.copy_(saved.optimizer[key])
+        else:
+            self.optimizer.state.pop(self._flat, None)
+        self.rng.bit_generator.state = saved.rng
+        self.updates = saved.updates
+
+    def end_episode(self, env: int = 0) -> None:
+        """Count the episode (of environment `env`) and copy the target network when it is due."""
+        self._pending.pop(env, None)
         self.episodes += 1
         if self.episodes % self.config.target_update_episodes == 0:
             self.sync_target()

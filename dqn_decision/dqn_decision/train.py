@@ -12,14 +12,19 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from . import checkpoint as ckpt
-from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, preset
-from .env import TASKS, BionicDogEnv, EnvConfig
+from .actions import ActionSetConfig
+from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, preset
+from .env import TASKS, EnvConfig
+from .curriculum import CurriculumConfig, TerrainCurriculum
 from .flags import add_dataclass_flags, format_config, overrides_from_args
+from .gait import TrotConfig
+from .vector import SUM_FIELDS, TERM_COLUMNS, EnvPool, Step  # noqa: F401 (TERM_COLUMNS: re-exported)
 
 METRIC_FIELDS = ("episode", "return", "r_forward", "r_roll", "r_pitch", "r_step", "mean_loss", "epsilon", "steps",
                  "fell", "distance_m")
@@ -42,6 +47,16 @@ class TrainConfig:
     """Discrete action set: phase_stride or paper (12 poses)."""
     episode_s: float = EnvConfig.episode_s
     """Length of one training episode (s)."""
+    gait: str = "trot"
+    """Gait generator of the phase_stride actions: trot (the shipped policy's) or walk (one leg at a time, duty factor 0.75, phase rates 1.0/1.25/1.5: WALK_TROT, WALK_ACTIONS)."""
+    terrain: str = EnvConfig.terrain
+    """Ground of the training episodes: flat, bumps, slope, steps or mixed (sim_bridge.terrain)."""
+    terrain_difficulty: float = EnvConfig.terrain_difficulty
+    """Scale of the terrain's features (with --curriculum: the top level's)."""
+    curriculum: bool = False
+    """Terrain curriculum (dqn_decision.curriculum): start on level ground, one level up after an episode walked well, one down after a fall."""
+    randomize: tuple[str, ...] = ()
+    """Dynamics randomized per episode: friction, payload, motor_strength, gains, sensor_noise, latency, or all."""
     checkpoint_every: int = 50
     """Save a training checkpoint and a policy snapshot every this many episodes (and at the end)."""
     keep_checkpoints: int = 2
@@ -50,6 +65,10 @@ class TrainConfig:
     """Continue from the newest valid checkpoint in the run folder."""
     stop_after_episodes: int = 0
     """Stop after this many episodes of this invocation, as if killed (0 = run to the end)."""
+    num_envs: int = 1
+    """Environments stepped side by side; each step's transitions are stored and learned from one after another, and all of them wait at every checkpoint so that resume stays exact."""
+    env_workers: bool = True
+    """Step the environments in worker processes while this one does the gradient updates (off: here, one after another; the same results, slower)."""
     device: str = "cpu"
     """Torch device: cpu, cuda, or auto (CUDA when present)."""
     torch_threads: int = 1
@@ -168,20 +187,28 @@ class TrainResult:
     finished: bool
 
 
+WALK_TROT = TrotConfig(gait="walk", duty_factor=0.75)
+"""The walk generator of --gait walk: one foot in the air at a time (steadier on rough ground than the trot)."""
+WALK_ACTIONS = ActionSetConfig(phase_rates=(1.0, 1.25, 1.5))
+"""Faster phase rates for the walk, whose stance takes longer of each cycle."""
+
+
 def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
+    ground = {"terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
+              "randomize": tuple(config.randomize)}
     if config.task == "command":
-        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s)
-    return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s)
-
-
-TERM_COLUMNS = {"forward": {t: t for t in ("r_forward", "r_roll", "r_pitch", "r_step")},
-                "command": {"r_forward": "r_track_forward", "r_roll": "r_roll", "r_pitch": "r_pitch", "r_step": "r_step"}}
-"""metrics.csv column → info term; in the command task the r_forward column sums the forward-tracking term."""
+        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s, **ground)
+    if config.gait not in ("trot", "walk"):
+        raise ValueError(f"gait must be trot or walk, got {config.gait!r}")
+    gait = {"trot": WALK_TROT, "actions": WALK_ACTIONS} if config.gait == "walk" else {}
+    return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s, **ground, **gait)
 
 
 def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> TrainResult:
     """Train (or resume) a run as set out by `config` and the hyperparameters `dqn` (default: the preset)."""
     dqn = dqn or preset(config.preset)
+    if config.num_envs < 1:
+        raise ValueError(f"num_envs must be >= 1, got {config.num_envs}")
     torch.set_num_threads(config.torch_threads)
     torch.set_flush_denormal(config.flush_denormal)
     out = Path(config.out)
@@ -189,16 +216,48 @@ def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> Train
     (out / "policies").mkdir(exist_ok=True)
     env_config = env_config_for_training(config, dqn)
     contract = ckpt.policy_contract(env_config, config.preset)
-    env = BionicDogEnv(env_config)
-    agent = DQNAgent(env.observation_space.shape[0], env.action_space.n, dqn, seed=config.seed, device=config.device)
+    # The workers are forked first, before this process holds open files or threads (tensorboard's writer).
+    with EnvPool(env_config, config.num_envs, config.env_workers, config.flush_denormal) as pool:
+        return _train(config, dqn, contract, pool, out, log)
 
+
+@dataclass
+class _Episode:
+    """A training episode under way in one of the environments."""
+
+    index: int
+    epsilon: float
+    obs: np.ndarray
+    terrain_difficulty: float = math.nan
+    action: int = 0
+    loss_sum: float = 0.0
+    loss_n: int = 0
+
+
+class _Lookahead(NamedTuple):
+    """A gradient step taken while the environments step, on the guess that none of them ends its episode."""
+
+    replay_size: int
+    idx: np.ndarray
+    loss: float
+    before: LearnerState
+
+
+def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Path, log) -> TrainResult:
+    agent = DQNAgent(contract.observation_size, contract.n_actions, dqn, seed=config.seed, device=config.device)
+    curriculum = TerrainCurriculum(CurriculumConfig(), config.terrain_difficulty) if config.curriculum else None
     start = 0
     if config.resume:
         path = ckpt.latest_valid_checkpoint(out / "checkpoints")
         if path is not None:
-            agent.load(path, contract)
+            extra = agent.load(path, contract)
             start = agent.episodes
+            if curriculum is not None and "curriculum" in extra:
+                curriculum.load_state_dict(extra["curriculum"])
             log(f"resumed from {path} at episode {start}")
+            if extra.get("num_envs", 1) != config.num_envs:
+                log(f"note: that run stepped {extra.get('num_envs', 1)} environments, this one {config.num_envs}: "
+                    "the rest of the run differs from an uninterrupted one")
         else:
             log("no valid checkpoint to resume from; starting afresh")
     log(f"preset {config.preset!r}:\n{format_config(dqn)}")
@@ -211,44 +270,69 @@ def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> Train
     progress = Progress(dqn.episodes, config.progress)
     falls = int(read_metrics(out / "metrics.csv")["fell"].sum()) if start else 0
     t0, steps0, updates0 = time.perf_counter(), agent.steps, agent.updates
-    columns = TERM_COLUMNS[env_config.task]
-    for episode in range(start, dqn.episodes):
-        obs, info = env.reset(seed=episode_seed(config.seed, episode))
-        x0 = info["x_m"]
-        epsilon = agent.epsilon
-        sums = dict.fromkeys(("return", "r_forward", "r_roll", "r_pitch", "r_step"), 0.0)
-        loss_sum, loss_n, steps = 0.0, 0, 0
-        while True:
-            action = agent.act(obs, epsilon)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            agent.remember(obs, action, reward, next_obs, terminated, truncated)
-            loss = agent.update()
-            if loss is not None:
-                loss_sum += loss
-                loss_n += 1
-            sums["return"] += reward
-            for column, term in columns.items():
-                sums[column] += info.get(term, 0.0)
-            steps += 1
-            obs = next_obs
-            if terminated or truncated:
-                break
-        agent.end_episode()
-        fell = bool(info["fell"])
-        falls += fell
-        row = {"episode": episode, **{k: float(v) for k, v in sums.items()},
-               "mean_loss": loss_sum / loss_n if loss_n else math.nan, "epsilon": float(epsilon), "steps": steps,
-               "fell": int(fell), "distance_m": float(info["x_m"] - x0)}
-        metrics.write(row)
-        progress.update(row, falls)
-        if tb is not None:
-            for key in ("return", "r_forward", "r_roll", "r_pitch", "r_step", "mean_loss", "epsilon", "distance_m", "fell"):
-                tb.add_scalar(f"episode/{key}", row[key], episode)
-        done = episode + 1
-        if done % config.checkpoint_every == 0 or done == dqn.episodes:
-            _save_checkpoint(agent, out, contract, done, config.keep_checkpoints)
-        if config.stop_after_episodes and done - start >= config.stop_after_episodes and done < dqn.episodes:
+    every = config.checkpoint_every
+
+    def boundary_after(episode: int) -> int:
+        return min(dqn.episodes, (episode // every + 1) * every)
+
+    running: dict[int, _Episode] = {}
+    rows: dict[int, dict] = {}
+    next_episode = next_row = start
+    boundary = boundary_after(start)
+    stop = False
+    while not stop:
+        # Episodes go to the idle environments in order; none starts past the next checkpoint until it is taken.
+        seeds, difficulty = {}, {}
+        for i in range(pool.n):
+            if i not in running and next_episode < boundary:
+                running[i] = _Episode(next_episode, agent.epsilon_at(next_episode), None)
+                seeds[i] = episode_seed(config.seed, next_episode)
+                if curriculum is not None:
+                    difficulty[i] = running[i].terrain_difficulty = curriculum.difficulty
+                next_episode += 1
+        for i, obs in pool.reset(seeds, difficulty or None).items():
+            running[i].obs = obs
+        if not running:
             break
+        envs = sorted(running)
+        episodes = [running[i] for i in envs]
+        actions = agent.act_batch(np.stack([e.obs for e in episodes]), [e.epsilon for e in episodes])
+        for e, action in zip(episodes, actions):
+            e.action = action
+        pool.step_async(envs, actions)
+        ahead = _look_ahead(agent, envs) if pool.workers else {}
+        steps = pool.step_wait()
+        _store_and_learn(agent, envs, episodes, steps, ahead)
+        for i, e, step in zip(envs, episodes, steps):
+            if step.episode is None:
+                e.obs = step.obs
+                continue
+            del running[i]
+            agent.end_episode(i)
+            rows[e.index] = {"episode": e.index, **{k: float(step.episode[k]) for k in SUM_FIELDS},
+                             "mean_loss": e.loss_sum / e.loss_n if e.loss_n else math.nan, "epsilon": float(e.epsilon),
+                             "steps": step.episode["steps"], "fell": int(step.episode["fell"]),
+                             "distance_m": step.episode["distance_m"], "terrain_difficulty": e.terrain_difficulty}
+        while next_row in rows:
+            row = rows.pop(next_row)
+            next_row += 1
+            falls += row["fell"]
+            if curriculum is not None:
+                # Levels move in episode order, so the run is the same however the environments interleave.
+                curriculum.update(bool(row["fell"]), row["distance_m"], config.episode_s)
+            metrics.write(row)
+            progress.update(row, falls)
+            if tb is not None:
+                for key in ("return", "r_forward", "r_roll", "r_pitch", "r_step", "mean_loss", "epsilon", "distance_m", "fell",
+                            "terrain_difficulty"):
+                    tb.add_scalar(f"episode/{key}", row[key], row["episode"])
+            if config.stop_after_episodes and next_row - start >= config.stop_after_episodes and next_row < dqn.episodes:
+                stop = True
+                break
+        if not running and next_episode == boundary:
+            _save_checkpoint(agent, out, contract, boundary, config.keep_checkpoints, config.num_envs,
+                             curriculum.state_dict() if curriculum is not None else None)
+            boundary = boundary_after(boundary)
     wall = time.perf_counter() - t0
     progress.close()
     metrics.close()
@@ -260,16 +344,66 @@ def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> Train
     decisions, updates = agent.steps - steps0, agent.updates - updates0
     summary = {"episodes": agent.episodes - start, "wall_s": wall, "decisions": decisions, "updates": updates,
                "decisions_per_s": decisions / wall if wall > 0 else math.nan,
-               "updates_per_s": updates / wall if wall > 0 else math.nan, "finished": finished}
+               "updates_per_s": updates / wall if wall > 0 else math.nan, "finished": finished,
+               "num_envs": config.num_envs, "curriculum_level": curriculum.level if curriculum is not None else None}
     ckpt.write_atomic(out / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
     log(f"{summary['episodes']} episodes in {wall:.1f} s: {summary['decisions_per_s']:.0f} decisions/s, "
         f"{summary['updates_per_s']:.0f} updates/s; falls {falls}; out {out}")
-    env.close()
     return TrainResult(out, agent, agent.episodes, wall, decisions, updates, finished)
 
 
-def _save_checkpoint(agent: DQNAgent, out: Path, contract, episodes: int, keep: int) -> None:
-    agent.save(out / "checkpoints" / ckpt.checkpoint_name(episodes), contract, {"episodes": episodes})
+def _look_ahead(agent: DQNAgent, envs: list[int]) -> dict[int, _Lookahead]:
+    """Take now the gradient steps that will follow the coming steps of `envs` if none of them ends its episode.
+
+    Keyed by position in `envs`. _store_and_learn keeps each one whose minibatch is what it would have drawn
+    then, and undoes the rest, so the result is the same as stepping first and learning after.
+    """
+    c, replay = agent.config, agent.replay
+    steps, size, ahead = agent.steps, replay.size, {}
+    for k, i in enumerate(envs):
+        steps += 1
+        size = min(replay.capacity, size + agent.stored_by_step(i))
+        if agent.update_due(steps, size):
+            before = agent.snapshot()
+            idx = replay.draw(c.batch_size, agent.rng, size)
+            ahead[k] = _Lookahead(size, idx, agent.learn(idx), before)
+    return ahead
+
+
+def _store_and_learn(agent: DQNAgent, envs: list[int], episodes: list[_Episode], steps: list[Step],
+                     ahead: dict[int, _Lookahead]) -> None:
+    """Store each environment's transition in turn, each followed by its gradient step when one is due."""
+    replay = agent.replay
+    pos0, written0 = replay.pos, replay.written
+    for k, (i, e, step) in enumerate(zip(envs, episodes, steps)):
+        agent.remember(e.obs, e.action, step.reward, step.obs, step.terminated, step.truncated, env=i)
+        due = agent.update_due(agent.steps, len(replay))
+        guess = ahead.pop(k, None)
+        if guess is not None and not (due and guess.replay_size == replay.size
+                                      and not _overwritten(guess.idx, pos0, replay.written - written0, replay.capacity)):
+            agent.restore(guess.before)  # a wrong guess: undo it and the steps taken after it
+            ahead.clear()
+            guess = None
+        elif due and guess is None and ahead:
+            agent.restore(ahead[min(ahead)].before)  # a step nobody foresaw: undo the later ones first
+            ahead.clear()
+        if due:
+            loss = guess.loss if guess is not None else agent.learn(replay.draw(agent.config.batch_size, agent.rng))
+            e.loss_sum += loss
+            e.loss_n += 1
+
+
+def _overwritten(idx: np.ndarray, pos0: int, written: int, capacity: int) -> bool:
+    """Whether any slot of `idx` is among the `written` slots from `pos0` on (the ring buffer's latest writes)."""
+    if written == 0:
+        return False
+    return written >= capacity or bool(((idx - pos0) % capacity < written).any())
+
+
+def _save_checkpoint(agent: DQNAgent, out: Path, contract, episodes: int, keep: int, num_envs: int,
+                     curriculum: dict | None = None) -> None:
+    extra = {"episodes": episodes, "num_envs": num_envs, **({"curriculum": curriculum} if curriculum is not None else {})}
+    agent.save(out / "checkpoints" / ckpt.checkpoint_name(episodes), contract, extra)
     ckpt.save_policy(agent, out / "policies" / f"policy_ep{episodes:06d}.safetensors", contract, {"episodes": episodes})
     ckpt.prune_checkpoints(out / "checkpoints", keep)
 

@@ -1,0 +1,203 @@
+"""Several environments at once: rollouts per seed, the same run with or without worker processes, exact resume."""
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from safetensors.numpy import load_file
+
+from dqn_decision import checkpoint as ckpt
+from dqn_decision.agent import PRESETS, DQNAgent, preset
+from dqn_decision.env import BionicDogEnv, EnvConfig
+from dqn_decision.train import TrainConfig, episode_seed, read_metrics, train
+from dqn_decision.vector import EnvPool, default_processes
+
+torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
+
+SMALL = dict(episodes=8, learning_starts=40, buffer_size=100, target_update_episodes=2, hidden_sizes=(32, 32))
+"""A run short enough for a test whose replay buffer still wraps around."""
+
+
+def _run(out, dqn_overrides=None, **kw):
+    config = TrainConfig(out=str(out), episode_s=1.0, checkpoint_every=4, progress=False, tensorboard=False, **kw)
+    return train(config, preset("tuned", **{**SMALL, **(dqn_overrides or {})}), log=lambda *a: None)
+
+
+def _same_files(a: Path, b: Path, names) -> None:
+    for name in names:
+        ta, tb = load_file(str(a / name)), load_file(str(b / name))
+        assert ta.keys() == tb.keys()
+        for key in ta:
+            np.testing.assert_array_equal(ta[key], tb[key], err_msg=f"{name}: {key}")
+    assert (a / "metrics.csv").read_text() == (b / "metrics.csv").read_text()
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_vector_rollouts_match_single_env_rollouts_per_seed(processes):
+    """Each worker's episode is the one a fresh single env plays from that reset seed, whatever ran before it."""
+    config = EnvConfig(observation="extended", episode_s=0.5)
+    rng = np.random.default_rng(0)
+    schedule = {0: [101, 103], 1: [102]}  # env index → reset seeds of its episodes, in turn
+    actions = {seed: rng.integers(0, 12, size=10).tolist() for seeds in schedule.values() for seed in seeds}
+    seen = {}
+    with EnvPool(config, 2, workers=True, processes=processes) as pool:
+        assert pool.processes == processes
+        queue = {i: list(seeds) for i, seeds in schedule.items()}
+        current = {i: queue[i].pop(0) for i in queue}
+        obs = pool.reset(current)
+        traces = {seed: [obs[i]] for i, seed in current.items()}
+        while current:
+            envs = sorted(current)
+            pool.step_async(envs, [actions[current[i]][len(traces[current[i]]) - 1] for i in envs])
+            for i, step in zip(envs, pool.step_wait()):
+                seed = current[i]
+                traces[seed].append((step.obs, step.reward, step.terminated, step.truncated))
+                if step.episode is not None:
+                    seen[seed] = (traces[seed], step.episode)
+                    if queue[i]:
+                        current[i] = queue[i].pop(0)
+                        traces[current[i]] = [pool.reset({i: current[i]})[i]]
+                    else:
+                        del current[i]
+    assert sorted(seen) == [101, 102, 103]
+    for seed, (trace, episode) in seen.items():
+        env = BionicDogEnv(config)
+        obs, info = env.reset(seed=seed)
+        np.testing.assert_array_equal(trace[0], obs)
+        total, x0 = 0.0, info["x_m"]
+        for action, (w_obs, w_reward, w_term, w_trunc) in zip(actions[seed], trace[1:]):
+            obs, reward, terminated, truncated, info = env.step(action)
+            np.testing.assert_array_equal(w_obs, obs)
+            assert (w_reward, w_term, w_trunc) == (reward, terminated, truncated)
+            total += reward
+        assert terminated or truncated
+        assert episode["return"] == total and episode["steps"] == len(trace) - 1
+        assert episode["distance_m"] == info["x_m"] - x0 and episode["fell"] == info["fell"]
+
+
+@pytest.mark.parametrize("num_envs, train_freq", [(1, 2), (2, 2), (3, 1)])
+def test_workers_and_in_process_give_the_same_run(tmp_path, monkeypatch, num_envs, train_freq):
+    """The updates taken while the workers step (and undone when their guess fails) change nothing."""
+    undone = []
+    restore = DQNAgent.restore
+    monkeypatch.setattr(DQNAgent, "restore", lambda self, saved: (undone.append(1), restore(self, saved))[1])
+    here = _run(tmp_path / "here", {"train_freq": train_freq}, num_envs=num_envs, env_workers=False)
+    assert not undone
+    there = _run(tmp_path / "there", {"train_freq": train_freq}, num_envs=num_envs)
+    assert undone and len(undone) < there.updates  # some guesses failed, most held
+    assert (here.decisions, here.updates) == (there.decisions, there.updates)
+    _same_files(tmp_path / "here", tmp_path / "there", ["policy.safetensors", "checkpoints/" + ckpt.checkpoint_name(8)])
+
+
+def test_vector_run_counts_episodes_steps_and_updates(tmp_path):
+    result = _run(tmp_path / "v", num_envs=2)
+    data = read_metrics(tmp_path / "v" / "metrics.csv")
+    np.testing.assert_array_equal(data["episode"], np.arange(8))
+    agent = result.agent
+    assert agent.episodes == 8 and agent.steps == data["steps"].sum() == result.decisions
+    assert data["epsilon"].tolist() == [agent.epsilon_at(e) for e in range(8)]
+    c = agent.config
+    assert result.updates == sum(1 for s in range(1, agent.steps + 1) if s >= c.learning_starts and s % c.train_freq == 0)
+    assert len(agent.replay) == c.buffer_size and not agent._pending
+
+
+def test_vector_run_stopped_and_resumed_is_bit_identical(tmp_path):
+    _run(tmp_path / "full", num_envs=2)
+    stopped = _run(tmp_path / "cut", num_envs=2, stop_after_episodes=5)
+    assert not stopped.finished
+    assert ckpt.latest_valid_checkpoint(tmp_path / "cut" / "checkpoints").name == ckpt.checkpoint_name(4)
+    resumed = _run(tmp_path / "cut", num_envs=2, resume=True)
+    assert resumed.finished
+    _same_files(tmp_path / "full", tmp_path / "cut", ["policy.safetensors", "checkpoints/" + ckpt.checkpoint_name(8)])
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    found.append(int(entry.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_sigkilled_vector_run_resumes_exactly_and_its_workers_exit(tmp_path):
+    args = ["--episode-s", "1.0", "--checkpoint-every", "2", "--no-progress", "--no-tensorboard", "--episodes", "8",
+            "--learning-starts", "40", "--buffer-size", "100", "--hidden-sizes", "32", "32", "--num-envs", "2"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    cmd = [sys.executable, "-m", "dqn_decision.train", *args]
+    proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "kill")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    config = TrainConfig(out=str(tmp_path / "full"), episode_s=1.0, checkpoint_every=2, progress=False, tensorboard=False,
+                         num_envs=2)
+    train(config, preset("tuned", episodes=8, learning_starts=40, buffer_size=100, hidden_sizes=(32, 32)), log=lambda *a: None)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (tmp_path / "kill" / "checkpoints" / "ckpt_000004.json").exists():
+        time.sleep(0.01)
+    workers = _children(proc.pid)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (tmp_path / "kill" / "policy.safetensors").exists(), "the run ended before it was killed"
+    assert len(workers) == default_processes(2)
+    deadline = time.time() + 10
+    while time.time() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.05)
+    assert not any(Path(f"/proc/{w}").exists() for w in workers), "environment workers outlived the trainer"
+    subprocess.run(cmd + ["--out", str(tmp_path / "kill"), "--resume"], check=True, capture_output=True, env=env, timeout=120)
+    a = load_file(str(tmp_path / "full" / "policy.safetensors"))
+    b = load_file(str(tmp_path / "kill" / "policy.safetensors"))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    assert read_metrics(tmp_path / "kill" / "metrics.csv")["episode"].tolist() == list(range(8))
+
+
+def test_act_batch_draws_as_act_row_by_row():
+    cfg = dataclasses.replace(PRESETS["tuned"], hidden_sizes=(16,))
+    obs = np.random.default_rng(1).normal(size=(5, 4)).astype(np.float32)
+    for epsilons in ([1.0] * 5, [0.0] * 5, [0.5, 0.0, 0.9, 0.3, 1.0]):
+        a, b = DQNAgent(4, 6, cfg, seed=2), DQNAgent(4, 6, cfg, seed=2)
+        for _ in range(20):
+            assert a.act_batch(obs, epsilons) == [b.act(o, eps) for o, eps in zip(obs, epsilons)]
+        assert a.rng.bit_generator.state == b.rng.bit_generator.state
+
+
+@pytest.mark.parametrize("first", [True, False])
+def test_restore_undoes_gradient_steps_exactly(first):
+    cfg = dataclasses.replace(PRESETS["tuned"], learning_starts=0, batch_size=8, hidden_sizes=(16,))
+    agent = DQNAgent(3, 2, cfg, seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        agent.remember(rng.normal(size=3), int(rng.integers(2)), float(rng.normal()), rng.normal(size=3), False, False)
+    if not first:
+        agent.learn(agent.replay.draw(8, agent.rng))
+    saved = agent.snapshot()
+    state = lambda: ([p.detach().clone() for p in agent.q.parameters()],  # noqa: E731
+                     {k: v.clone() for k, v in agent.optimizer.state.get(agent._flat, {}).items()},
+                     agent.rng.bit_generator.state, agent.updates)
+    before = state()
+    losses = [agent.learn(agent.replay.draw(8, agent.rng)) for _ in range(3)]
+    agent.restore(saved)
+    after = state()
+    assert all(torch.equal(x, y) for x, y in zip(before[0], after[0]))
+    assert before[1].keys() == after[1].keys() and all(torch.equal(before[1][k], after[1][k]) for k in before[1])
+    assert before[2:] == after[2:]
+    assert [agent.learn(agent.replay.draw(8, agent.rng)) for _ in range(3)] == losses
+
+
+def test_episode_seeds_do_not_depend_on_the_number_of_envs(tmp_path, monkeypatch):
+    """Episode e starts from the reset seed episode_seed(seed, e) whichever environment plays it."""
+    seeds = []
+    reset = BionicDogEnv.reset
+    # Recorded in this process: the in-process pool resets here.
+    monkeypatch.setattr(BionicDogEnv, "reset", lambda self, *, seed=None, options=None:
+                        (seeds.append(seed), reset(self, seed=seed, options=options))[1])
+    _run(tmp_path / "v", num_envs=3, env_workers=False)
+    assert sorted(seeds) == sorted(episode_seed(0, e) for e in range(8))
