@@ -98,3 +98,28 @@ def test_nothing_is_shipped_when_no_snapshot_qualifies(tmp_path, fake_evaluate, 
 def test_angle_limit_is_the_readmes():
     assert ship.ANGLE_LIMIT_RAD == 0.05
     assert np.isclose(ship.EvalConfig.push_force_n, 50.0)
+
+
+def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fastest(tmp_path, monkeypatch):
+    from dqn_decision import matrix
+
+    # Per snapshot episode: falls in each of the four cells, and the speed of every cell.
+    results = {10: ((0, 1, 2, 3), 0.9), 20: ((0, 0, 1, 2), 0.6), 30: ((0, 1, 0, 2), 0.7), 40: ((1, 1, 1, 1), 1.0)}
+    seen = []
+
+    def evaluate_matrix(policy, base, episodes, seeds, cells, baseline=True, log=None):
+        seen.append(([c.label for c in cells], episodes, seeds(0), baseline))
+        falls, speed = results[policy.meta["extra"]["episodes"]]
+        return [{"label": c.label, "dqn": {"falls": f, "forward_speed_mps": speed}} for c, f in zip(cells, falls)]
+
+    monkeypatch.setattr(matrix, "evaluate_matrix", evaluate_matrix)
+    run = _run_folder(tmp_path, episodes=results)
+    dest = tmp_path / "pkg" / "policy_robust.safetensors"
+    assert ship.main([str(run), "--robust", "--dest", str(dest), "--episodes", "3"]) == 0
+    table = json.loads((dest.parent / "policy_robust_selection.json").read_text())
+    assert table["chosen"]["policy"] == str(run / "policies" / "policy_ep000030.safetensors"), "3 falls, faster than 20"
+    assert seen[0][0] == ["flat randomized + 50 N pushes", "bumps ×1 randomized", "slope ×1 randomized",
+                          "steps ×1 randomized"]
+    assert all(s[1] == 3 and not s[3] for s in seen) and len(seen) == len(results)
+    assert seen[0][2] == __import__("dqn_decision.evaluate", fromlist=["x"]).eval_seed(1, 0), "validation seed 1"
+    assert "fewest falls" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]

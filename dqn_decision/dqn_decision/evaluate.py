@@ -27,7 +27,7 @@ class EvalConfig:
     """Settings of dog-eval."""
 
     policy: str = ""
-    """Policy file (.safetensors), or a run folder to evaluate each of its policy snapshots; empty = the shipped policy."""
+    """Policy file (.safetensors), a run folder to evaluate each of its policy snapshots, or a shipped policy's name (shipped, robust); empty = the shipped policy."""
     episodes: int = 20
     """Evaluation episodes per policy."""
     seed: int = 0
@@ -213,6 +213,8 @@ def policy_files(target: str) -> list[Path]:
     """The policy file itself, or a run folder's snapshots (by episode) and its final policy."""
     if not target:
         return [ckpt.default_policy_path()]
+    if ckpt.named_policy_path(target) is not None and not Path(target).exists():
+        return [ckpt.named_policy_path(target)]
     path = Path(target)
     if path.is_dir():
         files = sorted((path / "policies").glob("policy_ep*.safetensors"))

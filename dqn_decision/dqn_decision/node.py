@@ -49,7 +49,7 @@ def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
         return None, env_for(config.observation, config.action_set)
     if config.policy == "steering":
         return None, dataclasses.replace(base, task="command", observation="command", action_set="steering")
-    path = ckpt.default_policy_path() if config.policy == "shipped" else Path(config.policy)
+    path = ckpt.named_policy_path(config.policy) or Path(config.policy)
     policy = ckpt.load_policy(path)
     have = policy.contract
     if have.task == "command":
@@ -61,6 +61,9 @@ def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
         return policy, env_config
     env_config = env_for(have.observation if config.observation == AUTO else config.observation,
                          have.action_set if config.action_set == AUTO else config.action_set)
+    # The gait generator the policy drives is the policy's (the shipped robust policy walks instead of trotting).
+    from_contract = ckpt.env_config_for(have)
+    env_config = dataclasses.replace(env_config, trot=from_contract.trot, actions=from_contract.actions)
     problems = have.mismatches(ckpt.policy_contract(env_config))
     if problems:
         raise ckpt.PolicyContractError(f"{path}: policy contract mismatch: " + "; ".join(problems))

@@ -6,6 +6,7 @@ least the open-loop trot's and a worst flat |roll| and |pitch| p95 ≤ 0.05 rad;
 mean pushed |roll| p95 is shipped (latest snapshot on a tie).
 
     python -m dqn_decision.ship runs/tuned_s0 --seed 1 --episodes 5
+    python -m dqn_decision.ship runs/robust_s0 --robust --seed 1 --episodes 5
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from . import checkpoint as ckpt
 from .evaluate import EvalConfig, evaluate, policy_files
 
 ANGLE_LIMIT_RAD = 0.05
+ROBUST_RULE = ("--robust: every snapshot runs the randomized cells of the matrix (flat with pushes, bumps, slope, steps; "
+               "difficulty 1) on the validation seed; the fewest falls in all wins, then the higher mean speed.")
 
 
 def score_snapshots(run: Path, seed: int, episodes: int, episode_s: float, push_force_n: float, log=print) -> list[dict]:
@@ -47,6 +50,26 @@ def score_snapshots(run: Path, seed: int, episodes: int, episode_s: float, push_
     return rows, trot
 
 
+def score_robust(run: Path, seed: int, episodes: int, episode_s: float, push_force_n: float, log=print) -> list[dict]:
+    """Validation results of every snapshot of `run` on the randomized rough-ground cells (see ROBUST_RULE)."""
+    from . import matrix
+    from .evaluate import eval_seed
+
+    cells = [matrix.Cell("flat", 1.0, True, push_force_n)] + [matrix.Cell(t, 1.0, True) for t in ("bumps", "slope", "steps")]
+    rows = []
+    for path in policy_files(str(run)):
+        if path.name == ckpt.POLICY_FILE:
+            continue
+        policy = ckpt.load_policy(path)
+        base = ckpt.env_config_for(policy.contract, episode_s=episode_s)
+        result = matrix.evaluate_matrix(policy, base, episodes, lambda i: eval_seed(seed, i), cells, baseline=False)
+        falls = {r["label"]: r["dqn"]["falls"] for r in result}
+        speed = sum(r["dqn"]["forward_speed_mps"] for r in result) / len(result)
+        rows.append({"policy": str(path), "falls": falls, "total_falls": sum(falls.values()), "mean_speed_mps": speed})
+        log(f"  {path.name:32s} falls {list(falls.values())} (total {sum(falls.values())}), mean speed {speed:.3f}")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", help="run folder written by dog-train")
@@ -54,15 +77,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=5, help="validation episodes per snapshot and condition")
     parser.add_argument("--episode-s", type=float, default=20.0, help="validation episode length (s)")
     parser.add_argument("--push-force-n", type=float, default=EvalConfig.push_force_n, help="peak push force (N)")
-    parser.add_argument("--dest", default=str(ckpt.default_policy_path()), help="where the chosen policy is copied")
+    parser.add_argument("--dest", default="", help="where the chosen policy is copied (default: data/'s policy, or "
+                        "data/'s robust policy with --robust)")
+    parser.add_argument("--robust", action="store_true", help=ROBUST_RULE.removeprefix("--robust: "))
     args = parser.parse_args(argv)
-    rows, trot = score_snapshots(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
-    good = [r for r in rows if r["qualifies"]]
-    if not good:
-        print("no snapshot qualifies; nothing shipped")
-        return 1
-    best = min(reversed(good), key=lambda r: r["push_roll_p95_rad"])
-    dest = ckpt.tensors_path(args.dest)
+    if args.robust:
+        rows = score_robust(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
+        best, trot, rule = min(rows, key=lambda r: (r["total_falls"], -r["mean_speed_mps"])), None, ROBUST_RULE
+    else:
+        rows, trot = score_snapshots(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
+        good = [r for r in rows if r["qualifies"]]
+        if not good:
+            print("no snapshot qualifies; nothing shipped")
+            return 1
+        best, rule = min(reversed(good), key=lambda r: r["push_roll_p95_rad"]), __doc__.split("\n\n")[1].replace("\n", " ")
+    dest = ckpt.tensors_path(args.dest or ckpt.named_policy_path("robust" if args.robust else "shipped"))
     dest.parent.mkdir(parents=True, exist_ok=True)
     src = Path(best["policy"])
     ckpt.load_policy(src)  # validates before copying
@@ -71,10 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     meta["tensors_file"] = dest.name
     meta["extra"] = {**meta.get("extra", {}), "run": str(args.run_dir), "snapshot": src.name,
                      "selection": {"seed": args.seed, "episodes": args.episodes, "episode_s": args.episode_s,
-                                   "push_force_n": args.push_force_n, "rule": __doc__.split("\n\n")[1].replace("\n", " ")}}
+                                   "push_force_n": args.push_force_n, "rule": rule}}
     ckpt.write_atomic(ckpt.sidecar_path(dest), (json.dumps(meta, indent=1) + "\n").encode())
     table = {"chosen": best, "snapshots": rows, "trot": trot}
-    ckpt.write_atomic(dest.parent / "policy_selection.json", (json.dumps(table, indent=1) + "\n").encode())
+    ckpt.write_atomic(dest.with_name(dest.stem + "_selection.json"), (json.dumps(table, indent=1) + "\n").encode())
     ckpt.load_policy(dest)
     print(f"shipped {src} -> {dest}")
     return 0

@@ -22,7 +22,7 @@ class VideoConfig:
     """Settings of dog-video."""
 
     policy: str = ""
-    """Policy file (default: the shipped policy); 'trot' renders the open-loop trot."""
+    """Policy file or a shipped policy's name (shipped, robust; default: shipped); 'trot' renders the open-loop trot."""
     out: str = "gait.gif"
     """Output file: .gif, or .mp4 (needs ffmpeg on PATH)."""
     seconds: float = 10.0
@@ -53,7 +53,7 @@ def render_frames(config: VideoConfig) -> tuple[list, float]:
     if config.policy == "trot":
         policy, env_cfg = None, EnvConfig(episode_s=config.seconds, **ground)
     else:
-        policy = ckpt.load_policy(config.policy or None)
+        policy = ckpt.load_policy(ckpt.named_policy_path(config.policy) or config.policy or None)
         env_cfg = ckpt.env_config_for(policy.contract, episode_s=config.seconds, **ground)
     env = BionicDogEnv(env_cfg)
     act = OpenLoopTrot(env) if policy is None else policy
