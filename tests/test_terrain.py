@@ -202,3 +202,44 @@ def test_curriculum_climbs_on_good_episodes_and_drops_on_falls():
     assert env.physics.terrain.heights_m.max() <= 0.25 * 0.04 + 1e-12
     with pytest.raises(ValueError, match="terrain_difficulty"):
         env.reset(seed=1, options={"terrain_difficulty": 2.0})
+
+
+def test_env_pool_passes_the_terrain_difficulty_to_its_workers():
+    from dqn_decision.vector import EnvPool
+
+    config = EnvConfig(terrain="steps", terrain_difficulty=1.0, episode_s=5.0, observation="extended")
+    trajectories = []
+    for workers, difficulty in ((True, 0.5), (False, 0.5), (False, 1.0)):
+        with EnvPool(config, 1, workers=workers) as pool:
+            pool.reset({0: 3}, {0: difficulty})
+            if not workers:
+                assert pool._local[0].env.physics.terrain.config.difficulty == difficulty
+            rows = []
+            for _ in range(40):  # 2 s: the front feet reach the first step at x = 1 m
+                pool.step_async([0], [11])
+                rows.append(pool.step_wait()[0].obs)
+            trajectories.append(np.array(rows))
+    np.testing.assert_array_equal(trajectories[0], trajectories[1])
+    assert not np.array_equal(trajectories[1], trajectories[2]), "the difficulty must change the ground"
+
+
+def test_short_curriculum_run_moves_levels_by_the_rule_and_resumes_exactly(tmp_path):
+    from dqn_decision.agent import preset
+    from dqn_decision.curriculum import CurriculumConfig, TerrainCurriculum
+    from dqn_decision.train import TrainConfig, read_metrics, train
+
+    dqn = preset("tuned", episodes=6, learning_starts=20, buffer_size=500)
+    run = dict(terrain="bumps", curriculum=True, randomize=("latency",), gait="walk", episode_s=1.5, checkpoint_every=3,
+               progress=False, tensorboard=False, num_envs=2)
+    whole = train(TrainConfig(out=str(tmp_path / "whole"), **run), dqn, log=lambda *a: None)
+    train(TrainConfig(out=str(tmp_path / "cut"), stop_after_episodes=3, **run), dqn, log=lambda *a: None)
+    train(TrainConfig(out=str(tmp_path / "cut"), resume=True, **run), dqn, log=lambda *a: None)
+    a, b = read_metrics(tmp_path / "whole" / "metrics.csv"), read_metrics(tmp_path / "cut" / "metrics.csv")
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    expected = TerrainCurriculum(CurriculumConfig(), 1.0)
+    for fell, distance in zip(a["fell"], a["distance_m"]):
+        expected.update(bool(fell), float(distance), 1.5)
+    summary = __import__("json").loads((tmp_path / "whole" / "summary.json").read_text())
+    assert summary["curriculum_level"] == expected.level
+    assert whole.finished
