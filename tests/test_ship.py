@@ -104,7 +104,8 @@ def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fa
     from dqn_decision import matrix
 
     # Per snapshot episode: falls in each of the four cells, and the speed of every cell.
-    results = {10: ((0, 1, 2, 3), 0.9), 20: ((0, 0, 1, 2), 0.6), 30: ((0, 1, 0, 2), 0.7), 40: ((1, 1, 1, 1), 1.0)}
+    results = {10: ((0, 1, 2, 3), 0.9), 20: ((0, 0, 1, 2), 0.6), 30: ((0, 1, 0, 2), 0.7), 40: ((1, 1, 1, 1), 1.0),
+               50: ((0, 0, 0, 0), 0.49)}  # 50 falls least but barely walks
     seen = []
 
     def evaluate_matrix(policy, base, episodes, seeds, cells, baseline=True, log=None):

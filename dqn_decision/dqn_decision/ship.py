@@ -20,8 +20,10 @@ from . import checkpoint as ckpt
 from .evaluate import EvalConfig, evaluate, policy_files
 
 ANGLE_LIMIT_RAD = 0.05
+ROBUST_MIN_SPEED_MPS = 0.5
 ROBUST_RULE = ("--robust: every snapshot runs the randomized cells of the matrix (flat with pushes, bumps, slope, steps; "
-               "difficulty 1) on the validation seed; the fewest falls in all wins, then the higher mean speed.")
+               f"difficulty 1) on the validation seed; of those with a mean speed of at least {ROBUST_MIN_SPEED_MPS} m/s "
+               "(a dog that barely walks falls least), the fewest falls in all wins, then the higher mean speed.")
 
 
 def score_snapshots(run: Path, seed: int, episodes: int, episode_s: float, push_force_n: float, log=print) -> list[dict]:
@@ -83,7 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.robust:
         rows = score_robust(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
-        best, trot, rule = min(rows, key=lambda r: (r["total_falls"], -r["mean_speed_mps"])), None, ROBUST_RULE
+        walking = [r for r in rows if r["mean_speed_mps"] >= ROBUST_MIN_SPEED_MPS]
+        if not walking:
+            print(f"no snapshot walks at {ROBUST_MIN_SPEED_MPS} m/s or more; nothing shipped")
+            return 1
+        best, trot, rule = min(walking, key=lambda r: (r["total_falls"], -r["mean_speed_mps"])), None, ROBUST_RULE
     else:
         rows, trot = score_snapshots(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
         good = [r for r in rows if r["qualifies"]]

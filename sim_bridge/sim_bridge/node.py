@@ -30,9 +30,10 @@ from .ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, D
 from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 from .urdf import UrdfConfig, urdf_from_model
 
-DAMPING_FALL_STEPS = round(1.0 / robot.PHYSICS_DT_S)
-"""A fall within this many steps (1 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
-while no executor drove it, and a returning executor cannot stand it up at once."""
+DAMPING_FALL_STEPS = round(2.0 / robot.PHYSICS_DT_S)
+"""A fall within this many steps (2 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
+while no executor drove it, and a returning executor cannot stand it up at once (after 0.2–0.4 s of damping at walking
+speed, about 1 in 12 dogs tipped over 1.2–1.3 s after the drives came back, while the hold stood them up)."""
 REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
 """Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
 COMMAND_TERM_LABELS = COMMAND_TERM_NAMES[:5] + ("fell", "truncated") + COMMAND_TERM_NAMES[5:]
