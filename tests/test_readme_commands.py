@@ -106,6 +106,20 @@ COMMANDS: dict[str, Run | Skip] = {
             "eval_commands_json"),
     ".venv/bin/python bench/probes/probe_turning.py": Skip("a probe of about 2 minutes; its figures are in "
                                                           "bench/results/turning.md"),
+    # Off flat ground
+    "dog-eval --terrain bumps --terrain-difficulty 0.5 --episodes 20": Skip(
+        "the episodes of one --matrix cell, whose command runs here; terrain itself is tests/test_terrain.py"),
+    "dog-eval --randomize --push --episodes 20": Skip("the flat randomized + pushes cell of the --matrix command below"),
+    "dog-eval --matrix --episodes 20 --seed 0":
+        Run("{bin}/dog-eval --matrix --episodes 1 --episode-s 0.3 --seed 0 --matrix-terrains flat steps", "matrix"),
+    "dog-video --terrain steps --out steps.gif": Skip("renders offscreen as the dog-video command above, which runs here"),
+    "ros_ws/run_dog.sh --terrain bumps:0.5 --policy robust": Skip("runs until Ctrl-C; the sim on rough ground over DDS is the bumps "
+                                                  "case of the lockstep parity test (tests/test_ros_nodes.py)"),
+    "python -m dqn_decision.ship runs/robust_s0 --robust --seed 1 --episodes 5": Skip(
+        "validates every snapshot of an 800-episode run (about 3 min); the rule is tests/test_ship.py"),
+    "dog-train --gait walk --terrain mixed --randomize all --curriculum --num-envs 2 --episodes 800 --seed 0 --checkpoint-every 100 --out runs/robust_s0":
+        Run(f"{{bin}}/dog-train --gait walk --terrain mixed --randomize all --curriculum --episodes 2 --seed 0 "
+            f"--out {{tmp}}/ROBUST {TRAIN_SHORT}", "train_robust"),
 }
 
 
@@ -243,6 +257,21 @@ def check_video(result, tmp):
         pytest.skip(f"offscreen rendering unavailable: {result.stderr.strip().splitlines()[-1]}")
     _ok(result)
     assert (tmp / "gait.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def check_matrix(result, tmp):
+    _ok(result)
+    rows = [line for line in result.stdout.splitlines() if line.startswith("| flat") or line.startswith("| steps")]
+    assert [r.split("|")[1].strip() for r in rows] == ["flat nominal", "flat randomized", "flat randomized + 50 N pushes",
+                                                         "steps ×1 nominal", "steps ×1 randomized"]
+    assert all(r.split("|")[2].strip().endswith("/1") for r in rows)
+
+
+def check_train_robust(result, tmp):
+    _ok(result)
+    train = json.loads((tmp / "ROBUST" / "config.json").read_text())["train"]
+    assert (train["gait"], train["terrain"], train["randomize"], train["curriculum"]) == ("walk", "mixed", ["all"], True)
+    assert json.loads((tmp / "ROBUST" / "summary.json").read_text())["curriculum_level"] is not None
 
 
 CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items() if name.startswith("check_")}

@@ -243,3 +243,17 @@ def test_short_curriculum_run_moves_levels_by_the_rule_and_resumes_exactly(tmp_p
     summary = __import__("json").loads((tmp_path / "whole" / "summary.json").read_text())
     assert summary["curriculum_level"] == expected.level
     assert whole.finished
+
+
+def test_the_robust_policy_is_shipped_and_the_decision_node_drives_its_walk():
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import DecisionNodeConfig
+
+    policy, env_config = resolve_policy(DecisionNodeConfig(policy="robust"), EnvConfig())
+    assert policy.contract.trot["gait"] == "walk" and env_config.trot.gait == "walk"
+    assert env_config.actions.phase_rates == (1.0, 1.25, 1.5)
+    shipped, flat_config = resolve_policy(DecisionNodeConfig(policy="shipped"), EnvConfig())
+    assert flat_config.trot.gait == "trot" and ckpt.named_policy_path("robust").name == "policy_robust.safetensors"
+    selection = __import__("json").loads(ckpt.named_policy_path("robust").with_name("policy_robust_selection.json").read_text())
+    assert selection["chosen"]["mean_speed_mps"] >= 0.5
