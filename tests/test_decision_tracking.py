@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_bridge import robot
 from test_decision_node_cost import _imu, _joint_state
 from test_ros_harness import InProcessDog, next_domain_id, unique_namespace
 
