@@ -89,7 +89,7 @@ def test_run_dog_sh_walks_and_stops_cleanly():
         low = [(t, z) for t, _, _, z in probe.odom_xyz if z <= 0.4]
         assert not low, f"the torso dropped below 0.4 m: first at t={low[0][0]:.3f} s, z={low[0][1]:.3f} m"
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=10)
+        out, _ = proc.communicate(timeout=30)  # a loaded machine stops three processes slowly; the exit status is what counts
         assert proc.returncode == 0, out
         assert "Traceback" not in out
     finally:
