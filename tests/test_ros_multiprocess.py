@@ -42,10 +42,16 @@ class ProbeProcess:
         self.rclpy.try_shutdown(context=self.context)
 
 
+def _default_sigint() -> None:
+    # A test run started in the background inherits SIGINT ignored, and bash cannot trap a signal ignored at its start:
+    # the Ctrl-C these tests send must reach run_dog.sh as a terminal's would.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args: list[str], env: dict) -> subprocess.Popen:
     # A session of its own, so that cleanup can kill run_dog.sh together with the nodes it started.
     return subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
 
 
 def _node(package: str, env: dict, namespace: str, *params: str) -> subprocess.Popen:
@@ -89,7 +95,7 @@ def test_run_dog_sh_walks_and_stops_cleanly():
         low = [(t, z) for t, _, _, z in probe.odom_xyz if z <= 0.4]
         assert not low, f"the torso dropped below 0.4 m: first at t={low[0][0]:.3f} s, z={low[0][1]:.3f} m"
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=30)  # a loaded machine stops three processes slowly; the exit status is what counts
+        out, _ = proc.communicate(timeout=10)
         assert proc.returncode == 0, out
         assert "Traceback" not in out
     finally:

@@ -227,15 +227,18 @@ def run_node(name: str, make_node, on_exit=None, args=None) -> int:
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, signal.SIG_IGN)
-        if node is not None:
-            if on_exit is not None:
-                on_exit(node)
-            if executor is not None:
-                executor.remove_node(node)
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        try:
+            if node is not None:
+                if on_exit is not None:
+                    on_exit(node)
+                if executor is not None:
+                    executor.remove_node(node)
+                node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            # Restored whatever happens: an ignored SIGINT would be inherited by every process started later.
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
     return code
 
 
