@@ -14,6 +14,7 @@ import torch
 from safetensors.numpy import load_file
 
 from dqn_decision import checkpoint as ckpt
+from dqn_decision import vector
 from dqn_decision.agent import PRESETS, DQNAgent, preset
 from dqn_decision.env import BionicDogEnv, EnvConfig
 from dqn_decision.train import TrainConfig, episode_seed, read_metrics, train
@@ -90,10 +91,46 @@ def test_workers_and_in_process_give_the_same_run(tmp_path, monkeypatch, num_env
     monkeypatch.setattr(DQNAgent, "restore", lambda self, saved: (undone.append(1), restore(self, saved))[1])
     here = _run(tmp_path / "here", {"train_freq": train_freq}, num_envs=num_envs, env_workers=False)
     assert not undone
+    monkeypatch.setattr(vector, "_cores", lambda: 8)  # as if the cores were idle: every episode goes to a worker
     there = _run(tmp_path / "there", {"train_freq": train_freq}, num_envs=num_envs)
     assert undone and len(undone) < there.updates  # some guesses failed, most held
     assert (here.decisions, here.updates) == (there.decisions, there.updates)
     _same_files(tmp_path / "here", tmp_path / "there", ["policy.safetensors", "checkpoints/" + ckpt.checkpoint_name(8)])
+
+
+def test_episodes_moved_between_workers_and_here_give_the_same_run(tmp_path, monkeypatch):
+    """Where an episode steps follows the machine's load; the run does not."""
+    here = _run(tmp_path / "here", num_envs=2, env_workers=False)
+    placed = []
+
+    def flip(gate):
+        gate.allowed.value = not gate.allowed.value
+        placed.append(gate.allowed.value)
+
+    monkeypatch.setattr(vector._CoreGate, "update", flip)
+    there = _run(tmp_path / "there", num_envs=2)
+    assert True in placed and False in placed
+    assert (here.decisions, here.updates) == (there.decisions, there.updates)
+    _same_files(tmp_path / "here", tmp_path / "there", ["policy.safetensors", "checkpoints/" + ckpt.checkpoint_name(8)])
+
+
+def test_core_gate_yields_to_other_work_and_comes_back(monkeypatch):
+    """Busy other processes send new episodes here at once; RECOVER quiet periods send them back to the workers."""
+    points = [(0.0, 0.0, 0.0)]
+    for load in (0.1, 0.6, 0.1, 0.1, 0.1, 0.1, 0.6):  # other processes' cores, one sample a second
+        t, busy, ours = points[-1]
+        points.append((t + 1.0, busy + 1.5 + load, ours + 1.5))  # the pool's processes use 1.5 cores
+    samples = iter(points)
+    monkeypatch.setattr(vector._CoreGate, "_sample", lambda self: next(samples))
+    monkeypatch.setattr(vector, "_cores", lambda: 2)
+    allowed = type("Flag", (), {"value": 0})()
+    gate = vector._CoreGate(allowed, [12345])
+    assert allowed.value and gate.spare == 0
+    seen = []
+    for _ in points[1:]:
+        gate.update()
+        seen.append(bool(allowed.value))
+    assert seen == [True, False, False, False, False, True, False]
 
 
 def test_vector_run_counts_episodes_steps_and_updates(tmp_path):

@@ -68,7 +68,7 @@ class TrainConfig:
     num_envs: int = 1
     """Environments stepped side by side; each step's transitions are stored and learned from one after another, and all of them wait at every checkpoint so that resume stays exact."""
     env_workers: bool = True
-    """Step the environments in worker processes while this one does the gradient updates (off: here, one after another; the same results, slower)."""
+    """Step the environments in worker processes while this one does the gradient updates, whenever other work leaves the cores free (off: always here, one after another; the same results either way)."""
     device: str = "cpu"
     """Torch device: cpu, cuda, or auto (CUDA when present)."""
     torch_threads: int = 1
@@ -300,7 +300,7 @@ def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Pa
         for e, action in zip(episodes, actions):
             e.action = action
         pool.step_async(envs, actions)
-        ahead = _look_ahead(agent, envs) if pool.workers else {}
+        ahead = _look_ahead(agent, envs) if pool.overlaps else {}
         steps = pool.step_wait()
         _store_and_learn(agent, envs, episodes, steps, ahead)
         for i, e, step in zip(envs, episodes, steps):

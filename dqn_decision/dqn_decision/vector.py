@@ -99,22 +99,26 @@ def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-class _SpinGate:
-    """Lets the pool's processes poll only while the rest of the machine leaves them their cores (Linux /proc).
+class _CoreGate:
+    """Whether the pool's processes have their cores to themselves (judged from Linux /proc every PERIOD_S).
 
-    Every PERIOD_S it compares the CPU time the whole machine used with this process's and the workers': polling
-    holds a core, which costs nothing unless another process is waiting for it.
+    While they do, new episodes go to the workers and a waiting side polls its pipe. While other processes want
+    those cores, new episodes step in the learner's process: each hand-over between two processes that share a core
+    costs more than their overlap saves. Back to the workers after RECOVER quiet periods in a row.
     """
 
     PERIOD_S = 0.25
+    RECOVER = 4
 
     def __init__(self, allowed, pids: list[int]) -> None:
         self.allowed, self.pids = allowed, pids
         self.spare = _cores() - len(pids) - 1
+        self.quiet = 0
         self.last = self._sample()
         allowed.value = self.last is not None and self.spare >= 0
 
     def _sample(self) -> tuple[float, float, float] | None:
+        """(time, CPU seconds the machine used, CPU seconds this process and the workers used)."""
         try:
             fields = [int(v) for v in open("/proc/stat").readline().split()[1:9]]
             ours = 0
@@ -132,11 +136,11 @@ class _SpinGate:
             return
         now = self._sample()
         if now is None:
-            self.allowed.value = False
-            self.last = None
+            self.allowed.value, self.last = False, None
             return
         others = max(0.0, (now[1] - self.last[1]) - (now[2] - self.last[2])) / (now[0] - self.last[0])
-        self.allowed.value = others < self.spare + 0.25
+        self.quiet = self.quiet + 1 if others < self.spare + 0.25 else 0
+        self.allowed.value = self.quiet >= (1 if self.allowed.value else self.RECOVER)
         self.last = now
 
 
@@ -185,19 +189,23 @@ def default_processes(n: int) -> int:
 class EnvPool:
     """`n` environments stepped together: in worker processes (the caller works while they step) or in this one.
 
-    The environments are split into contiguous groups, one per worker process, each stepping its group in turn.
-    Requests go to the environments the caller names and results come back in that order, so a run is the same
-    function of its seeds whichever way the environments are stepped. Observations travel through shared memory,
-    the rest in a few bytes per step on a pipe.
+    The environments are split into contiguous groups, one per worker process, each stepping its group in turn;
+    an episode starts in this process instead while other work wants the cores (_CoreGate). Requests go to the
+    environments the caller names and results come back in that order, so a run is the same function of its seeds
+    wherever the environments step. Observations travel through shared memory, the rest in a few bytes per step.
     """
 
     def __init__(self, config: EnvConfig, n: int, workers: bool = True, flush_denormal: bool = True,
                  processes: int | None = None) -> None:
         if n < 1:
             raise ValueError(f"need at least one environment, got {n}")
-        self.n, self.workers = n, workers
+        self.n, self.workers, self.config = n, workers, config
         self._waiting: list[int] = []
-        self._local: list[TalliedEnv] = []
+        self._local: list[TalliedEnv | None] = [None] * n
+        self._here = [True] * n
+        """Whether each environment's current episode steps in this process."""
+        self.overlaps = False
+        """Whether some environment of the last step_async steps in a worker while the caller goes on."""
         self._conns, self._procs = [], []
         if not workers:
             self._local = [TalliedEnv(config) for _ in range(n)]
@@ -224,7 +232,7 @@ class EnvPool:
         except BaseException:
             self.close()
             raise
-        self._gate = _SpinGate(self._spin, [proc.pid for proc in self._procs])
+        self._gate = _CoreGate(self._spin, [proc.pid for proc in self._procs])
 
     @property
     def processes(self) -> int:
@@ -245,30 +253,37 @@ class EnvPool:
         """Start an episode in each named environment with its reset seed (and terrain difficulty, to the millionth);
         their first observations."""
         codes = {i: reset_code(int(seed), (terrain_difficulty or {}).get(i)) for i, seed in seeds.items()}
-        if not self.workers:
-            return {i: self._local[i].reset(*from_reset_code(code)) for i, code in codes.items()}
-        for w in self._send({i: -1 - code for i, code in codes.items()}):
-            self._receive(w)
-        return {i: self._obs[i].copy() for i in seeds}
+        here = not self.workers or not self._gate.allowed.value
+        for i in codes:
+            self._here[i] = here
+            if here and self._local[i] is None:
+                self._local[i] = TalliedEnv(self.config)
+        out = {}
+        if not here:
+            for w in self._send({i: -1 - code for i, code in codes.items()}):
+                self._receive(w)
+            out = {i: self._obs[i].copy() for i in codes}
+        return {**out, **{i: self._local[i].reset(*from_reset_code(code)) for i, code in codes.items() if here}}
 
     def step_async(self, envs: list[int], actions: list[int]) -> None:
-        """Send one action to each environment of `envs`; with workers, they step while the caller goes on."""
-        self._waiting = list(envs)
-        if self.workers:
-            self._asked = self._send({i: int(a) for i, a in zip(envs, actions)})
-        else:
-            self._actions = [int(a) for a in actions]
+        """Send one action to each environment of `envs`; those in workers step while the caller goes on."""
+        self._waiting, self._actions = list(envs), [int(a) for a in actions]
+        away = {i: a for i, a in zip(envs, self._actions) if not self._here[i]}
+        self._asked = self._send(away) if away else []
+        self.overlaps = bool(away)
 
     def step_wait(self) -> list[Step]:
         """The results of the last step_async, in its order."""
         envs, self._waiting = self._waiting, []
-        if not self.workers:
-            return [self._local[i].step(a) for i, a in zip(envs, self._actions)]
         replies = {w: self._receive(w) for w in self._asked}
-        self._gate.update()
+        if self.workers:
+            self._gate.update()
         offsets = dict.fromkeys(replies, 0)
         out = []
-        for i in envs:
+        for i, action in zip(envs, self._actions):
+            if self._here[i]:
+                out.append(self._local[i].step(action))
+                continue
             w = self._owner[i][0]
             step, offsets[w] = _unpack_step(replies[w], offsets[w], self._obs[i].copy())
             out.append(step)
@@ -283,7 +298,8 @@ class EnvPool:
 
     def close(self) -> None:
         for env in self._local:
-            env.close()
+            if env is not None:
+                env.close()
         for conn in self._conns:
             try:
                 conn.send_bytes(b"")
