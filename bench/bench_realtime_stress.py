@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import signal
 import subprocess
 import sys
@@ -80,6 +81,7 @@ def run_condition(key: str, episodes: int, workdir: Path) -> dict:
                 "restarts": text.count("restarted (pid"), "kills": kills, "walking_again_s": walk_again,
                 "cli_calls": cli_calls,
                 "wall_s": round(time.perf_counter() - started, 1),
+                "stale_target_waits": max((int(n) for n in re.findall(r"\((\d+) waits so far\)", text)), default=0),
                 "tracebacks": sum("Traceback" in line for line in text.splitlines())}
     finally:
         if cli is not None and cli.poll() is None:
@@ -91,12 +93,12 @@ def run_condition(key: str, episodes: int, workdir: Path) -> dict:
 
 def markdown(rows: list[dict], cores: int) -> str:
     lines = [f"Realtime stress, shipped policy, `ros_ws/run_dog.sh`, {cores} cores; episodes of 10 s.", "",
-             "| condition | episodes | falls | falls in damping | RTF mean | RTF min (1 s) | slipped steps | max effort age (steps) | restarts |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| condition | episodes | falls | falls in damping | RTF mean | RTF min (1 s) | slipped steps | max effort age (steps) | restarts | stale-target waits (at least) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| ({r['condition']}) {r['what']} | {r['episodes']} | {r['falls']} | {r['falls_in_damping']} | "
                      f"{r['rtf_mean']:.3f} | {r['rtf_min_1s']:.3f} | {r['slipped_steps']} | {r['max_effort_age_steps']} | "
-                     f"{r['restarts']} |")
+                     f"{r['restarts']} | {r.get('stale_target_waits', '-')} |")
     return "\n".join(lines) + "\n"
 
 

@@ -97,8 +97,20 @@ def test_a_refused_parameter_is_named_alone():
 
 
 def test_hold_after_must_be_longer_than_a_decision_period():
-    ExecutorNodeConfig(hold_after_s=0.051)
+    ExecutorNodeConfig(hold_after_s=0.051, max_target_age_steps=0)
     for bad in (0.05, 0.0, math.nan, math.inf):
         with pytest.raises(ValueError, match="hold_after_s"):
             ExecutorNodeConfig(hold_after_s=bad)
     assert ExecutorNodeConfig().hold_after_s == 2 * ExecutorNodeConfig().decision_period_s
+
+
+def test_max_target_age_lies_between_a_decision_period_and_the_hold():
+    assert ExecutorNodeConfig().max_target_age_steps == 40
+    ExecutorNodeConfig(max_target_age_steps=25)
+    ExecutorNodeConfig(max_target_age_steps=49)
+    ExecutorNodeConfig(max_target_age_steps=0)
+    for bad in (24, 50, -1):
+        with pytest.raises(ValueError, match="max_target_age_steps must be 0 .off. or at least one decision period"):
+            ExecutorNodeConfig(max_target_age_steps=bad)
+    with pytest.raises(ValueError, match="fewer than hold_after_s .30 steps."):
+        ExecutorNodeConfig(hold_after_s=0.06)

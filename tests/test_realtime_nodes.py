@@ -114,8 +114,10 @@ def test_diagnostics_report_the_achieved_realtime_factor():
 
 def test_realtime_hold_comes_within_two_decision_periods_of_sim_time():
     # A slow clock (0.25) makes 0.1 sim-s last 0.4 wall-s: the hold follows sim time, not wall time.
+    # With the wait for fresh targets off; the next test has it on.
     sim_params = dict(REALTIME_SIM, realtime_factor=0.25)
-    with InProcessDog(sim=sim_params, executor={"mode": "realtime"}, nodes=("sim", "executor")) as dog:
+    with InProcessDog(sim=sim_params, executor={"mode": "realtime", "max_target_age_steps": 0},
+                      nodes=("sim", "executor")) as dog:
         sim, ex, probe = dog.sim, dog.executor, dog.probe
         assert dog.spin_until(lambda: sim.step > 50, 10.0)
         home = sim.physics.home_joint_positions_rad
@@ -135,6 +137,32 @@ def test_realtime_hold_comes_within_two_decision_periods_of_sim_time():
         probe.publish(probe.pub_targets, home, tag=sim.step)
         assert dog.spin_until(lambda: not ex.holding, 2.0), "valid targets end the hold"
         assert ex.holds == 1
+
+
+def test_stale_targets_make_sim_time_wait_then_hold():
+    with InProcessDog(sim=REALTIME_SIM, executor={"mode": "realtime", "target_timeout_s": 0.6},
+                      nodes=("sim", "executor")) as dog:
+        sim, ex, probe = dog.sim, dog.executor, dog.probe
+        limit = ex.config.max_target_age_steps
+        assert dog.spin_until(lambda: sim.step > 50, 10.0)
+        home = sim.physics.home_joint_positions_rad
+        tag = sim.step
+        probe.publish(probe.pub_targets, home, tag=tag)
+        assert dog.spin_until(lambda: ex.targets_step == tag, 2.0)
+        assert dog.spin_until(lambda: ex.pending is not None, 2.0)
+        dog.spin(0.3)
+        slack = 1 + sim.config.max_effort_age_steps  # the state waiting for efforts, and the efforts' allowed age
+        assert tag + limit <= sim.step <= tag + limit + slack, "sim time waits for targets at most max_target_age_steps old"
+        assert not ex.holding and ex.stale_waits == 1
+        fresh = sim.step
+        probe.publish(probe.pub_targets, home, tag=fresh)
+        assert dog.spin_until(lambda: sim.step > fresh + 10, 2.0), "fresh targets release the wait"
+        assert ex.holds == 0 and ex.max_target_age_used <= limit
+        assert dog.spin_until(lambda: ex.timed_out, 5.0)
+        assert ex.hold_start_step - fresh <= limit + slack, "the hold comes before the targets are much older than the limit"
+        held = ex.hold_start_step
+        assert dog.spin_until(lambda: sim.step > held + 100, 5.0), "the held dog runs on in realtime"
+        assert sim.falls == 0 and ex.holds == 1
 
 
 def test_targets_outside_the_joint_range_are_rejected_whole_by_reason():

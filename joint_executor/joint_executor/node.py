@@ -25,7 +25,8 @@ from .pd import InvalidCommand, PDController, PDGains
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s", "hold_after_s", "target_tolerance_rad"))
+    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s", "hold_after_s", "target_tolerance_rad",
+                                                                    "max_target_age_steps"))
             + specs_from_dataclass(PDGains, read_only=False))
 
 
@@ -64,7 +65,11 @@ class JointExecutorNode(Node):
         self.hold_start_step = 0
         """Physics step at which the pose was latched (the settle to the stance is timed from it)."""
         self.pending = None
-        """lockstep: (step, q, qd, since) of a decision-boundary state waiting for its targets."""
+        """(step, q, qd, since) of a state waiting for its targets (lockstep: a decision step's; realtime: targets too old)."""
+        self.stale_waits = 0
+        """realtime: times the newest targets grew older than max_target_age_steps, so the executor waited for newer ones."""
+        self.max_target_age_used = 0
+        """realtime: the oldest targets (physics steps since their state) that efforts were computed from."""
         self.last_step = -1
         self.last_q = np.full(robot.NUM_JOINTS, np.nan)
         self.last_sent_step = -1
@@ -163,8 +168,21 @@ class JointExecutorNode(Node):
                 self.pending = (step, q.copy(), qd.copy(), time.perf_counter())
                 return
             self.decision_latency.add(0.0)
+        elif self._too_old(step) and not self.holding:
+            if self.pending is None:
+                self.stale_waits += 1
+                self.get_logger().warning(f"targets {step - self.targets_step} steps old: waiting for newer ones, sim time "
+                                          f"waits too ({self.stale_waits} waits so far)", throttle_duration_sec=5.0)
+            since = time.perf_counter() if self.pending is None else self.pending[3]  # the wait's start
+            self.pending = (step, q.copy(), qd.copy(), since)
+            return
         self.pending = None
         self._send(step, q, qd)
+
+    def _too_old(self, step: int) -> bool:
+        """realtime: whether the targets in use were computed from a state more than max_target_age_steps before `step`."""
+        limit = self.config.max_target_age_steps
+        return not self.lockstep and limit > 0 and step - self.targets_step > limit
 
     def _send(self, step: int, q: np.ndarray, qd: np.ndarray) -> None:
         if self.holding:
@@ -172,6 +190,7 @@ class JointExecutorNode(Node):
             targets = hold_targets(self.hold_pose_rad, self.stance_rad, elapsed_s, self.config.hold_settle_s)
         else:
             targets = self.targets_rad
+            self.max_target_age_used = max(self.max_target_age_used, step - self.targets_step)
         self.pd.compute(targets, q, qd, out=self._efforts)
         self._msg.data = as_doubles(self._efforts)
         self._msg.layout.data_offset = step
@@ -196,9 +215,11 @@ class JointExecutorNode(Node):
         if self.timed_out:
             self.timed_out = False
             self.get_logger().info("valid joint_targets again: tracking them")
-        if self.pending is not None and self.pending[0] == self.targets_step:
+        if self.pending is not None and (self.pending[0] == self.targets_step if self.lockstep
+                                         else not self._too_old(self.pending[0])):
             step, q, qd, since = self.pending
-            self.decision_latency.add(self.last_target_wall - since)
+            if self.lockstep:
+                self.decision_latency.add(self.last_target_wall - since)
             self.pending = None
             self._send(step, q, qd)
 
@@ -219,7 +240,8 @@ class JointExecutorNode(Node):
             if now - since < timeout:
                 return since + timeout - now
             self.pending = None
-            self._time_out(q, f"no joint_targets for the decision step within {timeout} s")
+            self._time_out(q, f"no joint_targets for the decision step within {timeout} s" if self.lockstep
+                           else f"no joint_targets newer than {self.config.max_target_age_steps} steps within {timeout} s")
             self._send(step, q, qd)
             return timeout
         return timeout
@@ -229,7 +251,8 @@ def main(args=None) -> int:
     def stats(node):
         write_stats(node.config.stats_path, {"decision_latency": node.decision_latency.summary(),
                                              "efforts_sent": node.efforts_sent, "rejected_targets": node.rejected_targets,
-                                             "rejected_by_reason": dict(node.rejected_by_reason), "holds": node.holds})
+                                             "rejected_by_reason": dict(node.rejected_by_reason), "holds": node.holds,
+                                             "stale_waits": node.stale_waits, "max_target_age_steps": node.max_target_age_used})
 
     return run_node("joint_executor", JointExecutorNode, stats, args)
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_bridge.node_config import EpisodeConfig
+from sim_bridge.robot import PHYSICS_DT_S
 from sim_bridge.ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 
 
@@ -18,9 +19,11 @@ class ExecutorNodeConfig:
     mode: str = "lockstep"
     """lockstep: at each decision boundary wait (up to target_timeout_s) for the targets computed from that state; realtime: always use the newest targets."""
     target_timeout_s: float = 0.5
-    """lockstep: hold the measured pose when the targets of a decision step have not come for this long (wall seconds); resume on the next valid one."""
+    """Hold the measured pose when the targets waited for have not come for this long (wall seconds; lockstep: a decision step's, realtime: ones within max_target_age_steps); resume on the next valid one."""
     hold_after_s: float = 0.1
-    """realtime: hold the measured pose when no valid joint_targets arrived for this long in sim time (two decision periods); resume on the next valid one."""
+    """realtime: hold the measured pose when no valid joint_targets arrived for this long in sim time (two decision periods; with max_target_age_steps on, the wait for fresh targets comes first); resume on the next valid one."""
+    max_target_age_steps: int = 40
+    """realtime: use targets computed from a state at most this many physics steps old (one decision period plus 15 steps of latency); older ones make the executor wait (up to target_timeout_s, then hold) for newer targets, so sim time slips instead of walking on stale ones; below hold_after_s (0 = off)."""
     target_tolerance_rad: float = 0.05
     """joint_targets with a value outside its joint's range by more than this are rejected whole (within it they are clamped)."""
     hold_settle_s: float = 0.2
@@ -43,6 +46,10 @@ class ExecutorNodeConfig:
         if not (math.isfinite(self.hold_after_s) and self.hold_after_s > self.decision_period_s):
             raise ValueError(f"hold_after_s must be longer than one decision period ({self.decision_period_s} s), "
                              f"got {self.hold_after_s!r}")
+        period, hold = decision_steps(self.decision_period_s), self.hold_after_s / PHYSICS_DT_S
+        if self.max_target_age_steps != 0 and not period <= self.max_target_age_steps < hold:
+            raise ValueError(f"max_target_age_steps must be 0 (off) or at least one decision period ({period} steps) "
+                             f"and fewer than hold_after_s ({hold:g} steps), got {self.max_target_age_steps!r}")
 
 
 GAIN_RANGES = {"kp_nm_per_rad": (200.0, 600.0), "kd_nms_per_rad": (2.0, 12.0), "torque_limit_nm": (40.0, 80.0)}
