@@ -26,6 +26,7 @@ setup(
             "dog-report = dqn_decision.report:main",
             "dog-video = dqn_decision.video:main",
             "dog-export = dqn_decision.export:main",
+            "dog-patrol = dqn_decision.patrol_node:main",
         ]
     },
 )

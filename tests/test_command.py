@@ -132,18 +132,17 @@ def test_under_a_stop_command_standing_still_is_not_penalised_by_the_stride_term
 def test_steering_map_turns_with_the_stride_difference_and_stops_with_the_feet_down():
     acts = SteeringActions(TrotConfig(), SteeringConfig(), 0.05)
     c = acts.config
-    acts.set_command(VelocityCommand(0.5, 0.08))
+    acts.set_command(VelocityCommand(0.5, 0.04))  # below turn_min_yaw_rate_radps: the trot's map
     for _ in range(20):
         acts.targets(acts.NO_CORRECTION)
-    stride, diff = acts.open_loop(VelocityCommand(0.5, 0.08))
+    stride, diff = acts.open_loop(VelocityCommand(0.5, 0.04))
     assert stride == pytest.approx((0.5 - c.speed_at_zero_stride_mps) / c.speed_per_stride_mps_per_m)
-    assert diff == pytest.approx(0.02) and acts.stride_m == pytest.approx(stride) and acts.stride_difference_m == pytest.approx(diff)
-    assert acts.swing_scale == 1.0
+    assert diff == pytest.approx(0.01) and acts.stride_m == pytest.approx(stride) and acts.stride_difference_m == pytest.approx(diff)
+    assert acts.swing_scale == 1.0 and acts.bound_mix == 0.0
     acts.targets(8)  # + stride, + turn
     assert acts.stride_m == pytest.approx(stride + c.stride_correction_m)
     assert acts.stride_difference_m == pytest.approx(diff + c.turn_correction_m)
-    assert acts.open_loop(VelocityCommand(0.5, 0.5))[1] == c.max_difference_walking_m, "the map's turn is limited"
-    assert acts.open_loop(VelocityCommand(0.0, 0.5))[1] == c.max_difference_in_place_m
+    assert acts.open_loop(VelocityCommand(0.5, 0.049))[1] == pytest.approx(0.049 / c.yaw_rate_per_difference_radps_per_m)
     acts.set_command(STOP)
     for _ in range(20):
         final = acts.targets(0)
@@ -153,6 +152,38 @@ def test_steering_map_turns_with_the_stride_difference_and_stops_with_the_feet_d
     stance = np.array([robot.leg_ik(TrotConfig().foot_x_offset_m, -TrotConfig().stance_height_m)] * 4).ravel()
     np.testing.assert_allclose(final, stance, atol=1e-12)
     assert acts.trot_action(0) == 4 and acts.decode(4) == (0, 0)
+
+
+def test_a_turn_command_walks_the_bound_and_a_straight_one_trots_again():
+    assert not SteeringActions(TrotConfig(), SteeringConfig(), 0.05).turning(VelocityCommand(0.5, 0.3)), "bound off by default"
+    with pytest.raises(ValueError, match="turn_gait"):
+        SteeringConfig(turn_gait="gallop")
+    acts = SteeringActions(TrotConfig(), SteeringConfig(turn_gait="bound"), 0.05)
+    c = acts.config
+    turn = VelocityCommand(0.5, -0.3)
+    assert acts.turning(turn) and not acts.turning(VelocityCommand(0.5, 0.0)) and not acts.turning(STOP)
+    assert acts.open_loop(turn) == (c.bound_stride_m, pytest.approx(-0.3 / c.bound_yaw_rate_per_difference_radps_per_m))
+    limited = SteeringActions(TrotConfig(), SteeringConfig(turn_gait="bound", bound_max_difference_m=0.05), 0.05)
+    assert limited.open_loop(VelocityCommand(0.0, 0.5))[1] == 0.05, "the bound's turn is limited"
+    acts.set_command(turn)
+    mixes = []
+    for _ in range(10):
+        targets = acts.targets(acts.NO_CORRECTION)
+        mixes.append(acts.bound_mix)
+    assert mixes[:5] == [0.25, 0.5, 0.75, 1.0, 1.0], "the gait changes at gait_change per decision"
+    # In the bound the two front legs (fl, fr) share their angles, and so do the hind ones.
+    fl, fr, hl, hr = (targets[3 * i:3 * i + 3] for i in range(4))
+    assert np.allclose(fl[1:], fr[1:], atol=0.2) and not np.allclose(fl, hl)
+    before = acts.stride_difference_m
+    acts.targets(5)  # 0 stride, + turn
+    assert acts.stride_difference_m == pytest.approx(before + c.bound_turn_correction_m)
+    phase = acts.phase
+    acts.targets(4)
+    assert (acts.phase - phase) % 1.0 == pytest.approx(c.bound_frequency_hz * 0.05), "the bound's own frequency"
+    acts.set_command(VelocityCommand(0.6, 0.0))
+    for _ in range(4):
+        acts.targets(4)
+    assert acts.bound_mix == 0.0
 
 
 # --------------------------------------------------------------------- env

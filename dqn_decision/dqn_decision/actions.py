@@ -149,6 +149,9 @@ class PaperPoseActions(ActionSet):
         return (decision + 1) % 12
 
 
+TURN_GAITS = ("trot", "bound")
+
+
 @dataclass(frozen=True)
 class SteeringConfig:
     """The steering action set: the command mapped to left and right strides, corrected by the policy's choice."""
@@ -177,13 +180,39 @@ class SteeringConfig:
     """... while stopping (a gentler deceleration: at 0.05 the body rocked fore and aft for 2 s)."""
     swing_change: float = 0.25
     """Largest change of the toe-lift scale (0 = feet down, 1 = the trot's lift) between two decisions."""
+    turn_gait: str = "trot"
+    """Gait of turn commands: trot (the strides' difference; at most ~0.15 rad/s) or bound (turns at 0.2–1 rad/s, but the yaw rate varies widely from seed to seed and more episodes fall; see the README)."""
+    turn_min_yaw_rate_radps: float = 0.05
+    """turn_gait bound: yaw-rate commands at least this large (either way) walk the bound; smaller ones trot."""
+    bound_frequency_hz: float = 3.0
+    """Bound: gait cycles per second."""
+    bound_duty_factor: float = 0.4
+    """Bound: fraction of the cycle each foot is in stance."""
+    bound_swing_height_m: float = 0.12
+    """Bound: peak toe lift."""
+    bound_stride_m: float = 0.15
+    """Bound: the stride of both sides before the turn's difference, whatever the forward command (about 0.35 m/s)."""
+    bound_yaw_rate_per_difference_radps_per_m: float = 7.0
+    """Open-loop map: the bound's yaw rate per metre of (right − left)/2 stride (measured, see the README)."""
+    bound_max_difference_m: float = 0.1
+    """Open-loop map: the largest (right − left)/2 stride of the bound."""
+    bound_turn_correction_m: float = 0.03
+    """How far one action moves the half-difference from the map's in the bound (its yaw rate varies more)."""
+    gait_change: float = 0.25
+    """Largest change of the bound mix (0 = the trot, 1 = the bound) between two decisions."""
 
     def __post_init__(self) -> None:
+        if self.turn_gait not in TURN_GAITS:
+            raise ValueError(f"SteeringConfig.turn_gait must be one of {TURN_GAITS}, got {self.turn_gait!r}")
         for name, value in self.__dict__.items():
+            if name == "turn_gait":
+                continue
             if not math.isfinite(value) or (value <= 0 and name != "min_stride_m"):
                 raise ValueError(f"SteeringConfig.{name} must be finite and > 0, got {value!r}")
         if not -0.1 <= self.min_stride_m <= 0 < self.max_stride_m <= 0.4:
             raise ValueError("need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4")
+        if not (0.2 <= self.bound_duty_factor <= 0.8 and self.gait_change <= 1.0):
+            raise ValueError("need 0.2 <= bound_duty_factor <= 0.8 and gait_change <= 1")
 
 
 class SteeringActions(ActionSet):
@@ -209,6 +238,12 @@ class SteeringActions(ActionSet):
         self._phase = 0.0
         self._left = self._right = 0.0
         self._swing = 0.0
+        self._mix = 0.0
+
+    def turning(self, command: VelocityCommand) -> bool:
+        """Whether `command` asks for a turn, which the bound walks."""
+        return (self.config.turn_gait == "bound" and not command.is_stop
+                and abs(command.yaw_rate_radps) >= self.config.turn_min_yaw_rate_radps)
 
     def set_command(self, command: VelocityCommand) -> None:
         self.command = command
@@ -221,6 +256,10 @@ class SteeringActions(ActionSet):
     def open_loop(self, command: VelocityCommand) -> tuple[float, float]:
         """(stride, half-difference) of the open-loop map for a walking `command`."""
         c = self.config
+        if self.turning(command):
+            limit = c.bound_max_difference_m
+            diff = command.yaw_rate_radps / c.bound_yaw_rate_per_difference_radps_per_m
+            return c.bound_stride_m, min(max(diff, -limit), limit)
         stride = (command.forward_mps - c.speed_at_zero_stride_mps) / c.speed_per_stride_mps_per_m
         stride = min(max(stride, c.min_stride_m), c.max_stride_m)
         limit = c.max_difference_in_place_m if command.forward_mps == 0.0 else c.max_difference_walking_m
@@ -235,7 +274,7 @@ class SteeringActions(ActionSet):
         else:
             stride, diff = self.open_loop(self.command)
             stride += ds * c.stride_correction_m
-            diff += dd * c.turn_correction_m
+            diff += dd * (c.bound_turn_correction_m if self.turning(self.command) else c.turn_correction_m)
             left = min(max(stride - diff, c.min_stride_m), c.max_stride_m)
             right = min(max(stride + diff, c.min_stride_m), c.max_stride_m)
         step = c.stop_stride_change_m if self.command.is_stop else c.max_stride_change_m
@@ -243,8 +282,12 @@ class SteeringActions(ActionSet):
         self._right += min(step, max(-step, right - self._right))
         moving = not self.command.is_stop or max(abs(self._left), abs(self._right)) > 1e-9
         self._swing = min(1.0, self._swing + c.swing_change) if moving else max(0.0, self._swing - c.swing_change)
-        self._phase = (self._phase + self.trot.frequency_hz * self.decision_period_s) % 1.0
-        return steering_targets(self._phase, self._left, self._right, self._swing, self.trot)
+        mix_goal = 1.0 if self.turning(self.command) else 0.0
+        self._mix += min(c.gait_change, max(-c.gait_change, mix_goal - self._mix))
+        frequency = self.trot.frequency_hz + self._mix * (c.bound_frequency_hz - self.trot.frequency_hz)
+        self._phase = (self._phase + frequency * self.decision_period_s) % 1.0
+        return steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,
+                                c.bound_duty_factor, c.bound_swing_height_m)
 
     @property
     def phase(self) -> float:
@@ -262,6 +305,11 @@ class SteeringActions(ActionSet):
     @property
     def swing_scale(self) -> float:
         return self._swing
+
+    @property
+    def bound_mix(self) -> float:
+        """0 = the trot, 1 = the bound (turning), in between while changing gait."""
+        return self._mix
 
     def trot_action(self, decision: int) -> int:
         return self.NO_CORRECTION

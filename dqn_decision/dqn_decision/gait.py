@@ -84,16 +84,25 @@ LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
 """fl and hl are on the left (+y), fr and hr on the right."""
 
 
+BOUND_PHASE_OFFSETS = (0.0, 0.0, 0.5, 0.5)
+"""The bound: both front feet, then both hind feet. A pair of feet side by side can pivot the body about the line
+through them without sliding sideways, which the diagonal pairs of a trot cannot: the gait that turns this dog."""
+
+
 def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, swing_scale: float,
-                     config: TrotConfig) -> np.ndarray:
+                     config: TrotConfig, bound_mix: float = 0.0, bound_duty_factor: float = 0.4,
+                     bound_swing_height_m: float = 0.12) -> np.ndarray:
     """Trot targets with one stride for the left legs and another for the right ones, and the toe lift scaled.
 
     A negative stride sweeps the foot forward in stance (that side steps backwards); unequal strides turn the dog;
-    zero strides with swing_scale 0 are a stand on all four feet.
+    zero strides with swing_scale 0 are a stand on all four feet. `bound_mix` (0 to 1) blends the leg phases, duty
+    factor and toe lift from the generator's gait to the bound's.
     """
-    duty, lift = config.duty_factor, config.swing_height_m * swing_scale
+    duty = config.duty_factor + bound_mix * (bound_duty_factor - config.duty_factor)
+    lift = (config.swing_height_m + bound_mix * (bound_swing_height_m - config.swing_height_m)) * swing_scale
     targets = np.empty(robot.NUM_JOINTS)
-    for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
+    for leg, base in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
+        offset = base + bound_mix * (BOUND_PHASE_OFFSETS[leg] - base)
         stride = stride_left_m if LEG_IS_LEFT[leg] else stride_right_m
         leg_phase, half = (phase + offset) % 1.0, 0.5 * stride
         if leg_phase < duty:

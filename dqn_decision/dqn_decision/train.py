@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from . import checkpoint as ckpt
-from .actions import ActionSetConfig
+from .actions import ActionSetConfig, SteeringConfig
 from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, preset
 from .env import TASKS, EnvConfig
 from .curriculum import CurriculumConfig, TerrainCurriculum
@@ -49,6 +49,8 @@ class TrainConfig:
     """Length of one training episode (s)."""
     gait: str = "trot"
     """Gait generator of the phase_stride actions: trot (the shipped policy's) or walk (one leg at a time, duty factor 0.75, phase rates 1.0/1.25/1.5: WALK_TROT, WALK_ACTIONS)."""
+    turn_gait: str = "trot"
+    """Command task: the gait of turn commands, trot or bound (SteeringConfig.turn_gait)."""
     terrain: str = EnvConfig.terrain
     """Ground of the training episodes: flat, bumps, slope, steps or mixed (sim_bridge.terrain)."""
     terrain_difficulty: float = EnvConfig.terrain_difficulty
@@ -197,7 +199,8 @@ def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
     ground = {"terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
               "randomize": tuple(config.randomize)}
     if config.task == "command":
-        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s, **ground)
+        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s,
+                         steering=SteeringConfig(turn_gait=config.turn_gait), **ground)
     if config.gait not in ("trot", "walk"):
         raise ValueError(f"gait must be trot or walk, got {config.gait!r}")
     gait = {"trot": WALK_TROT, "actions": WALK_ACTIONS} if config.gait == "walk" else {}

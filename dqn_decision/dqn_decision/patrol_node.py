@@ -1,0 +1,114 @@
+"""dog-patrol: walks the dog round a square by pure pursuit, from /dog/odom to /dog/cmd_vel."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from sim_bridge.physics import quat_to_rpy
+from sim_bridge.ros_common import COMMAND_QOS, STATE_QOS, declare_parameters, run_node
+from sim_bridge.ros_params import EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values, specs_from_dataclass
+
+from .patrol import PatrolConfig, PurePursuit, square_route
+
+
+@dataclass(frozen=True)
+class PatrolNodeConfig:
+    """How the patrol node runs."""
+
+    rate_hz: float = 10.0
+    """cmd_vel messages per wall second (teleop convention: 10)."""
+    stop_for_s: float = 1.0
+    """At the end, publish the stop command for this long (wall seconds), then exit 0."""
+    executor: str = "single"
+    """rclpy executor: events or single."""
+
+    def __post_init__(self) -> None:
+        check_positive("rate_hz", self.rate_hz)
+        check_positive("stop_for_s", self.stop_for_s, allow_zero=True)
+        check_choice("executor", self.executor, EXECUTORS)
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return specs_from_dataclass(PatrolNodeConfig) + specs_from_dataclass(PatrolConfig)
+
+
+class PatrolNode(Node):
+    """Takes the first odometry pose as the square's first corner, follows the square, then stops."""
+
+    def __init__(self, **kwargs) -> None:
+        kwargs.setdefault("namespace", "dog")
+        super().__init__("patrol", **kwargs)
+        values = declare_parameters(self, parameter_specs())
+        self.config = dataclass_from_values(PatrolNodeConfig, values)
+        self.patrol = dataclass_from_values(PatrolConfig, values)
+        self._pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
+        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
+        self.create_timer(1.0 / self.config.rate_hz, self._tick)
+        self.follower: PurePursuit | None = None
+        self.pose: tuple[float, float, float] | None = None
+        self.start: tuple[float, float, float] | None = None
+        self.last_stamp = -1.0
+        self.stopped_at: float | None = None
+        self.done = False
+        self.laps_logged = 0
+        self.get_logger().info(f"patrol: {self.patrol.laps} laps of a {self.patrol.side_m} m square at "
+                               f"{self.patrol.speed_mps} m/s, waiting for odom")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        p, o = msg.pose.pose.position, msg.pose.pose.orientation
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if not all(map(math.isfinite, (p.x, p.y, o.w, o.x, o.y, o.z))):
+            self.get_logger().warning("ignored non-finite odom", throttle_duration_sec=1.0)
+            return
+        if self.pose is not None and stamp < self.last_stamp:
+            self.get_logger().warning("odom went back in time (a new episode): the patrol starts again from here")
+            self.follower, self.stopped_at = None, None
+        self.last_stamp = stamp
+        yaw = float(quat_to_rpy(o.w, o.x, o.y, o.z)[2])
+        self.pose = (p.x, p.y, yaw)
+        if self.follower is None:
+            self.start = self.pose
+            self.follower = PurePursuit(square_route(*self.pose, self.patrol.side_m, self.patrol.laps), self.patrol)
+            self.laps_logged = 0
+            self.get_logger().info(f"start pose x {p.x:.2f} m, y {p.y:.2f} m, yaw {yaw:+.2f} rad")
+
+    def _tick(self) -> None:
+        msg = Twist()
+        if self.follower is None or self.pose is None:
+            return
+        command = self.follower.command(*self.pose)
+        lap = int(self.follower.progress_m // (4 * self.patrol.side_m))
+        if lap > self.laps_logged and not self.follower.done:
+            self.laps_logged = lap
+            self.get_logger().info(f"lap {lap} of {self.patrol.laps} done; {self._distance_to_start():.2f} m from the start")
+        if self.follower.done:
+            if self.stopped_at is None:
+                self.stopped_at = time.perf_counter()
+                self.get_logger().info(f"patrol done: {self.patrol.laps} laps, ending {self._distance_to_start():.2f} m "
+                                       "from the start; stopping")
+            elif time.perf_counter() - self.stopped_at >= self.config.stop_for_s:
+                self.done = True
+        msg.linear.x, msg.angular.z = command.forward_mps, command.yaw_rate_radps
+        self._pub.publish(msg)
+
+    def _distance_to_start(self) -> float:
+        return math.hypot(self.pose[0] - self.start[0], self.pose[1] - self.start[1])
+
+    def poll(self) -> float:
+        return 0.1
+
+
+def main(args=None) -> int:
+    return run_node("patrol", PatrolNode, None, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""Patrol: the square route and pure pursuit, driven on an ideal unicycle (no physics, no ROS)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dqn_decision.patrol import PatrolConfig, PurePursuit, square_route
+
+
+def drive(config: PatrolConfig, start=(1.0, -2.0, 0.7), dt=0.1, max_s=400.0, yaw_gain=1.0):
+    """Integrate a unicycle that does what it is told (yaw rate scaled by yaw_gain); return the follower and path."""
+    x, y, yaw = start
+    follower = PurePursuit(square_route(x, y, yaw, config.side_m, config.laps), config)
+    path = [(x, y)]
+    commands = []
+    for _ in range(round(max_s / dt)):
+        c = follower.command(x, y, yaw)
+        commands.append(c)
+        if follower.done:
+            break
+        yaw += yaw_gain * c.yaw_rate_radps * dt
+        x += c.forward_mps * math.cos(yaw) * dt
+        y += c.forward_mps * math.sin(yaw) * dt
+        path.append((x, y))
+    return follower, np.array(path), commands
+
+
+def test_square_route_starts_ahead_turns_left_and_closes():
+    route = square_route(1.0, 2.0, math.pi / 2, 4.0, 2)
+    assert route.shape == (9, 2)
+    assert np.allclose(route[0], [1.0, 2.0]) and np.allclose(route[-1], route[0])
+    assert np.allclose(route[1], [1.0, 6.0]), "the first side runs along the start heading"
+    assert np.allclose(route[2], [-3.0, 6.0]), "then a left turn"
+
+
+def test_two_laps_end_at_the_start_within_the_limits():
+    config = PatrolConfig()
+    follower, path, commands = drive(config)
+    assert follower.done and commands[-1].is_stop
+    assert np.hypot(*(path[-1] - path[0])) < config.goal_tolerance_m
+    assert follower.progress_m > 0.95 * follower.length_m, "both laps were walked, not cut short"
+    rates = np.array([c.yaw_rate_radps for c in commands])
+    speeds = np.array([c.forward_mps for c in commands[:-1]])
+    assert np.max(np.abs(rates)) <= config.max_yaw_rate_radps + 1e-12
+    assert np.all(speeds >= config.min_speed_mps - 1e-12) and np.all(speeds <= config.speed_mps + 1e-12)
+    # The path stays near the square: every point within 0.8 m of the route.
+    route = square_route(1.0, -2.0, 0.7, 4.0, 2)
+    pursuit = PurePursuit(route, config)
+    samples = np.array([pursuit.point_at(s) for s in np.linspace(0, pursuit.length_m, 800)])
+    dist = np.min(np.hypot(*(path[:, None, :] - samples[None, :, :]).transpose(2, 0, 1)), axis=1)
+    assert dist.max() < 0.8
+
+
+def test_a_dog_that_turns_slower_than_asked_still_closes_the_loop():
+    follower, path, _ = drive(PatrolConfig(), yaw_gain=0.6)
+    assert follower.done and np.hypot(*(path[-1] - path[0])) < 0.3
+
+
+def test_straight_ahead_needs_no_turn_and_bad_poses_stop():
+    follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), PatrolConfig())
+    c = follower.command(0.5, 0.0, 0.0)
+    assert c.forward_mps == PatrolConfig().speed_mps and c.yaw_rate_radps == pytest.approx(0.0, abs=1e-12)
+    assert follower.command(math.nan, 0.0, 0.0).is_stop
+
+
+def test_bad_patrol_settings_are_refused():
+    for bad in ({"side_m": 0.0}, {"laps": 0}, {"speed_mps": math.inf}, {"min_speed_mps": 0.9}):
+        with pytest.raises(ValueError):
+            PatrolConfig(**bad)
+    with pytest.raises(ValueError, match="two"):
+        PurePursuit(np.zeros((1, 2)), PatrolConfig())
+
+
+def test_patrol_node_turns_towards_the_route_and_stops_at_its_end():
+    import rclpy
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from dqn_decision.patrol_node import PatrolNode
+    from sim_bridge.ros_common import COMMAND_QOS, STATE_QOS, make_executor
+    from test_ros_harness import next_domain_id, unique_namespace
+
+    ns = unique_namespace()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    try:
+        patrol = PatrolNode(namespace=ns, context=context, parameter_overrides=[
+            Parameter("side_m", value=2.0), Parameter("laps", value=1), Parameter("rate_hz", value=50.0),
+            Parameter("stop_for_s", value=0.2)])
+        helper = Node("odom_source", namespace=ns, context=context)
+        odom = helper.create_publisher(Odometry, "odom", STATE_QOS)
+        got: list[tuple[float, float]] = []
+        helper.create_subscription(Twist, "cmd_vel", lambda m: got.append((m.linear.x, m.angular.z)), COMMAND_QOS)
+        spinner = make_executor("single", context)
+        spinner.add_node(patrol)
+        spinner.add_node(helper)
+
+        def pose(x, y, yaw, stamp_s):
+            msg = Odometry()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = int(stamp_s), int(round((stamp_s % 1) * 1e9))
+            msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+            msg.pose.pose.orientation.w, msg.pose.pose.orientation.z = math.cos(yaw / 2), math.sin(yaw / 2)
+            odom.publish(msg)
+
+        def spin_until(done, timeout_s=5.0):
+            import time
+            deadline = time.perf_counter() + timeout_s
+            while time.perf_counter() < deadline and not done():
+                spinner.spin_once(timeout_sec=0.02)
+            return done()
+
+        pose(0.0, 0.0, 0.0, 1.0)
+        assert spin_until(lambda: patrol.follower is not None and len(got) > 3)
+        assert got[-1][0] == pytest.approx(0.5) and got[-1][1] == pytest.approx(0.0, abs=1e-9), "straight along the first side"
+        pose(1.8, 0.0, 0.0, 2.0)
+        n = len(got)
+        assert spin_until(lambda: len(got) > n + 3)
+        assert got[-1][1] > 0.2, "near the first corner: a left turn"
+        for i, (x, y) in enumerate([(2.0, 1.0), (2.0, 2.0), (1.0, 2.0), (0.0, 2.0), (0.0, 1.0), (0.0, 0.1)]):
+            pose(x, y, 0.0, 3.0 + i)
+            spin_until(lambda: False, 0.1)
+        assert spin_until(lambda: patrol.done, 5.0), "the end of the route ends the node"
+        assert got[-1] == (0.0, 0.0)
+        pose(5.0, 5.0, 0.0, 0.5)  # odom back in time: a new episode starts the patrol again
+        assert spin_until(lambda: patrol.start == (5.0, 5.0, 0.0))
+    finally:
+        rclpy.try_shutdown(context=context)
