@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
-# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|shipped|PATH] [--namespace NS]
+# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|steering_bound|shipped|robust|command|PATH] [--namespace NS]
 #                          [--command] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
 # --terrain: the sim's ground (flat, bumps, slope, steps, mixed; e.g. bumps:0.5), generated per episode seed.
 # --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs
-# policy steering unless --policy names a command-following policy; episodes last 600 s); with no cmd_vel it stands.
+# policy steering_bound, the open-loop map turning with the bound, unless --policy names another; 600 s episodes).
 # A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
 # a node that exits with status 2 (bad parameter) is not, and one that exits 0 (it was stopped) stops the others.
 # Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
@@ -39,7 +39,7 @@ while [ $# -gt 0 ]; do
   esac
   shift
 done
-if [ "$command" = 1 ] && [ ${#policy_args[@]} -eq 0 ]; then policy_args=(-p "policy:=steering"); fi
+if [ "$command" = 1 ] && [ ${#policy_args[@]} -eq 0 ]; then policy_args=(-p "policy:=steering_bound"); fi
 case "$max_restarts" in ''|*[!0-9]*) echo "run_dog.sh: --max-restarts needs a whole number, got '$max_restarts'" >&2; exit 2 ;; esac
 case "$respawn_delay" in ''|*[!0-9.]*) echo "run_dog.sh: --respawn-delay needs seconds, got '$respawn_delay'" >&2; exit 2 ;; esac
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

@@ -12,7 +12,7 @@ from dqn_decision.actions import SteeringActions, SteeringConfig
 from dqn_decision.command import (FIXED_SCHEDULE, CommandSampler, CommandSampling, HeadingReference, Segment, command_at,
                                   random_schedule, schedule_duration_s)
 from dqn_decision.command_eval import TRACE_FIELDS, schedule_metrics, segment_metrics
-from dqn_decision.gait import TrotConfig
+from dqn_decision.gait import TrotConfig, steering_targets
 from sim_bridge.command import STOP, CommandInput, CommandLimits, InvalidCommand, VelocityCommand, validate_command
 from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, body_velocity, compute_command_reward,
                                step_term)
@@ -165,12 +165,26 @@ def test_a_turn_command_walks_the_bound_and_a_straight_one_trots_again():
     assert acts.open_loop(turn) == (c.bound_stride_m, pytest.approx(-0.3 / c.bound_yaw_rate_per_difference_radps_per_m))
     limited = SteeringActions(TrotConfig(), SteeringConfig(turn_gait="bound", bound_max_difference_m=0.05), 0.05)
     assert limited.open_loop(VelocityCommand(0.0, 0.5))[1] == 0.05, "the bound's turn is limited"
+    settle = round(c.gait_change_stand_s / 0.05)
+    acts.set_command(VelocityCommand(0.9, 0.0))
+    for _ in range(20):
+        acts.targets(acts.NO_CORRECTION)
+    assert acts.bound_mix == 0.0 and acts.swing_scale == 1.0 and acts.stride_m > 0.15, "a fast trot"
     acts.set_command(turn)
-    mixes = []
-    for _ in range(10):
+    trace = []
+    for _ in range(60):
         targets = acts.targets(acts.NO_CORRECTION)
-        mixes.append(acts.bound_mix)
-    assert mixes[:5] == [0.25, 0.5, 0.75, 1.0, 1.0], "the gait changes at gait_change per decision"
+        trace.append((acts.bound_mix, acts.swing_scale, acts.stride_m))
+    switch = next(i for i, (mix, _, _) in enumerate(trace) if mix == 1.0)
+    assert trace[switch - 1][2] == 0.0 and trace[switch][1:] == (0.0, 0.0), "the gait changes standing"
+    assert all(mix == 0.0 for mix, _, _ in trace[:switch]) and all(mix == 1.0 for mix, _, _ in trace[switch:])
+    assert np.diff([stride for _, _, stride in trace[:switch]]).min() >= -c.stop_stride_change_m - 1e-12, "gently"
+    assert all(t[1:] == (0.0, 0.0) for t in trace[switch:switch + settle + 1]), "and stands gait_change_stand_s"
+    assert trace[switch + settle + 1][1] > 0.0 and trace[-1][1:] == (1.0, pytest.approx(c.bound_stride_m))
+    # Standing, the two gaits' targets are the same, so the change itself moves no joint.
+    for phase in np.linspace(0.0, 1.0, 7, endpoint=False):
+        assert np.array_equal(steering_targets(phase, 0.0, 0.0, 0.0, TrotConfig(), 0.0),
+                              steering_targets(phase, 0.0, 0.0, 0.0, TrotConfig(), 1.0))
     # In the bound the two front legs (fl, fr) share their angles, and so do the hind ones.
     fl, fr, hl, hr = (targets[3 * i:3 * i + 3] for i in range(4))
     assert np.allclose(fl[1:], fr[1:], atol=0.2) and not np.allclose(fl, hl)
@@ -181,9 +195,23 @@ def test_a_turn_command_walks_the_bound_and_a_straight_one_trots_again():
     acts.targets(4)
     assert (acts.phase - phase) % 1.0 == pytest.approx(c.bound_frequency_hz * 0.05), "the bound's own frequency"
     acts.set_command(VelocityCommand(0.6, 0.0))
-    for _ in range(4):
+    mixes = []
+    for _ in range(60):
         acts.targets(4)
-    assert acts.bound_mix == 0.0
+        mixes.append(acts.bound_mix)
+    assert mixes[0] == 1.0 and mixes[-1] == 0.0 and acts.swing_scale == 1.0, "back to the trot, through a stand"
+
+
+@pytest.mark.parametrize("policy, gait", [("steering", "trot"), ("steering_bound", "bound")])
+def test_the_decision_node_runs_either_open_loop_steering_map(policy, gait):
+    from dqn_decision.env import EnvConfig
+    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import DecisionNodeConfig
+
+    greedy, env_config = resolve_policy(DecisionNodeConfig(policy=policy), EnvConfig())
+    assert greedy is None and (env_config.task, env_config.action_set, env_config.observation) == (
+        "command", "steering", "command")
+    assert env_config.steering.turn_gait == gait
 
 
 # --------------------------------------------------------------------- env

@@ -93,8 +93,9 @@ COMMANDS: dict[str, Run | Skip] = {
     "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
     "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
     # Velocity commands
-    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; the nodes with task command and policy steering are driven "
-                                        "over DDS by tests/test_ros_command.py"),
+    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; the nodes with task command and the open-loop map are driven "
+                                        "over DDS by tests/test_ros_command.py; steering_bound's resolution is "
+                                        "tests/test_command.py"),
     'ros2 topic pub -r 10 /dog/cmd_vel geometry_msgs/msg/Twist "{linear: {x: 0.6}, angular: {z: 0.0}}"':
         Skip(NEEDS_A_RUNNING_DOG),
     "dog-train --task command --seed 0 --out runs/CMD":
@@ -106,6 +107,20 @@ COMMANDS: dict[str, Run | Skip] = {
             "eval_commands_json"),
     ".venv/bin/python bench/probes/probe_turning.py": Skip("a probe of about 2 minutes; its figures are in "
                                                           "bench/results/turning.md"),
+    "ros_ws/run_dog.sh --command --policy command": Skip(
+        "runs until Ctrl-C; the shipped command policy's contract is checked by test_shipped_command_policy below"),
+    "dog-patrol": Skip("needs a running dog; tests/test_patrol.py drives the node with odom published over DDS"),
+    "dog-eval --policy command --commands fixed --episodes 20":
+        Run("{bin}/dog-eval --policy command --commands fixed --episodes 1", "eval_commands"),
+    "dog-train --task command --turn-gait bound --seed 0 --episodes 1600 --out runs/CMDB":
+        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 0 --out {{tmp}}/CMDB {TRAIN_SHORT}",
+            "train_command_bound"),
+    "python -m dqn_decision.ship runs/CMDB --command --seed 1 --episodes 5": Skip(
+        "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
+    ".venv/bin/python bench/probes/probe_patrol.py --policy steering_bound": Skip(
+        "a realtime probe of about 2 minutes; its figures are in bench/results/patrol_steering_bound.json"),
+    ".venv/bin/python bench/probes/probe_patrol_sim.py": Skip(
+        "about 4 minutes; its figures are in bench/results/patrol_sim.json"),
     # Off flat ground
     "dog-eval --terrain bumps --terrain-difficulty 0.5 --episodes 20": Skip(
         "the episodes of one --matrix cell, whose command runs here; terrain itself is tests/test_terrain.py"),
@@ -219,6 +234,21 @@ def check_train_command(result, tmp):
     contract = ckpt.load_policy(tmp / "CMD" / "policy.safetensors").contract
     assert (contract.task, contract.action_set, contract.observation, contract.n_actions) == ("command", "steering",
                                                                                              "command", 9)
+
+
+def check_train_command_bound(result, tmp):
+    from dqn_decision import checkpoint as ckpt
+
+    _ok(result)
+    contract = ckpt.load_policy(tmp / "CMDB" / "policy.safetensors").contract
+    assert contract.task == "command" and contract.steering["turn_gait"] == "bound"
+
+
+def test_shipped_command_policy():
+    from dqn_decision import checkpoint as ckpt
+
+    policy = ckpt.load_policy(ckpt.named_policy_path("command"))
+    assert policy.contract.task == "command" and policy.contract.steering["turn_gait"] == "bound"
 
 
 def check_eval_commands(result, tmp):

@@ -242,11 +242,13 @@ def test_readme_parameter_tables_are_the_nodes_parameters():
     from pathlib import Path
 
     from dqn_decision.node import parameter_specs as decision_specs
+    from dqn_decision.patrol_node import parameter_specs as patrol_specs
     from joint_executor.node import parameter_specs as executor_specs
     from sim_bridge.node import parameter_specs as sim_specs
     from sim_bridge.ros_params import markdown_table
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    for name, specs in (("sim_bridge", sim_specs), ("joint_executor", executor_specs), ("dqn_decision", decision_specs)):
+    for name, specs in (("sim_bridge", sim_specs), ("joint_executor", executor_specs), ("dqn_decision", decision_specs),
+                         ("dog_patrol", patrol_specs)):
         table = markdown_table(specs())
         assert f"### {name}\n\n{table}\n" in readme, f"the README's {name} parameter table differs from the node's"

@@ -124,3 +124,44 @@ def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fa
     assert all(s[1] == 3 and not s[3] for s in seen) and len(seen) == len(results)
     assert seen[0][2] == __import__("dqn_decision.evaluate", fromlist=["x"]).eval_seed(1, 0), "validation seed 1"
     assert "fewest falls" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
+
+
+def _segments(speed_errors, yaw_errors):
+    """A fixed-schedule result's segments: straights with speed errors, turns with yaw-rate errors, then a stop."""
+    segs = [{"command_forward_mps": 0.3 * (i + 1), "command_yaw_rate_radps": 0.0, "speed_error_mean_mps": e,
+             "yaw_rate_error_mean_radps": 0.0} for i, e in enumerate(speed_errors)]
+    segs += [{"command_forward_mps": 0.5, "command_yaw_rate_radps": w, "speed_error_mean_mps": 0.3,
+              "yaw_rate_error_mean_radps": e} for w, e in zip((0.3, -0.3), yaw_errors)]
+    return segs + [{"command_forward_mps": 0.0, "command_yaw_rate_radps": 0.0, "speed_error_mean_mps": 0.9,
+                    "yaw_rate_error_mean_radps": 0.0}]
+
+
+def test_command_ships_the_smallest_worst_segment_error_among_the_snapshots_that_never_fall(tmp_path, monkeypatch):
+    from dqn_decision import evaluate as evaluation
+
+    # Per snapshot episode: fixed falls, random falls, straight speed errors, turn yaw-rate errors.
+    results = {10: (0, 0, (0.01, 0.02, 0.04), (0.04, -0.03)),   # worst: 0.04 / 0.05 = 0.8 of the tolerance
+               20: (0, 0, (0.01, -0.06, 0.0), (0.01, 0.0)),     # worst: 0.06 / 0.08 = 0.75: shipped
+               30: (0, 1, (0.0, 0.0, 0.0), (0.0, 0.0)),         # perfect, but falls on the random schedule
+               40: (1, 0, (0.0, 0.0, 0.0), (0.0, 0.0)),         # falls on the fixed one
+               50: (0, 0, (0.0, 0.0, 0.0), (0.2, 0.0))}         # does not turn as asked
+    seen = []
+
+    def evaluate_commands(policy, config):
+        seen.append((config.commands, config.episodes, config.seed, config.baseline))
+        fixed_falls, random_falls, speed, yaw = results[policy.meta["extra"]["episodes"]]
+        falls = fixed_falls if config.commands == "fixed" else random_falls
+        return {"dqn": {"falls": falls, "segments": _segments(speed, yaw)}, "baseline": None}
+
+    monkeypatch.setattr(evaluation, "evaluate_commands", evaluate_commands)
+    run = _run_folder(tmp_path, episodes=results)
+    dest = tmp_path / "pkg" / "policy_command.safetensors"
+    assert ship.main([str(run), "--command", "--dest", str(dest), "--episodes", "3"]) == 0
+    table = json.loads((dest.parent / "policy_command_selection.json").read_text())
+    assert table["chosen"]["policy"] == str(run / "policies" / "policy_ep000020.safetensors")
+    assert table["chosen"]["worst_error"] == pytest.approx(0.75)
+    assert sorted(set(s[0] for s in seen)) == ["fixed", "random"] and all(s[1:] == (3, 1, False) for s in seen)
+    assert "no falls in either" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
+    assert ckpt.named_policy_path("command").name == "policy_command.safetensors"
+    with pytest.raises(SystemExit):
+        ship.main([str(run), "--command", "--robust"])

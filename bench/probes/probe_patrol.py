@@ -1,8 +1,8 @@
 """Patrol over DDS in realtime: run_dog.sh --command beside dog-patrol (a 4 m square, twice), watched from /dog/odom.
 
 Reports whether the patrol finished, the distance from the start at its end, the falls (the sim's own flags), the
-wall time, and writes the path to bench/results/patrol.json (and a plot, patrol.png).
-Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering|PATH] [--timeout-s 240]
+wall time, and writes the path to bench/results/patrol_<policy>.json (and a plot, .png beside it).
+Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering_bound|steering|command|PATH] [--timeout-s 240]
 """
 
 from __future__ import annotations
@@ -26,8 +26,10 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--policy", default="", help="run_dog.sh --policy (default: its --command default)")
     parser.add_argument("--timeout-s", type=float, default=240.0)
-    parser.add_argument("--out", type=Path, default=RESULTS / "patrol.json")
+    parser.add_argument("--out", type=Path, default=None, help="default: bench/results/patrol_<policy>.json")
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = RESULTS / f"patrol_{Path(args.policy).stem if args.policy else 'steering_bound'}.json"
     env, ns = stack_env(), unique_namespace()
     logs = Path("/tmp") / f"patrol_{ns}"
     logs.mkdir(exist_ok=True)
@@ -50,7 +52,7 @@ def main(argv=None) -> int:
         start_xy = path[0][1:]
         end = path[-1][1:]
         log = (logs / "patrol.log").read_text()
-        result = {"policy": args.policy or "steering", "finished": finished, "wall_s": round(wall, 1),
+        result = {"policy": args.policy or "steering_bound", "finished": finished, "wall_s": round(wall, 1),
                   "falls": watcher.falls, "episodes_in_odom": watcher.odom_episode,
                   "end_from_start_m": round(math.hypot(end[0] - start_xy[0], end[1] - start_xy[1]), 3),
                   "patrol_log": [line for line in log.splitlines() if "lap" in line or "done" in line],

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dqn_decision.actions import SteeringConfig
 from dqn_decision.env import BionicDogEnv, EnvConfig
 from dqn_decision.gait import TrotConfig, foot_offset
 from sim_bridge import robot
@@ -29,12 +30,16 @@ GAITS = {
     "bound": ((0.0, 0.0, 0.5, 0.5), 0.5, 2.0, 0.08),
     "bound, 3 Hz, duty 0.4, lift 0.12": ((0.0, 0.0, 0.5, 0.5), 0.4, 3.0, 0.12),
 }
+_S = SteeringConfig()
+BOUND = f"bound, {_S.bound_frequency_hz:g} Hz, duty {_S.bound_duty_factor:g}, lift {_S.bound_swing_height_m:g}"
+GAITS[BOUND] = ((0.0, 0.0, 0.5, 0.5), _S.bound_duty_factor, _S.bound_frequency_hz, _S.bound_swing_height_m)
 """(leg phase offsets, duty factor, frequency Hz, toe lift m). The last is SteeringConfig's bound (turn_gait bound)."""
+BOUND_CASE = (_S.bound_stride_m, round(0.3 / _S.bound_yaw_rate_per_difference_radps_per_m, 3))
+"""The bound's stride and the map's half-difference for +0.3 rad/s."""
 CASES = ((0.1, 0.0), (0.2, 0.0), (0.15, 0.01), (0.15, 0.02), (0.15, 0.03), (0.15, -0.03), (0.2, 0.04), (0.2, 0.05), (0.1, 0.06),
          (0.0, 0.06), (0.0, 0.1), (0.0, 0.15), (0.0, 0.2))
 """(stride m, half-difference m): the right legs stride stride + d, the left ones stride − d (d > 0 turns left)."""
 LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
-BOUND = "bound, 3 Hz, duty 0.4, lift 0.12"
 
 
 def targets(phase: float, left_m: float, right_m: float, offsets, trot: TrotConfig) -> np.ndarray:
@@ -85,7 +90,7 @@ def main() -> None:
     # How much the bound's yaw rate varies from episode to episode: the same strides on other seeds.
     seeds = []
     for seed in range(1, 8):
-        row = run(BOUND, 0.15, 0.043, seed=seed)
+        row = run(BOUND, *BOUND_CASE, seed=seed)
         seeds.append(row)
         print(row, flush=True)
     RESULTS.mkdir(exist_ok=True)
@@ -97,7 +102,7 @@ def main() -> None:
         fell = r["fell_at_s"] is not None
         lines.append(f"| {r['gait']} | {r['stride_m']} | {r['half_difference_m']} | "
                      + (f"fell at {r['fell_at_s']} s | - | - |" if fell else f"walks | {r['speed_mps']} | {r['yaw_rate_radps']:+.3f} |"))
-    lines += ["", f"The {BOUND} at stride 0.15 m and half-difference 0.043 m (the map's +0.3 rad/s) on seeds 1–7:", "",
+    lines += ["", f"The {BOUND} at stride {BOUND_CASE[0]} m and half-difference {BOUND_CASE[1]} m (the map's +0.3 rad/s) on seeds 1–7:", "",
               "| seed | result | speed (m/s) | yaw rate (rad/s) |", "|---|---|---|---|"]
     for r in seeds:
         lines.append(f"| {r['seed']} | " + (f"fell at {r['fell_at_s']} s | - | - |" if r["fell_at_s"] is not None

@@ -181,25 +181,25 @@ class SteeringConfig:
     swing_change: float = 0.25
     """Largest change of the toe-lift scale (0 = feet down, 1 = the trot's lift) between two decisions."""
     turn_gait: str = "trot"
-    """Gait of turn commands: trot (the strides' difference; at most ~0.15 rad/s) or bound (turns at 0.2–1 rad/s, but the yaw rate varies widely from seed to seed and more episodes fall; see the README)."""
+    """Gait of turn commands: trot (the strides' difference; at most ~0.15 rad/s, and it rolls over) or bound (front feet together, then hind feet: ~0.4 rad/s, varying from seed to seed; the dog stands between the gaits; see the README)."""
     turn_min_yaw_rate_radps: float = 0.05
     """turn_gait bound: yaw-rate commands at least this large (either way) walk the bound; smaller ones trot."""
-    bound_frequency_hz: float = 3.0
+    bound_frequency_hz: float = 3.5
     """Bound: gait cycles per second."""
     bound_duty_factor: float = 0.4
     """Bound: fraction of the cycle each foot is in stance."""
     bound_swing_height_m: float = 0.12
     """Bound: peak toe lift."""
-    bound_stride_m: float = 0.15
-    """Bound: the stride of both sides before the turn's difference, whatever the forward command (about 0.35 m/s)."""
+    bound_stride_m: float = 0.1
+    """Bound: the stride of both sides before the turn's difference, whatever the forward command (about 0.5 m/s)."""
     bound_yaw_rate_per_difference_radps_per_m: float = 7.0
     """Open-loop map: the bound's yaw rate per metre of (right − left)/2 stride (measured, see the README)."""
     bound_max_difference_m: float = 0.1
     """Open-loop map: the largest (right − left)/2 stride of the bound."""
     bound_turn_correction_m: float = 0.03
     """How far one action moves the half-difference from the map's in the bound (its yaw rate varies more)."""
-    gait_change: float = 0.25
-    """Largest change of the bound mix (0 = the trot, 1 = the bound) between two decisions."""
+    gait_change_stand_s: float = 0.5
+    """Between the trot and the bound the dog stands (strides 0, feet down) this long (s)."""
 
     def __post_init__(self) -> None:
         if self.turn_gait not in TURN_GAITS:
@@ -211,8 +211,8 @@ class SteeringConfig:
                 raise ValueError(f"SteeringConfig.{name} must be finite and > 0, got {value!r}")
         if not -0.1 <= self.min_stride_m <= 0 < self.max_stride_m <= 0.4:
             raise ValueError("need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4")
-        if not (0.2 <= self.bound_duty_factor <= 0.8 and self.gait_change <= 1.0):
-            raise ValueError("need 0.2 <= bound_duty_factor <= 0.8 and gait_change <= 1")
+        if not 0.2 <= self.bound_duty_factor <= 0.8:
+            raise ValueError("need 0.2 <= bound_duty_factor <= 0.8")
 
 
 class SteeringActions(ActionSet):
@@ -239,6 +239,7 @@ class SteeringActions(ActionSet):
         self._left = self._right = 0.0
         self._swing = 0.0
         self._mix = 0.0
+        self._settle = 0
 
     def turning(self, command: VelocityCommand) -> bool:
         """Whether `command` asks for a turn, which the bound walks."""
@@ -278,12 +279,21 @@ class SteeringActions(ActionSet):
             left = min(max(stride - diff, c.min_stride_m), c.max_stride_m)
             right = min(max(stride + diff, c.min_stride_m), c.max_stride_m)
         step = c.stop_stride_change_m if self.command.is_stop else c.max_stride_change_m
+        stand = self.command.is_stop
+        gait = 1.0 if self.turning(self.command) else 0.0
+        if gait != self._mix or self._settle > 0:
+            # Change gait through a stand (strides 0, feet down), where the trot's and the bound's targets are the
+            # same: changed while moving, the dog kept the other gait's momentum and rolled or pitched over.
+            left = right = 0.0
+            step, stand = c.stop_stride_change_m, True
         self._left += min(step, max(-step, left - self._left))
         self._right += min(step, max(-step, right - self._right))
-        moving = not self.command.is_stop or max(abs(self._left), abs(self._right)) > 1e-9
+        moving = not stand or max(abs(self._left), abs(self._right)) > 1e-9
         self._swing = min(1.0, self._swing + c.swing_change) if moving else max(0.0, self._swing - c.swing_change)
-        mix_goal = 1.0 if self.turning(self.command) else 0.0
-        self._mix += min(c.gait_change, max(-c.gait_change, mix_goal - self._mix))
+        if gait != self._mix and self._swing == 0.0 and not moving:
+            self._mix, self._settle = gait, round(c.gait_change_stand_s / self.decision_period_s)
+        elif self._settle > 0:
+            self._settle -= 1
         frequency = self.trot.frequency_hz + self._mix * (c.bound_frequency_hz - self.trot.frequency_hz)
         self._phase = (self._phase + frequency * self.decision_period_s) % 1.0
         return steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,

@@ -27,11 +27,15 @@ from sim_bridge.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QO
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
-from .actions import make_action_set
+from .actions import SteeringConfig, make_action_set
 from .env import EnvConfig
 from .node_config import AUTO, DecisionNodeConfig
 from .command import HeadingReference
 from .observation import build_observation, command_features
+
+OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
+"""policy values of the open-loop steering map, and the gait each turns with."""
+
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
@@ -47,8 +51,9 @@ def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
 
     if config.policy == "trot":
         return None, env_for(config.observation, config.action_set)
-    if config.policy == "steering":
-        return None, dataclasses.replace(base, task="command", observation="command", action_set="steering")
+    if config.policy in OPEN_LOOP_STEERING:
+        return None, dataclasses.replace(base, task="command", observation="command", action_set="steering",
+                                         steering=SteeringConfig(turn_gait=OPEN_LOOP_STEERING[config.policy]))
     path = ckpt.named_policy_path(config.policy) or Path(config.policy)
     policy = ckpt.load_policy(path)
     have = policy.contract
@@ -131,7 +136,7 @@ class DecisionNode(Node):
             self.create_subscription(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS)
         name = f"policy {self.config.policy}"
         if self.policy is None:
-            name = "the open-loop steering map" if self.commanded else "open-loop trot"
+            name = f"the open-loop steering map (turns: {cfg.steering.turn_gait})" if self.commanded else "open-loop trot"
         self.get_logger().info(f"{self.config.mode} mode, {name}, observation {cfg.observation}, action set {cfg.action_set}")
 
     def _restart_gait(self) -> None:

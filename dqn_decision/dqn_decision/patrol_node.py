@@ -103,6 +103,7 @@ class PatrolNode(Node):
         return math.hypot(self.pose[0] - self.start[0], self.pose[1] - self.start[1])
 
     def poll(self) -> float:
+        """Longest wait of one spin (s)."""
         return 0.1
 
 

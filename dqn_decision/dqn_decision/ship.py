@@ -7,6 +7,7 @@ mean pushed |roll| p95 is shipped (latest snapshot on a tie).
 
     python -m dqn_decision.ship runs/tuned_s0 --seed 1 --episodes 5
     python -m dqn_decision.ship runs/robust_s0 --robust --seed 1 --episodes 5
+    python -m dqn_decision.ship runs/CMDB --command --seed 1 --episodes 5
 """
 
 from __future__ import annotations
@@ -21,6 +22,11 @@ from .evaluate import EvalConfig, evaluate, policy_files
 
 ANGLE_LIMIT_RAD = 0.05
 ROBUST_MIN_SPEED_MPS = 0.5
+SPEED_TOLERANCE_MPS, YAW_TOLERANCE_RADPS = 0.08, 0.05
+COMMAND_RULE = ("--command: every snapshot follows the fixed and a random command schedule on the validation seed; "
+                "a snapshot qualifies with no falls in either; of those, the one whose worst fixed-schedule segment "
+                f"error is smallest, in units of the targets (speed {SPEED_TOLERANCE_MPS} m/s on the straights, yaw "
+                f"rate {YAW_TOLERANCE_RADPS} rad/s on the turns), is shipped.")
 ROBUST_RULE = ("--robust: every snapshot runs the randomized cells of the matrix (flat with pushes, bumps, slope, steps; "
                f"difficulty 1) on the validation seed; of those with a mean speed of at least {ROBUST_MIN_SPEED_MPS} m/s "
                "(a dog that barely walks falls least), the fewest falls in all wins, then the higher mean speed.")
@@ -72,6 +78,39 @@ def score_robust(run: Path, seed: int, episodes: int, episode_s: float, push_for
     return rows
 
 
+def command_error(segments: list[dict]) -> float:
+    """Worst segment error of a fixed-schedule result, in units of the tolerances (straight speed, turn yaw rate)."""
+    worst = 0.0
+    for seg in segments:
+        if seg["command_forward_mps"] == 0.0 or seg["speed_error_mean_mps"] is None:
+            continue  # the stop is scored by its own metrics
+        if seg["command_yaw_rate_radps"] != 0.0:
+            worst = max(worst, abs(seg["yaw_rate_error_mean_radps"]) / YAW_TOLERANCE_RADPS)
+        else:
+            worst = max(worst, abs(seg["speed_error_mean_mps"]) / SPEED_TOLERANCE_MPS)
+    return worst
+
+
+def score_command(run: Path, seed: int, episodes: int, episode_s: float, log=print) -> list[dict]:
+    """Validation results of every snapshot of `run` on the fixed and a random command schedule (COMMAND_RULE)."""
+    from .evaluate import evaluate_commands
+
+    rows = []
+    for path in policy_files(str(run)):
+        if path.name == ckpt.POLICY_FILE:
+            continue
+        policy = ckpt.load_policy(path)
+        cfg = EvalConfig(episodes=episodes, seed=seed, episode_s=episode_s, baseline=False)
+        fixed = evaluate_commands(policy, dataclasses.replace(cfg, commands="fixed"))["dqn"]
+        random = evaluate_commands(policy, dataclasses.replace(cfg, commands="random"))["dqn"]
+        error = command_error(fixed["segments"]) if fixed["falls"] == 0 else float("inf")
+        rows.append({"policy": str(path), "qualifies": fixed["falls"] == 0 and random["falls"] == 0,
+                     "fixed_falls": fixed["falls"], "random_falls": random["falls"], "worst_error": error})
+        log(f"  {path.name:32s} fixed falls {fixed['falls']} random falls {random['falls']} worst segment error "
+            f"{error:.2f} of the tolerance")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", help="run folder written by dog-train")
@@ -82,8 +121,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--dest", default="", help="where the chosen policy is copied (default: data/'s policy, or "
                         "data/'s robust policy with --robust)")
     parser.add_argument("--robust", action="store_true", help=ROBUST_RULE.removeprefix("--robust: "))
+    parser.add_argument("--command", action="store_true", help=COMMAND_RULE.removeprefix("--command: ")
+                        + " Default --dest: data/'s command policy.")
     args = parser.parse_args(argv)
-    if args.robust:
+    if args.robust and args.command:
+        parser.error("--robust and --command exclude each other")
+    name = "robust" if args.robust else "command" if args.command else "shipped"
+    if args.command:
+        rows = score_command(Path(args.run_dir), args.seed, args.episodes, args.episode_s)
+        good = [r for r in rows if r["qualifies"]]
+        if not good:
+            print("no snapshot qualifies; nothing shipped")
+            return 1
+        best, trot, rule = min(reversed(good), key=lambda r: r["worst_error"]), None, COMMAND_RULE
+    elif args.robust:
         rows = score_robust(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
         walking = [r for r in rows if r["mean_speed_mps"] >= ROBUST_MIN_SPEED_MPS]
         if not walking:
@@ -97,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
             print("no snapshot qualifies; nothing shipped")
             return 1
         best, rule = min(reversed(good), key=lambda r: r["push_roll_p95_rad"]), __doc__.split("\n\n")[1].replace("\n", " ")
-    dest = ckpt.tensors_path(args.dest or ckpt.named_policy_path("robust" if args.robust else "shipped"))
+    dest = ckpt.tensors_path(args.dest or ckpt.named_policy_path(name))
     dest.parent.mkdir(parents=True, exist_ok=True)
     src = Path(best["policy"])
     ckpt.load_policy(src)  # validates before copying
