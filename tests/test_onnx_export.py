@@ -49,7 +49,8 @@ def test_onnxruntime_matches_the_numpy_forward_pass_on_1000_observations(exporte
     obs = _observations(numpy_policy.contract.observation_size)
     expected, got = numpy_policy.q_values(obs), onnx_policy.q_values(obs)
     assert got.shape == (1000, 12) and got.dtype == np.float32
-    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-5)
+    # Both are float32 sums taken in different orders: up to 2e-5 apart on inputs scaled by 5 (q-values up to ~7).
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-4)
     assert np.ptp(expected, axis=1).min() > 0, "the network must not be constant"
     one_by_one = [onnx_policy(o) for o in obs[:50]]
     assert one_by_one == [numpy_policy(o) for o in obs[:50]]

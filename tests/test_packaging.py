@@ -34,8 +34,9 @@ def imported_modules(path):
             yield node.module
 
 
-ROS_MODULES = {"node.py", "ros_common.py", "record_node.py", "play_node.py", "viewer_node.py"}
-"""Each package's node, sim_bridge's ROS helpers that every node shares, and the recorder, player and viewer nodes."""
+ROS_MODULES = {"node.py", "ros_common.py", "record_node.py", "play_node.py", "viewer_node.py", "patrol_node.py"}
+"""Each package's node, sim_bridge's ROS helpers that every node shares, the recorder, player and viewer nodes, and
+the patrol node."""
 
 
 def test_rclpy_only_in_node_modules():

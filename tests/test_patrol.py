@@ -135,27 +135,13 @@ def test_patrol_node_turns_towards_the_route_and_stops_at_its_end():
 @pytest.mark.parametrize("turn_gait, finishes", [("bound", True), ("trot", False)])
 def test_the_simulated_dog_walks_the_square_with_the_bound_map(turn_gait, finishes):
     from dqn_decision.actions import SteeringConfig
-    from dqn_decision.command import Segment
     from dqn_decision.env import BionicDogEnv, EnvConfig
-    from sim_bridge.command import STOP
+    from dqn_decision.patrol import patrol_in_env
 
-    # The env under pure pursuit, as dog-patrol drives the nodes: a command every other decision (10 Hz).
     env = BionicDogEnv(EnvConfig(task="command", action_set="steering", observation="command", episode_s=150.0,
                                  steering=SteeringConfig(turn_gait=turn_gait)))
-    _, info = env.reset(seed=3, options={"schedule": [Segment("patrol", 1000.0, STOP)]})
-    start = (info["x_m"], info["y_m"])
-    config = PatrolConfig()
-    follower = PurePursuit(square_route(*start, info["yaw_rad"], config.side_m, config.laps), config)
-    fell = truncated = False
-    step = 0
-    while not (fell or truncated or follower.done):
-        if step % 2 == 0:
-            command = follower.command(info["x_m"], info["y_m"], info["yaw_rad"])
-        env.set_command(command)  # each decision: the schedule's stop would come back after one
-        _, _, fell, truncated, info = env.step(env.actions.NO_CORRECTION)
-        step += 1
-    end_m = math.hypot(info["x_m"] - start[0], info["y_m"] - start[1])
+    result = patrol_in_env(env, lambda obs: env.actions.NO_CORRECTION, 3, PatrolConfig())
     if finishes:
-        assert follower.done and not fell and end_m < 0.5, (follower.progress_m, fell, truncated, info["time_s"], end_m)
+        assert result["finished"] and not result["fell"] and result["end_from_start_m"] < 0.5, result
     else:  # the trot's turns are too slow for a 4 m square: it is still on its way when the episode ends
-        assert not follower.done
+        assert not result["finished"] and result["sim_s"] == pytest.approx(150.0), result

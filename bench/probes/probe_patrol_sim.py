@@ -11,16 +11,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 from pathlib import Path
 
 from dqn_decision import checkpoint as ckpt
 from dqn_decision.actions import SteeringConfig
-from dqn_decision.command import Segment
 from dqn_decision.env import BionicDogEnv, EnvConfig
 from dqn_decision.node import OPEN_LOOP_STEERING
-from dqn_decision.patrol import PatrolConfig, PurePursuit, square_route
-from sim_bridge.command import STOP
+from dqn_decision.patrol import PatrolConfig, patrol_in_env
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 
@@ -34,24 +31,6 @@ def env_and_policy(name: str, episode_s: float):
     return dataclasses.replace(ckpt.env_config_for(policy.contract), episode_s=episode_s), policy
 
 
-def patrol(config: EnvConfig, policy, seed: int, patrol_config: PatrolConfig) -> dict:
-    env = BionicDogEnv(config)
-    obs, info = env.reset(seed=seed, options={"schedule": [Segment("patrol", 1e9, STOP)]})
-    start = (info["x_m"], info["y_m"])
-    follower = PurePursuit(square_route(*start, info["yaw_rad"], patrol_config.side_m, patrol_config.laps), patrol_config)
-    fell = truncated = False
-    step = 0
-    while not (fell or truncated or follower.done):
-        if step % 2 == 0:
-            command = follower.command(info["x_m"], info["y_m"], info["yaw_rad"])
-        env.set_command(command)
-        obs, _, fell, truncated, info = env.step(env.actions.NO_CORRECTION if policy is None else policy(obs))
-        step += 1
-    return {"seed": seed, "finished": follower.done, "fell": bool(fell), "sim_s": round(info["time_s"], 1),
-            "progress_m": round(follower.progress_m, 2),
-            "end_from_start_m": round(math.hypot(info["x_m"] - start[0], info["y_m"] - start[1]), 3)}
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--policies", nargs="+", default=["steering", "steering_bound", "command"])
@@ -62,7 +41,9 @@ def main(argv=None) -> int:
     results = {}
     for name in args.policies:
         config, policy = env_and_policy(name, args.episode_s)
-        rows = [patrol(config, policy, seed, PatrolConfig()) for seed in range(1, args.seeds + 1)]
+        env = BionicDogEnv(config)
+        act = (lambda obs: env.actions.NO_CORRECTION) if policy is None else policy
+        rows = [patrol_in_env(env, act, seed, PatrolConfig()) for seed in range(1, args.seeds + 1)]
         done = [r for r in rows if r["finished"]]
         summary = {"finished": len(done), "falls": sum(r["fell"] for r in rows), "episodes": len(rows),
                    "end_from_start_m_max": max((r["end_from_start_m"] for r in done), default=None),

@@ -108,3 +108,27 @@ class PurePursuit:
             speed = max(c.min_speed_mps, c.max_yaw_rate_radps / abs(curvature))
         yaw_rate = float(np.clip(speed * curvature, -c.max_yaw_rate_radps, c.max_yaw_rate_radps))
         return VelocityCommand(float(speed), yaw_rate)
+
+
+def patrol_in_env(env, act, seed: int, config: PatrolConfig) -> dict:
+    """The patrol in a command-task env, as dog-patrol drives the nodes: pursuit at 10 Hz, `act(obs)` each decision.
+
+    Returns whether the laps finished, a fall, the sim time, the progress and the distance from the start at the end.
+    """
+    from dqn_decision.command import Segment
+
+    obs, info = env.reset(seed=seed, options={"schedule": [Segment("patrol", 1e9, STOP)]})
+    start = (info["x_m"], info["y_m"])
+    follower = PurePursuit(square_route(*start, info["yaw_rad"], config.side_m, config.laps), config)
+    every = max(1, round(0.1 / env.config.decision_period_s))
+    fell = truncated = False
+    step = 0
+    while not (fell or truncated or follower.done):
+        if step % every == 0:
+            command = follower.command(info["x_m"], info["y_m"], info["yaw_rad"])
+        env.set_command(command)  # each decision: the schedule's stop would come back after one
+        obs, _, fell, truncated, info = env.step(act(obs))
+        step += 1
+    return {"seed": seed, "finished": follower.done, "fell": bool(fell), "sim_s": round(info["time_s"], 1),
+            "progress_m": round(follower.progress_m, 2),
+            "end_from_start_m": round(math.hypot(info["x_m"] - start[0], info["y_m"] - start[1]), 3)}
