@@ -118,7 +118,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "python -m dqn_decision.ship runs/CMDB --command --seed 1 --episodes 5": Skip(
         "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
     ".venv/bin/python bench/probes/probe_patrol.py --policy steering_bound": Skip(
-        "a realtime probe of about 2 minutes; its figures are in bench/results/patrol_steering_bound.json"),
+        "a realtime probe of about 2 minutes a run; its figures (5 runs) are in bench/results/patrol_steering_bound.json"),
     ".venv/bin/python bench/probes/probe_patrol_sim.py": Skip(
         "about 4 minutes; its figures are in bench/results/patrol_sim.json"),
     # Off flat ground

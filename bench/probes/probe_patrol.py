@@ -1,8 +1,9 @@
 """Patrol over DDS in realtime: run_dog.sh --command beside dog-patrol (a 4 m square, twice), watched from /dog/odom.
 
-Reports whether the patrol finished, the distance from the start at its end, the falls (the sim's own flags), the
-wall time, and writes the path to bench/results/patrol_<policy>.json (and a plot, .png beside it).
-Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering_bound|steering|command|PATH] [--timeout-s 240]
+Per run (--runs N, each with a fresh stack): whether the patrol finished, the distance from the start at its end, how
+far the path strayed from the square, the falls (the sim's own flags) and the wall time. Writes the paths to
+bench/results/patrol_<policy>.json (and a plot, .png beside it).
+Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering_bound|steering|command|PATH] [--runs N]
 """
 
 from __future__ import annotations
@@ -17,23 +18,34 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
 
+import numpy as np  # noqa: E402
 from stack_harness import Watcher, kill_all, run_dog, stack_env, start, unique_namespace  # noqa: E402
+
+from dqn_decision.patrol import PatrolConfig, square_route  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--policy", default="", help="run_dog.sh --policy (default: its --command default)")
-    parser.add_argument("--timeout-s", type=float, default=240.0)
-    parser.add_argument("--out", type=Path, default=None, help="default: bench/results/patrol_<policy>.json")
-    args = parser.parse_args(argv)
-    if args.out is None:
-        args.out = RESULTS / f"patrol_{Path(args.policy).stem if args.policy else 'steering_bound'}.json"
+def off_route_m(path, side_m: float) -> list[float]:
+    """Distance of each (x, y) of `path` from the square that starts at its first point, heading +x."""
+    sq = square_route(path[0][0], path[0][1], 0.0, side_m, 1)
+    out = []
+    for point in np.asarray(path, dtype=float):
+        best = math.inf
+        for a, b in zip(sq[:-1], sq[1:]):
+            ab = b - a
+            t = min(max(float(np.dot(point - a, ab) / np.dot(ab, ab)), 0.0), 1.0)
+            best = min(best, float(np.hypot(*(point - (a + t * ab)))))
+        out.append(best)
+    return out
+
+
+def patrol_once(policy: str, timeout_s: float) -> dict:
+    """One realtime run: run_dog.sh --command, dog-patrol beside it once odom flows; the path from /dog/odom."""
     env, ns = stack_env(), unique_namespace()
     logs = Path("/tmp") / f"patrol_{ns}"
     logs.mkdir(exist_ok=True)
-    extra = ["--policy", args.policy] if args.policy else []
+    extra = ["--policy", policy] if policy else []
     dog = run_dog(env, ns, logs / "run_dog.log", "--command", *extra)
     watcher = Watcher(env, ns)
     patrol = None
@@ -45,42 +57,66 @@ def main(argv=None) -> int:
                        logs / "patrol.log")
         t0 = time.perf_counter()
         first = len(watcher.odom)
-        watcher.spin_until(lambda: patrol.poll() is not None, args.timeout_s)
+        watcher.spin_until(lambda: patrol.poll() is not None, timeout_s)
         wall = time.perf_counter() - t0
         finished = patrol.poll() == 0
         path = [(o[1], o[2], o[3]) for o in watcher.odom[first:]]
         start_xy = path[0][1:]
         end = path[-1][1:]
+        off = off_route_m([p[1:] for p in path], PatrolConfig().side_m)
         log = (logs / "patrol.log").read_text()
-        result = {"policy": args.policy or "steering_bound", "finished": finished, "wall_s": round(wall, 1),
-                  "falls": watcher.falls, "episodes_in_odom": watcher.odom_episode,
-                  "end_from_start_m": round(math.hypot(end[0] - start_xy[0], end[1] - start_xy[1]), 3),
-                  "patrol_log": [line for line in log.splitlines() if "lap" in line or "done" in line],
-                  "path_sim_s_x_y": [[round(v, 3) for v in p] for p in path[::20]]}
+        return {"finished": finished, "wall_s": round(wall, 1), "falls": watcher.falls,
+                "episodes_in_odom": watcher.odom_episode,
+                "end_from_start_m": round(math.hypot(end[0] - start_xy[0], end[1] - start_xy[1]), 3),
+                "off_route_max_m": round(max(off), 3), "off_route_mean_m": round(float(np.mean(off)), 3),
+                "patrol_log": [line for line in log.splitlines() if "lap" in line or "done" in line],
+                "path_sim_s_x_y": [[round(v, 3) for v in p] for p in path[::20]]}
     finally:
         kill_all([patrol])
         watcher.close()
         kill_all([dog])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--policy", default="", help="run_dog.sh --policy (default: its --command default)")
+    parser.add_argument("--runs", type=int, default=1, help="realtime runs, each with a fresh stack")
+    parser.add_argument("--timeout-s", type=float, default=240.0)
+    parser.add_argument("--out", type=Path, default=None, help="default: bench/results/patrol_<policy>.json")
+    args = parser.parse_args(argv)
+    name = Path(args.policy).stem if args.policy else "steering_bound"
+    if args.out is None:
+        args.out = RESULTS / f"patrol_{name}.json"
+    runs = []
+    for i in range(args.runs):
+        runs.append(patrol_once(args.policy, args.timeout_s))
+        print(json.dumps({k: v for k, v in runs[-1].items() if k != "path_sim_s_x_y"}), flush=True)
+    done = [r for r in runs if r["finished"]]
+    summary = {"runs": len(runs), "finished": len(done), "falls": sum(r["falls"] for r in runs),
+               "end_from_start_m_max": max((r["end_from_start_m"] for r in done), default=None),
+               "off_route_max_m": max(r["off_route_max_m"] for r in runs), "wall_s": [r["wall_s"] for r in runs]}
+    result = {"policy": args.policy or "steering_bound", "summary": summary, "runs": runs}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     try:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        xy = [(p[1], p[2]) for p in result["path_sim_s_x_y"]]
         fig, ax = plt.subplots(figsize=(5, 5))
-        ax.plot(*zip(*xy), lw=1)
-        sx, sy = xy[0]
-        ax.plot([sx, sx + 4, sx + 4, sx, sx], [sy, sy, sy + 4, sy + 4, sy], "k--", lw=0.8)
+        for run in runs:  # each run from its own start, moved to the origin
+            xy = np.array([(p[1], p[2]) for p in run["path_sim_s_x_y"]])
+            ax.plot(*(xy - xy[0]).T, lw=1)
+        ax.plot([0, 4, 4, 0, 0], [0, 0, 4, 4, 0], "k--", lw=0.8)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"patrol, {result['policy']}: falls {result['falls']}, end {result['end_from_start_m']} m")
+        ax.set_title(f"patrol, {result['policy']}: {summary['finished']} of {len(runs)} finished, "
+                     f"{summary['falls']} falls")
         fig.savefig(args.out.with_suffix(".png"), dpi=100, bbox_inches="tight")
     except ImportError:
         pass
-    print(json.dumps({k: v for k, v in result.items() if k != "path_sim_s_x_y"}, indent=1))
-    return 0 if result["finished"] and result["falls"] == 0 else 1
+    print(json.dumps(summary, indent=1))
+    return 0 if summary["finished"] == len(runs) and summary["falls"] == 0 else 1
 
 
 if __name__ == "__main__":
