@@ -13,22 +13,18 @@ import dataclasses
 import json
 from pathlib import Path
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.actions import SteeringConfig
 from dqn_decision.env import BionicDogEnv, EnvConfig
-from dqn_decision.node import OPEN_LOOP_STEERING
+from dqn_decision.node import resolve_policy
+from dqn_decision.node_config import DecisionNodeConfig
 from dqn_decision.patrol import PatrolConfig, patrol_in_env
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 
 
 def env_and_policy(name: str, episode_s: float):
-    """(EnvConfig, greedy policy or None for the open-loop map) of a dqn_decision policy value."""
-    if name in OPEN_LOOP_STEERING:
-        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=episode_s,
-                         steering=SteeringConfig(turn_gait=OPEN_LOOP_STEERING[name])), None
-    policy = ckpt.load_policy(ckpt.named_policy_path(name) or Path(name))
-    return dataclasses.replace(ckpt.env_config_for(policy.contract), episode_s=episode_s), policy
+    """(EnvConfig, greedy policy or None for an open-loop map) of a policy value, as the decision node resolves it."""
+    policy, config = resolve_policy(DecisionNodeConfig(policy=name), EnvConfig())
+    return dataclasses.replace(config, episode_s=episode_s), policy
 
 
 def main(argv=None) -> int:

@@ -81,7 +81,6 @@ class PatrolNode(Node):
             self.get_logger().info(f"start pose x {p.x:.2f} m, y {p.y:.2f} m, yaw {yaw:+.2f} rad")
 
     def _tick(self) -> None:
-        msg = Twist()
         if self.follower is None or self.pose is None:
             return
         command = self.follower.command(*self.pose)
@@ -96,6 +95,7 @@ class PatrolNode(Node):
                                        "from the start; stopping")
             elif time.perf_counter() - self.stopped_at >= self.config.stop_for_s:
                 self.done = True
+        msg = Twist()
         msg.linear.x, msg.angular.z = command.forward_mps, command.yaw_rate_radps
         self._pub.publish(msg)
 
