@@ -8,8 +8,9 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 venv:
 	@bash tools/setup_venv.sh
 
+# The dog patrols a 4 m square (100 laps, about 80 min) under velocity commands; Ctrl-C stops it.
 demo: venv
-	bash ros_ws/run_dog.sh
+	bash ros_ws/run_dog.sh --patrol 100
 
 # Line coverage of the three packages (pytest-cov), printed after the tests.
 COV := --cov=sim_bridge --cov=joint_executor --cov=dqn_decision --cov-report=term

@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
 # Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|steering_bound|shipped|robust|command|PATH] [--namespace NS]
-#                          [--command] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
+#                          [--command] [--patrol LAPS] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
 # --terrain: the sim's ground (flat, bumps, slope, steps, mixed; e.g. bumps:0.5), generated per episode seed.
 # --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs
 # policy steering_bound, the open-loop map turning with the bound, unless --policy names another; 600 s episodes).
+# --patrol LAPS: implies --command, and also starts dog-patrol (dqn_decision.patrol_node), which walks the dog LAPS
+# times round a 4 m square from /dog/odom; when it is done, it stops the dog and all four processes end (exit 0).
 # A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
 # a node that exits with status 2 (bad parameter) is not, and one that exits 0 (it was stopped) stops the others.
-# Ctrl-C (or SIGTERM) stops all three; exit 0 when they stopped cleanly.
+# Ctrl-C (or SIGTERM) stops them all; exit 0 when they stopped cleanly.
 set -u
 here="$(cd "$(dirname "$0")" && pwd)"
 python="${DOG_PYTHON:-}"
@@ -22,19 +24,23 @@ command=0
 ns_args=()
 respawn_delay=0.2
 max_restarts=5
+patrol_laps=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --lockstep|--realtime) mode_args=(-p "mode:=${1#--}") ;;
     --params) params="$2"; shift ;;
     --policy) policy_args=(-p "policy:=$2"); shift ;;
     --namespace) ns_args=(-r "__ns:=/${2#/}"); shift ;;
-    --command) command=1; sim_args+=(-p "task:=command" -p "episode_s:=600.0") ;;
+    --command) if [ "$command" = 0 ]; then command=1; sim_args+=(-p "task:=command" -p "episode_s:=600.0"); fi ;;
     --terrain) terrain="${2%%:*}"; sim_args+=(-p "terrain:=$terrain")
                if [ "$2" != "$terrain" ]; then sim_args+=(-p "terrain_difficulty:=${2#*:}"); fi; shift ;;
     --respawn-delay) respawn_delay="$2"; shift ;;
     --max-restarts) max_restarts="$2"; shift ;;
     --no-respawn) max_restarts=0 ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    --patrol) patrol_laps="$2"; shift
+              case "$patrol_laps" in ''|*[!0-9]*|0) echo "run_dog.sh: --patrol needs a whole number of laps > 0, got '$patrol_laps'" >&2; exit 2 ;; esac
+              if [ "$command" = 0 ]; then command=1; sim_args+=(-p "task:=command" -p "episode_s:=600.0"); fi ;;
+    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "run_dog.sh: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -46,16 +52,18 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 export PYTHONUNBUFFERED=1
 
 packages=(sim_bridge joint_executor dqn_decision)
+[ -n "$patrol_laps" ] && packages+=(patrol)
 declare -A pid_of=() restarts=()
 
 start() {
-  local package="$1" args=()
+  local package="$1" module="$1.node" args=()
   case "$package" in
     dqn_decision) args=("${policy_args[@]}") ;;
     sim_bridge) args=("${mode_args[@]}" "${sim_args[@]}") ;;
+    patrol) module="dqn_decision.patrol_node"; args=(-p "laps:=$patrol_laps") ;;
     *) args=("${mode_args[@]}") ;;
   esac
-  "$python" -m "$package.node" --ros-args --params-file "$params" "${ns_args[@]}" "${args[@]}" &
+  "$python" -m "$module" --ros-args --params-file "$params" "${ns_args[@]}" "${args[@]}" &
   pid_of[$package]=$!
 }
 

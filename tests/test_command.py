@@ -82,11 +82,17 @@ def test_schedules():
     assert random == random_schedule(3, 20.0) and schedule_duration_s(random) == pytest.approx(20.0)
 
 
-def test_heading_reference_integrates_the_yaw_command_and_follows_a_stopped_dog():
+def test_heading_reference_holds_the_heading_a_straight_began_with_and_follows_turns_and_stops():
     ref = HeadingReference()
     ref.reset(0.2)
-    assert ref.update(VelocityCommand(0.5, 0.4), 0.2, 0.05) == pytest.approx(-0.02)
+    straight = VelocityCommand(0.5, 0.0)
+    assert ref.update(straight, 0.25, 0.05) == pytest.approx(0.05), "held from the reset"
+    assert ref.update(straight, 0.18, 0.05) == pytest.approx(-0.02) and ref.error(0.3) == pytest.approx(0.1)
+    assert ref.update(VelocityCommand(0.5, 0.4), 0.5, 0.05) == 0.0 and ref.reference_rad == 0.5, "a turn: followed"
+    assert ref.update(VelocityCommand(0.5, 0.4), 0.6, 0.05) == 0.0
+    assert ref.update(straight, 0.62, 0.05) == pytest.approx(0.02), "a new straight holds the heading it began with"
     assert ref.update(STOP, 1.0, 0.05) == 0.0 and ref.reference_rad == 1.0
+    assert ref.update(straight, 1.01, 0.05) == pytest.approx(0.01)
     ref.reset(3.1)
     assert ref.error(-3.1) == pytest.approx(2 * math.pi - 6.2), "wrapped"
 
@@ -117,6 +123,21 @@ def test_command_reward_terms_at_known_inputs_and_the_weighted_total():
                                       + paper.k_stability * (t.r_roll + t.r_pitch) + paper.k_step * t.r_step)
     exact = compute_command_reward(start, end, t.forward_speed_mps, 0.2, 0.05, cfg, paper)
     assert exact.r_track_forward == pytest.approx(1.0) and exact.r_track_yaw == pytest.approx(1.0)
+
+
+def test_heading_hold_moves_the_yaw_rate_target_against_the_heading_error_within_its_limit():
+    start, end = sample(), sample(x=0.03, yaw=0.01)  # yaw rate 0.2 rad/s
+    off = compute_command_reward(start, end, 0.5, 0.0, 0.05, CommandRewardConfig(), RewardConfig(), 0.05)
+    assert off.r_track_yaw == pytest.approx(math.exp(-(0.2 / 0.3) ** 2)), "off by default"
+    cfg = CommandRewardConfig(heading_gain_per_s=2.0, heading_max_correction_radps=0.2)
+    held = compute_command_reward(start, end, 0.5, 0.0, 0.05, cfg, RewardConfig(), 0.05)
+    assert held.r_track_yaw == pytest.approx(math.exp(-((0.2 + 0.1) / cfg.yaw_sigma_radps) ** 2))
+    turned_back = compute_command_reward(start, end, 0.5, 0.0, 0.05, cfg, RewardConfig(), -0.1)
+    assert turned_back.r_track_yaw == pytest.approx(1.0), "turning back towards the heading is what it asks for"
+    far = compute_command_reward(start, end, 0.5, 0.0, 0.05, cfg, RewardConfig(), -3.0)
+    assert far.r_track_yaw == pytest.approx(1.0), "at most heading_max_correction_radps"
+    with pytest.raises(ValueError):
+        CommandRewardConfig(heading_gain_per_s=-1.0)
 
 
 def test_under_a_stop_command_standing_still_is_not_penalised_by_the_stride_term():
@@ -178,7 +199,7 @@ def test_a_turn_command_walks_the_bound_and_a_straight_one_trots_again():
     switch = next(i for i, (mix, _, _) in enumerate(trace) if mix == 1.0)
     assert trace[switch - 1][2] == 0.0 and trace[switch][1:] == (0.0, 0.0), "the gait changes standing"
     assert all(mix == 0.0 for mix, _, _ in trace[:switch]) and all(mix == 1.0 for mix, _, _ in trace[switch:])
-    assert np.diff([stride for _, _, stride in trace[:switch]]).min() >= -c.stop_stride_change_m - 1e-12, "gently"
+    assert np.diff([stride for _, _, stride in trace[:switch]]).min() >= -c.gait_change_stride_change_m - 1e-12, "gently"
     assert all(t[1:] == (0.0, 0.0) for t in trace[switch:switch + settle + 1]), "and stands gait_change_stand_s"
     assert trace[switch + settle + 1][1] > 0.0 and trace[-1][1:] == (1.0, pytest.approx(c.bound_stride_m))
     # Standing, the two gaits' targets are the same, so the change itself moves no joint.
@@ -200,6 +221,35 @@ def test_a_turn_command_walks_the_bound_and_a_straight_one_trots_again():
         acts.targets(4)
         mixes.append(acts.bound_mix)
     assert mixes[0] == 1.0 and mixes[-1] == 0.0 and acts.swing_scale == 1.0, "back to the trot, through a stand"
+
+
+def test_a_stop_damps_the_stand_with_the_measured_joint_velocities_and_walking_ignores_them():
+    qd = np.linspace(-2.0, 2.0, 12)
+
+    def run(config, commands, velocities):
+        acts = SteeringActions(TrotConfig(), config, 0.05)
+        out = []
+        for command in commands:
+            acts.set_command(command)
+            acts.set_joint_velocities(velocities)
+            out.append((acts.targets(acts.NO_CORRECTION), acts.swing_scale))
+        return out
+
+    config = SteeringConfig(turn_gait="bound")
+    commands = [VelocityCommand(0.6, 0.0)] * 20 + [STOP] * 30
+    damped, plain = run(config, commands, qd), run(config, commands, None)
+    for command, (a, swing), (b, _) in zip(commands, damped, plain):
+        np.testing.assert_allclose(a - b, -config.stand_damping_s * (1.0 - swing) * qd if command.is_stop else 0.0, atol=1e-12)
+    assert damped[-1][1] == 0.0 and not np.allclose(damped[-1][0], plain[-1][0]), "the stand is damped"
+    assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(damped[:20], plain[:20])), "walking is not"
+    off = run(SteeringConfig(turn_gait="bound", stand_damping_s=0.0), commands, qd)
+    assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(off, plain))
+    # A gait change's stand (a turn after a straight walk) is not damped: damped there, the dog fell more often.
+    change = [VelocityCommand(0.6, 0.0)] * 20 + [VelocityCommand(0.5, 0.3)] * 30
+    assert all(np.array_equal(a, b) for (a, _), (b, _) in zip(run(config, change, qd), run(config, change, None)))
+    for bad in (-0.01, 0.07, math.nan):
+        with pytest.raises(ValueError, match="stand_damping_s"):
+            SteeringConfig(stand_damping_s=bad)
 
 
 @pytest.mark.parametrize("policy, gait", [("steering", "trot"), ("steering_bound", "bound")])
@@ -298,6 +348,7 @@ def test_tracking_metrics_on_a_synthetic_trace():
     assert straight.drift_per_10m_m == pytest.approx(0.1 / math.hypot(5.4, 0.1) * 10, rel=1e-3)
     assert math.isnan(turn.drift_per_10m_m) and turn.yaw_rate_error_mean_radps == pytest.approx(-0.02)
     assert stop.time_to_stop_s == pytest.approx(0.5) and stop.standing_pitch_p95_rad == pytest.approx(0.02)
+    assert (straight.roll_p95_rad, straight.pitch_p95_rad) == (pytest.approx(0.01), pytest.approx(0.02))
     never = segment_metrics(synthetic_trace(schedule, stop_after_s=99.0), schedule[2], 15.0, 20.0, 0.05)
     assert math.isnan(never.time_to_stop_s)
 

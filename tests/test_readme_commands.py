@@ -57,7 +57,8 @@ NEEDS_A_RUNNING_DOG = "needs the demo running; the ros2 stand-in's echo and hz a
 
 COMMANDS: dict[str, Run | Skip] = {
     # Quick start
-    "make demo": Skip("runs the three nodes until Ctrl-C (tests/test_ros_multiprocess.py runs run_dog.sh and stops it)"),
+    "make demo": Skip("runs run_dog.sh --patrol 100 until Ctrl-C (tests/test_ros_multiprocess.py runs run_dog.sh and stops "
+                      "it; bench/probes/probe_patrol.py runs --patrol)"),
     "make test": Skip("this suite is what it runs"),
     "source .venv/bin/activate": Run("bash -c 'source {root}/.venv/bin/activate && command -v ros2 dog-train'", "activate"),
     "ros2 topic echo /dog/reward": Skip(NEEDS_A_RUNNING_DOG),
@@ -117,8 +118,12 @@ COMMANDS: dict[str, Run | Skip] = {
             "train_command_bound"),
     "python -m dqn_decision.ship runs/CMDB --command --seed 1 --episodes 5": Skip(
         "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
-    ".venv/bin/python bench/probes/probe_patrol.py --policy steering_bound": Skip(
+    ".venv/bin/python bench/probes/probe_patrol.py --policy steering_bound --runs 5": Skip(
         "a realtime probe of about 2 minutes a run; its figures (5 runs) are in bench/results/patrol_steering_bound.json"),
+    "ros_ws/run_dog.sh --patrol 2": Skip("about 2 minutes in realtime: bench/probes/probe_patrol.py runs it; "
+                                         "tests/test_ros_multiprocess.py checks its argument"),
+    "dog-eval --policy command --commands straight --episodes 20":
+        Run("{bin}/dog-eval --policy command --commands straight --episodes 1 --episode-s 3", "eval_commands_straight"),
     ".venv/bin/python bench/probes/probe_patrol_sim.py": Skip(
         "about 4 minutes; its figures are in bench/results/patrol_sim.json"),
     # Off flat ground
@@ -256,6 +261,12 @@ def check_eval_commands(result, tmp):
     assert "DQN: falls" in result.stdout and "open-loop map: falls" in result.stdout
     for label in ("segment", "straight 0.3", "drift/10m", "stop s"):  # a 2-episode policy may fall before the stop
         assert label in result.stdout, label
+
+
+def check_eval_commands_straight(result, tmp):
+    _ok(result)
+    assert "straight 1.0" in result.stdout and "roll p95" in result.stdout and "pitch p95" in result.stdout
+    assert result.stdout.count("straight 1.0     1.00  +0.00") == 2, "the DQN and the map, at 1.0 m/s"
 
 
 def check_eval_commands_json(result, tmp):

@@ -105,13 +105,19 @@ def test_lockstep_command_task_equals_the_env(tmp_path):
                            "cmd_timeout_s": 30.0},
                       decision={"policy": str(path), "cmd_timeout_s": 30.0}) as dog:
         teleop = Teleop(dog.probe, *command)
-        assert spin_with(dog, teleop, lambda: dog.sim.command_input.received and dog.decision.command_input.received, 20.0)
-        # The first episode began before the command came: start the next one with the command in place.
+        # The first episode began before the command came: start the next one with the command in place, once the
+        # first has ended (reset mid-episode, targets of the old episode still in flight can carry the step tag of one
+        # in the new: lockstep matches tags, not episodes).
+        assert spin_with(dog, teleop, lambda: dog.sim.command_input.received and dog.decision.command_input.received
+                         and dog.sim.finished, 60.0)
         dog.sim._on_reset(Trigger.Request(), Trigger.Response())
         start = len(dog.probe.reward_terms)
         assert spin_with(dog, teleop, lambda: dog.sim.finished, 120.0)
-        assert dog.spin_until(lambda: len(dog.probe.reward_terms) - start >= 100, 10.0)
-        ros_terms = [v for tag, v, _ in dog.probe.reward_terms[start:]]
+        # The previous episode's last reward may still arrive after `start`: the episode's are the last 100, up to
+        # the one flagged truncated.
+        assert dog.spin_until(lambda: len(dog.probe.reward_terms) - start >= 100
+                              and dog.probe.reward_terms[-1][1][6] == 1.0, 10.0)
+        ros_terms = [v for tag, v, _ in dog.probe.reward_terms[start:]][-100:]
         ros_xyz, ros_q = dog.sim.physics.torso_position_m, dog.sim.physics.joint_positions_rad
         env = BionicDogEnv(dataclasses.replace(dog.decision.env_config, episode_s=5.0))
         policy = dog.decision.policy

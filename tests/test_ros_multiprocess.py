@@ -210,3 +210,6 @@ def test_run_dog_sh_flags_and_its_status_when_a_node_dies_for_good(tmp_path):
         _kill_all([proc])
     bad = run_dog(env, unique_namespace(), tmp_path / "bad.log", "--respawn-delay", "soon")
     assert bad.wait(timeout=10) == 2 and "--respawn-delay needs seconds" in (tmp_path / "bad.log").read_text()
+    for laps in ("0", "two"):
+        bad = run_dog(env, unique_namespace(), tmp_path / "bad.log", "--patrol", laps)
+        assert bad.wait(timeout=10) == 2 and "--patrol needs a whole number of laps" in (tmp_path / "bad.log").read_text()

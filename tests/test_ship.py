@@ -139,17 +139,24 @@ def _segments(speed_errors, yaw_errors):
 def test_command_ships_the_smallest_worst_segment_error_among_the_snapshots_that_never_fall(tmp_path, monkeypatch):
     from dqn_decision import evaluate as evaluation
 
-    # Per snapshot episode: fixed falls, random falls, straight speed errors, turn yaw-rate errors.
-    results = {10: (0, 0, (0.01, 0.02, 0.04), (0.04, -0.03)),   # worst: 0.04 / 0.05 = 0.8 of the tolerance
-               20: (0, 0, (0.01, -0.06, 0.0), (0.01, 0.0)),     # worst: 0.06 / 0.08 = 0.75: shipped
-               30: (0, 1, (0.0, 0.0, 0.0), (0.0, 0.0)),         # perfect, but falls on the random schedule
-               40: (1, 0, (0.0, 0.0, 0.0), (0.0, 0.0)),         # falls on the fixed one
-               50: (0, 0, (0.0, 0.0, 0.0), (0.2, 0.0))}         # does not turn as asked
+    # Per snapshot episode: fixed falls, random falls, straight speed errors, turn yaw-rate errors, fast straight
+    # (falls, worst roll p95).
+    results = {10: (0, 0, (0.01, 0.02, 0.04), (0.04, -0.03), (0, 0.01)),  # worst: 0.04 / 0.05 = 0.8 of the target
+               20: (0, 0, (0.01, -0.06, 0.0), (0.01, 0.0), (0, 0.02)),    # worst: 0.06 / 0.08 = 0.75: shipped
+               30: (0, 1, (0.0, 0.0, 0.0), (0.0, 0.0), (0, 0.0)),         # perfect, but falls on the random schedule
+               40: (1, 0, (0.0, 0.0, 0.0), (0.0, 0.0), (0, 0.0)),         # falls on the fixed one
+               50: (0, 0, (0.0, 0.0, 0.0), (0.2, 0.0), (0, 0.0)),         # does not turn as asked
+               60: (0, 0, (0.0, 0.0, 0.0), (0.0, 0.0), (1, 0.0)),         # falls walking fast
+               70: (0, 0, (0.0, 0.0, 0.0), (0.0, 0.0), (0, 0.045))}       # rolls 0.045 / 0.05 = 0.9 walking fast
     seen = []
 
     def evaluate_commands(policy, config):
         seen.append((config.commands, config.episodes, config.seed, config.baseline))
-        fixed_falls, random_falls, speed, yaw = results[policy.meta["extra"]["episodes"]]
+        fixed_falls, random_falls, speed, yaw, (fast_falls, roll) = results[policy.meta["extra"]["episodes"]]
+        if config.commands == "straight":
+            return {"dqn": {"falls": fast_falls, "segments": [{"command_forward_mps": 1.0, "command_yaw_rate_radps": 0.0,
+                                                               "speed_error_mean_mps_worst": -0.01,
+                                                               "roll_p95_rad_worst": roll}]}, "baseline": None}
         falls = fixed_falls if config.commands == "fixed" else random_falls
         return {"dqn": {"falls": falls, "segments": _segments(speed, yaw)}, "baseline": None}
 
@@ -160,8 +167,23 @@ def test_command_ships_the_smallest_worst_segment_error_among_the_snapshots_that
     table = json.loads((dest.parent / "policy_command_selection.json").read_text())
     assert table["chosen"]["policy"] == str(run / "policies" / "policy_ep000020.safetensors")
     assert table["chosen"]["worst_error"] == pytest.approx(0.75)
-    assert sorted(set(s[0] for s in seen)) == ["fixed", "random"] and all(s[1:] == (3, 1, False) for s in seen)
-    assert "no falls in either" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
+    assert sorted(set(s[0] for s in seen)) == ["fixed", "random", "straight"] and all(s[1:] == (3, 1, False) for s in seen)
+    assert "no falls in any" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
     assert ckpt.named_policy_path("command").name == "policy_command.safetensors"
     with pytest.raises(SystemExit):
         ship.main([str(run), "--command", "--robust"])
+
+
+def test_command_error_counts_drift_the_stop_and_the_fast_straight_in_units_of_their_targets():
+    segs = _segments((0.0, 0.0, 0.04), (0.0, 0.0))  # worst so far: 0.04 / 0.08 = 0.5
+    assert ship.command_error(segs) == pytest.approx(0.5)
+    segs[1]["drift_per_10m_m_worst"] = 0.12
+    assert ship.command_error(segs) == pytest.approx(1.2)
+    segs[1]["drift_per_10m_m_worst"] = 0.0
+    segs[-1]["time_to_stop_s_worst"] = 2.1
+    assert ship.command_error(segs) == pytest.approx(1.4)
+    segs[-1]["time_to_stop_s_worst"] = float("nan")  # did not reach the stop: not scored here
+    fast = [{"speed_error_mean_mps_worst": -0.06, "roll_p95_rad_worst": 0.01, "pitch_p95_rad_worst": 0.07}]
+    assert ship.command_error(segs, fast) == pytest.approx(1.4)
+    segs[-1]["never_stopped"] = 1
+    assert ship.command_error(segs) == float("inf")

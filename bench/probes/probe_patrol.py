@@ -1,4 +1,4 @@
-"""Patrol over DDS in realtime: run_dog.sh --command beside dog-patrol (a 4 m square, twice), watched from /dog/odom.
+"""Patrol over DDS in realtime: run_dog.sh --patrol 2 (the dog and dog-patrol: a 4 m square, twice), watched from /dog/odom.
 
 Per run (--runs N, each with a fresh stack): whether the patrol finished, the distance from the start at its end, how
 far the path strayed from the square, the falls (the sim's own flags) and the wall time. Writes the paths to
@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import numpy as np  # noqa: E402
-from stack_harness import Watcher, kill_all, run_dog, stack_env, start, unique_namespace  # noqa: E402
+from stack_harness import Watcher, kill_all, run_dog, stack_env, unique_namespace  # noqa: E402
 
 from dqn_decision.patrol import PatrolConfig, square_route  # noqa: E402
 
@@ -41,38 +41,32 @@ def off_route_m(path, side_m: float) -> list[float]:
 
 
 def patrol_once(policy: str, timeout_s: float) -> dict:
-    """One realtime run: run_dog.sh --command, dog-patrol beside it once odom flows; the path from /dog/odom."""
+    """One realtime run of run_dog.sh --patrol 2 (the dog, and dog-patrol beside it); the path from /dog/odom."""
     env, ns = stack_env(), unique_namespace()
     logs = Path("/tmp") / f"patrol_{ns}"
     logs.mkdir(exist_ok=True)
     extra = ["--policy", policy] if policy else []
-    dog = run_dog(env, ns, logs / "run_dog.log", "--command", *extra)
+    dog = run_dog(env, ns, logs / "run_dog.log", "--patrol", "2", *extra)
     watcher = Watcher(env, ns)
-    patrol = None
     try:
         if not watcher.spin_until(lambda: len(watcher.odom) > 10 and watcher.targets_wall > 0, 60.0):
             raise RuntimeError((logs / "run_dog.log").read_text()[-2000:])
-        watcher.spin(1.0)
-        patrol = start([str(Path(sys.executable).with_name("dog-patrol")), "--ros-args", "-r", f"__ns:=/{ns}"], env,
-                       logs / "patrol.log")
         t0 = time.perf_counter()
-        first = len(watcher.odom)
-        watcher.spin_until(lambda: patrol.poll() is not None, timeout_s)
+        watcher.spin_until(lambda: dog.poll() is not None, timeout_s)
         wall = time.perf_counter() - t0
-        finished = patrol.poll() == 0
-        path = [(o[1], o[2], o[3]) for o in watcher.odom[first:]]
+        log = (logs / "run_dog.log").read_text()
+        finished = dog.poll() == 0 and "patrol done" in log
+        path = [(o[1], o[2], o[3]) for o in watcher.odom]
         start_xy = path[0][1:]
         end = path[-1][1:]
         off = off_route_m([p[1:] for p in path], PatrolConfig().side_m)
-        log = (logs / "patrol.log").read_text()
         return {"finished": finished, "wall_s": round(wall, 1), "falls": watcher.falls,
                 "episodes_in_odom": watcher.odom_episode,
                 "end_from_start_m": round(math.hypot(end[0] - start_xy[0], end[1] - start_xy[1]), 3),
                 "off_route_max_m": round(max(off), 3), "off_route_mean_m": round(float(np.mean(off)), 3),
-                "patrol_log": [line for line in log.splitlines() if "lap" in line or "done" in line],
+                "patrol_log": [line for line in log.splitlines() if ".patrol]" in line and ("lap" in line or "done" in line)],
                 "path_sim_s_x_y": [[round(v, 3) for v in p] for p in path[::20]]}
     finally:
-        kill_all([patrol])
         watcher.close()
         kill_all([dog])
 

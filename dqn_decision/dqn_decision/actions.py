@@ -176,8 +176,14 @@ class SteeringConfig:
     """Largest stride of either side."""
     max_stride_change_m: float = 0.05
     """Largest change of a side's stride between two decisions (rate limit)."""
-    stop_stride_change_m: float = 0.02
-    """... while stopping (a gentler deceleration: at 0.05 the body rocked fore and aft for 2 s)."""
+    stop_stride_change_m: float = 0.05
+    """... while stopping."""
+    gait_change_stride_change_m: float = 0.02
+    """... while changing gait (faster fell more often on random schedules)."""
+    stand_damping_s: float = 0.053
+    """While the feet lower into a stop's stand and while it lasts: −this × the measured joint velocities is added to the
+    targets, damping the body's fore-and-aft sway (s; with kp 300 N·m/rad, 16 N·m·s/rad more damping; 0 = off;
+    above 0.06 the delay of a decision period makes it unstable)."""
     swing_change: float = 0.25
     """Largest change of the toe-lift scale (0 = feet down, 1 = the trot's lift) between two decisions."""
     turn_gait: str = "trot"
@@ -207,12 +213,14 @@ class SteeringConfig:
         for name, value in self.__dict__.items():
             if name == "turn_gait":
                 continue
-            if not math.isfinite(value) or (value <= 0 and name != "min_stride_m"):
+            if not math.isfinite(value) or (value <= 0 and name not in ("min_stride_m", "stand_damping_s")):
                 raise ValueError(f"SteeringConfig.{name} must be finite and > 0, got {value!r}")
         if not -0.1 <= self.min_stride_m <= 0 < self.max_stride_m <= 0.4:
             raise ValueError("need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4")
         if not 0.2 <= self.bound_duty_factor <= 0.8:
             raise ValueError("need 0.2 <= bound_duty_factor <= 0.8")
+        if not 0.0 <= self.stand_damping_s <= 0.06:
+            raise ValueError(f"need 0 <= stand_damping_s <= 0.06, got {self.stand_damping_s!r}")
 
 
 class SteeringActions(ActionSet):
@@ -220,7 +228,8 @@ class SteeringActions(ActionSet):
 
     The command (set_command) gives a stride s and a half-difference d through the open-loop map; the right legs
     stride s + d, the left ones s − d. A stop command ramps both strides to 0 and then lowers the feet (toe lift
-    0): a stand on all four feet, whatever the action. Action 4 (no correction) is the open-loop map itself.
+    0): a stand on all four feet, whatever the action, damped by the joint velocities (set_joint_velocities).
+    Action 4 (no correction) is the open-loop map itself.
     """
 
     name = "steering"
@@ -240,6 +249,11 @@ class SteeringActions(ActionSet):
         self._swing = 0.0
         self._mix = 0.0
         self._settle = 0
+        self._qd = None
+
+    def set_joint_velocities(self, qd_radps) -> None:
+        """The joint velocities measured at this decision (rad/s, 12), for the stand's damping; None = none."""
+        self._qd = None if qd_radps is None else np.array(qd_radps, dtype=np.float64)
 
     def turning(self, command: VelocityCommand) -> bool:
         """Whether `command` asks for a turn, which the bound walks."""
@@ -285,7 +299,8 @@ class SteeringActions(ActionSet):
             # Change gait through a stand (strides 0, feet down), where the trot's and the bound's targets are the
             # same: changed while moving, the dog kept the other gait's momentum and rolled or pitched over.
             left = right = 0.0
-            step, stand = c.stop_stride_change_m, True
+            step = c.stop_stride_change_m if self.command.is_stop else c.gait_change_stride_change_m
+            stand = True
         self._left += min(step, max(-step, left - self._left))
         self._right += min(step, max(-step, right - self._right))
         moving = not stand or max(abs(self._left), abs(self._right)) > 1e-9
@@ -296,8 +311,11 @@ class SteeringActions(ActionSet):
             self._settle -= 1
         frequency = self.trot.frequency_hz + self._mix * (c.bound_frequency_hz - self.trot.frequency_hz)
         self._phase = (self._phase + frequency * self.decision_period_s) % 1.0
-        return steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,
-                                c.bound_duty_factor, c.bound_swing_height_m)
+        targets = steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,
+                                   c.bound_duty_factor, c.bound_swing_height_m)
+        if self.command.is_stop and self._swing < 1.0 and self._qd is not None and c.stand_damping_s > 0.0:
+            targets -= (c.stand_damping_s * (1.0 - self._swing)) * self._qd
+        return targets
 
     @property
     def phase(self) -> float:

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from sim_bridge.command import STOP, CommandLimits, VelocityCommand
-from sim_bridge.reward import wrap_angle
+from sim_bridge.reward import HeadingReference  # noqa: F401  (re-exported: the env and the node hold one)
 
 
 @dataclass(frozen=True)
@@ -106,25 +106,3 @@ def random_schedule(seed: int, duration_s: float, sampling: CommandSampling = Co
                                 round(end - now, 6), command))
         now = end
     return tuple(segments)
-
-
-class HeadingReference:
-    """The heading the dog should have: the commanded yaw rate integrated; it follows the dog while stopped."""
-
-    def __init__(self) -> None:
-        self.reset(0.0)
-
-    def reset(self, yaw_rad: float) -> None:
-        self.reference_rad = float(yaw_rad)
-
-    def update(self, command: VelocityCommand, yaw_rad: float, dt_s: float) -> float:
-        """Advance by one decision period; return the heading error wrap(yaw − reference) (rad)."""
-        if command.is_stop:
-            self.reference_rad = float(yaw_rad)
-        else:
-            self.reference_rad += command.yaw_rate_radps * dt_s
-        return wrap_angle(yaw_rad - self.reference_rad)
-
-    def error(self, yaw_rad: float) -> float:
-        return wrap_angle(yaw_rad - self.reference_rad)
-

@@ -40,6 +40,9 @@ class SegmentMetrics:
     standing_roll_p95_rad: float
     standing_pitch_p95_rad: float
     """Stop segments: |roll|, |pitch| p95 once stopped."""
+    roll_p95_rad: float
+    pitch_p95_rad: float
+    """|roll|, |pitch| p95 over the segment after its first SETTLE_S."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -69,6 +72,8 @@ def segment_metrics(trace: np.ndarray, seg: Segment, start_s: float, end_s: floa
         return float(v.mean()), float((v - target).mean()), float(np.sqrt(np.mean((v - target) ** 2)))
 
     speed = stats(col["forward_speed_mps"], c.forward_mps)
+    roll_p95 = float(np.percentile(np.abs(col["roll_rad"][settled]), 95)) if settled.any() else nan
+    pitch_p95 = float(np.percentile(np.abs(col["pitch_rad"][settled]), 95)) if settled.any() else nan
     yaw = stats(col["yaw_rate_radps"], c.yaw_rate_radps)
     rows = np.flatnonzero(inside)
     distance = drift = stop = roll95 = pitch95 = nan
@@ -90,7 +95,7 @@ def segment_metrics(trace: np.ndarray, seg: Segment, start_s: float, end_s: floa
                 roll95 = float(np.percentile(np.abs(col["roll_rad"][still]), 95))
                 pitch95 = float(np.percentile(np.abs(col["pitch_rad"][still]), 95))
     return SegmentMetrics(seg.label, c.forward_mps, c.yaw_rate_radps, speed[0], speed[1], speed[2], yaw[0], yaw[1], yaw[2],
-                          distance, drift, stop, roll95, pitch95)
+                          distance, drift, stop, roll95, pitch95, roll_p95, pitch_p95)
 
 
 def schedule_metrics(trace: np.ndarray, schedule, period_s: float) -> list[SegmentMetrics]:
@@ -119,12 +124,12 @@ def summarize_segments(per_episode: list[list[SegmentMetrics]]) -> list[dict]:
                "command_yaw_rate_radps": seg.command_yaw_rate_radps, "episodes": len(rows)}
         for key in ("speed_mean_mps", "speed_error_mean_mps", "speed_rmse_mps", "yaw_rate_mean_radps",
                     "yaw_rate_error_mean_radps", "yaw_rate_rmse_radps", "distance_m", "drift_per_10m_m", "time_to_stop_s",
-                    "standing_roll_p95_rad", "standing_pitch_p95_rad"):
+                    "standing_roll_p95_rad", "standing_pitch_p95_rad", "roll_p95_rad", "pitch_p95_rad"):
             values = np.array([getattr(r, key) for r in rows], dtype=np.float64)
             finite = values[np.isfinite(values)]
             row[key] = float(finite.mean()) if len(finite) else math.nan
             if key in ("speed_error_mean_mps", "yaw_rate_error_mean_radps", "drift_per_10m_m", "time_to_stop_s",
-                       "standing_roll_p95_rad", "standing_pitch_p95_rad"):
+                       "standing_roll_p95_rad", "standing_pitch_p95_rad", "roll_p95_rad", "pitch_p95_rad"):
                 row[key + "_worst"] = float(np.abs(finite).max()) if len(finite) else math.nan
             if key == "time_to_stop_s":
                 row["never_stopped"] = int(np.sum(~np.isfinite(values)))

@@ -135,6 +135,7 @@ class BionicDogEnv(gym.Env):
         self.command = STOP
         """The velocity command of the coming decision period (command task)."""
         self.heading = HeadingReference()
+        self._reward_heading = HeadingReference()
         self._schedule = None
         self._sampler = None
         self._next_change_s = math.inf
@@ -175,6 +176,7 @@ class BionicDogEnv(gym.Env):
             self.recorder.clear()
             self.recorder.record(self.physics)
         self._sample = sample_physics(self.physics)
+        self._reward_heading.reset(self._sample.yaw_rad)
         return self._observation(), self._info()
 
     def step(self, action):
@@ -182,6 +184,7 @@ class BionicDogEnv(gym.Env):
         command = self.command
         if self.config.task == "command":
             self.actions.set_command(command)
+            self.actions.set_joint_velocities(self._observed_qd)
         self._prev_targets = self._targets
         self._targets = self.pd.validate_targets(self.actions.targets(action))
         physics, targets = self.physics, self._targets
@@ -214,8 +217,10 @@ class BionicDogEnv(gym.Env):
         if self.config.task == "command":
             end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0],
                                               physics.data.qpos[1], rpy[2])
+            heading_error = self._reward_heading.update(command, end.yaw_rad, self.config.decision_period_s)
             terms = compute_command_reward(start, end, command.forward_mps, command.yaw_rate_radps,
-                                           self.config.decision_period_s, self.config.command_reward, self.config.reward)
+                                           self.config.decision_period_s, self.config.command_reward, self.config.reward,
+                                           heading_error)
             self.heading.update(command, self._imu_yaw(), self.config.decision_period_s)
             self._advance_command(physics.data.time)
         else:
@@ -290,6 +295,7 @@ class BionicDogEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         obs = self._clean_observation()
+        self._observed_qd = self.physics.joint_velocities_view.copy()
         if self._noise is not None and self.config.observation != "paper":
             n = self._noise
             roll, pitch = obs[SENSOR_SLICES["roll_pitch"]]
@@ -299,6 +305,7 @@ class BionicDogEnv(gym.Env):
             q, qd = n.joints(obs[SENSOR_SLICES["joint_positions"]], obs[SENSOR_SLICES["joint_velocities"]] / JOINT_VELOCITY_SCALE)
             obs[SENSOR_SLICES["joint_positions"]] = q
             obs[SENSOR_SLICES["joint_velocities"]] = qd * JOINT_VELOCITY_SCALE
+            self._observed_qd = qd
         return obs
 
     def _clean_observation(self) -> np.ndarray:

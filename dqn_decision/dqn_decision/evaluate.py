@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 from sim_bridge import strict_json
+from sim_bridge.command import VelocityCommand
 from sim_bridge.terrain import TERRAINS
 
 from . import checkpoint as ckpt
 from .env import BionicDogEnv, EnvConfig
 from .flags import add_dataclass_flags
 from .metrics import GaitMetrics, gait_metrics
-from .command import FIXED_SCHEDULE, random_schedule, schedule_duration_s
+from .command import FIXED_SCHEDULE, Segment, random_schedule, schedule_duration_s
 from .command_eval import schedule_metrics, summarize_segments, trace_row
 from .policies import OpenLoopTrot
 
@@ -52,7 +53,7 @@ class EvalConfig:
     baseline: bool = True
     """Also run the open-loop baseline on the same seeds (the trot; for --commands, the command's open-loop strides)."""
     commands: str = ""
-    """Command-following policies: fixed (the documented 40 s schedule) or random (schedules drawn like the training commands, episode_s long); empty = forward walking."""
+    """Command-following policies: fixed (the documented 40 s schedule), random (schedules drawn like the training commands, episode_s long) or straight (the largest forward command, straight, episode_s long); empty = forward walking."""
     matrix: bool = False
     """Evaluate over the whole matrix instead: matrix_terrains × matrix_difficulties × nominal/randomized dynamics
     (flat also with randomized dynamics and push_force_n pushes), the baseline beside on the same seeds."""
@@ -138,6 +139,19 @@ def evaluate(policy, config: EvalConfig) -> dict:
     return {"dqn": dqn, "trot": trot}
 
 
+COMMAND_MODES = ("fixed", "random", "straight")
+"""dog-eval --commands: the documented schedule, random schedules, or straight at the largest forward command."""
+
+
+def command_schedule(commands: str, seed: int, episode_s: float, limits) -> tuple:
+    """The schedule of one evaluation episode under --commands `commands`."""
+    if commands == "fixed":
+        return FIXED_SCHEDULE
+    if commands == "straight":
+        return (Segment(f"straight {limits.max_forward_mps:.1f}", episode_s, VelocityCommand(limits.max_forward_mps, 0.0)),)
+    return random_schedule(seed, episode_s)
+
+
 def run_command_episodes(make_policy, env_config, config: EvalConfig) -> dict:
     """Falls and per-segment tracking of the policy `make_policy(env)` on the command schedules."""
     env = BionicDogEnv(env_config)
@@ -145,7 +159,7 @@ def run_command_episodes(make_policy, env_config, config: EvalConfig) -> dict:
     per_episode, falls, traces = [], 0, []
     for i in range(config.episodes):
         seed = eval_seed(config.seed, i)
-        schedule = FIXED_SCHEDULE if config.commands == "fixed" else random_schedule(seed, config.episode_s)
+        schedule = command_schedule(config.commands, seed, config.episode_s, env_config.command_limits)
         obs, _ = env.reset(seed=seed, options={"schedule": schedule})
         policy.reset()
         rows = []
@@ -160,7 +174,7 @@ def run_command_episodes(make_policy, env_config, config: EvalConfig) -> dict:
         per_episode.append(schedule_metrics(trace, schedule, env_config.decision_period_s))
     env.close()
     out = {"episodes": config.episodes, "falls": falls}
-    if config.commands == "fixed":
+    if config.commands != "random":
         out["segments"] = summarize_segments(per_episode)
     else:
         all_rows = np.concatenate(traces)
@@ -189,7 +203,8 @@ def _push(config: EvalConfig) -> dict:
 COMMAND_SHOWN = (("speed_mean_mps", "speed", "{:.3f}"), ("speed_error_mean_mps", "err", "{:+.3f}"),
                  ("speed_rmse_mps", "rmse", "{:.3f}"), ("yaw_rate_mean_radps", "yaw", "{:+.3f}"),
                  ("yaw_rate_error_mean_radps", "err", "{:+.3f}"), ("yaw_rate_rmse_radps", "rmse", "{:.3f}"),
-                 ("drift_per_10m_m", "drift/10m", "{:.3f}"), ("time_to_stop_s", "stop s", "{:.2f}"))
+                 ("drift_per_10m_m", "drift/10m", "{:.3f}"), ("time_to_stop_s", "stop s", "{:.2f}"),
+                 ("roll_p95_rad", "roll p95", "{:.3f}"), ("pitch_p95_rad", "pitch p95", "{:.3f}"))
 
 
 def format_command_table(result: dict, title: str) -> str:
@@ -240,8 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     add_dataclass_flags(parser, EvalConfig)
     args = parser.parse_args(argv)
     config = EvalConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(EvalConfig)})
-    if config.commands not in ("", "fixed", "random"):
-        parser.error(f"--commands must be fixed or random, got {config.commands!r}")
+    if config.commands not in ("",) + COMMAND_MODES:
+        parser.error(f"--commands must be one of {', '.join(COMMAND_MODES)}, got {config.commands!r}")
     if config.matrix:
         return _main_matrix(config)
     files = policy_files(config.policy)

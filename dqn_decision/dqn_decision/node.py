@@ -287,6 +287,7 @@ class DecisionNode(Node):
             action = self.policy(obs)
         if self.commanded:
             self.actions.set_command(self._period_command)
+            self.actions.set_joint_velocities(qd)
         self.targets_prev = self.targets_now
         self.targets_now = self.pd.validate_targets(self.actions.targets(action))
         self._msg.data = array.array("d", self.targets_now.tobytes())

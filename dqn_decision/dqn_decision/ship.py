@@ -23,10 +23,14 @@ from .evaluate import EvalConfig, evaluate, policy_files
 ANGLE_LIMIT_RAD = 0.05
 ROBUST_MIN_SPEED_MPS = 0.5
 SPEED_TOLERANCE_MPS, YAW_TOLERANCE_RADPS = 0.08, 0.05
-COMMAND_RULE = ("--command: every snapshot follows the fixed and a random command schedule on the validation seed; "
-                "a snapshot qualifies with no falls in either; of those, the one whose worst fixed-schedule segment "
-                f"error is smallest, in units of the targets (speed {SPEED_TOLERANCE_MPS} m/s on the straights, yaw "
-                f"rate {YAW_TOLERANCE_RADPS} rad/s on the turns), is shipped.")
+DRIFT_TOLERANCE_M, STOP_TOLERANCE_S, FAST_SPEED_TOLERANCE_MPS = 0.1, 1.5, 0.05
+COMMAND_RULE = ("--command: every snapshot follows the fixed schedule, a random one and the straight walk at the "
+                "largest forward command on the validation seed; a snapshot qualifies with no falls in any; of those, "
+                "the one whose worst error is smallest, in units of the targets, is shipped: fixed-schedule segment means "
+                f"(speed {SPEED_TOLERANCE_MPS} m/s on the straights, yaw rate {YAW_TOLERANCE_RADPS} rad/s on the turns), "
+                f"the worst drift ({DRIFT_TOLERANCE_M} m per 10 m), the worst time to stop ({STOP_TOLERANCE_S} s), and "
+                f"on the fast straight the worst speed error ({FAST_SPEED_TOLERANCE_MPS} m/s) and |roll|, |pitch| p95 "
+                f"({ANGLE_LIMIT_RAD} rad).")
 ROBUST_RULE = ("--robust: every snapshot runs the randomized cells of the matrix (flat with pushes, bumps, slope, steps; "
                f"difficulty 1) on the validation seed; of those with a mean speed of at least {ROBUST_MIN_SPEED_MPS} m/s "
                "(a dog that barely walks falls least), the fewest falls in all wins, then the higher mean speed.")
@@ -78,16 +82,26 @@ def score_robust(run: Path, seed: int, episodes: int, episode_s: float, push_for
     return rows
 
 
-def command_error(segments: list[dict]) -> float:
-    """Worst segment error of a fixed-schedule result, in units of the tolerances (straight speed, turn yaw rate)."""
+def _ratio(value, tolerance: float) -> float:
+    return 0.0 if value is None or value != value else abs(value) / tolerance
+
+
+def command_error(segments: list[dict], fast: list[dict] = ()) -> float:
+    """Worst error of a fixed-schedule result (and of the fast straight's), in units of the targets (COMMAND_RULE)."""
     worst = 0.0
     for seg in segments:
         if seg["command_forward_mps"] == 0.0 or seg["speed_error_mean_mps"] is None:
-            continue  # the stop is scored by its own metrics
+            never = seg.get("never_stopped", 0) > 0
+            worst = max(worst, float("inf") if never else _ratio(seg.get("time_to_stop_s_worst"), STOP_TOLERANCE_S))
+            continue
         if seg["command_yaw_rate_radps"] != 0.0:
             worst = max(worst, abs(seg["yaw_rate_error_mean_radps"]) / YAW_TOLERANCE_RADPS)
         else:
-            worst = max(worst, abs(seg["speed_error_mean_mps"]) / SPEED_TOLERANCE_MPS)
+            worst = max(worst, abs(seg["speed_error_mean_mps"]) / SPEED_TOLERANCE_MPS,
+                        _ratio(seg.get("drift_per_10m_m_worst"), DRIFT_TOLERANCE_M))
+    for seg in fast:
+        worst = max(worst, _ratio(seg.get("speed_error_mean_mps_worst"), FAST_SPEED_TOLERANCE_MPS),
+                    _ratio(seg.get("roll_p95_rad_worst"), ANGLE_LIMIT_RAD), _ratio(seg.get("pitch_p95_rad_worst"), ANGLE_LIMIT_RAD))
     return worst
 
 
@@ -103,11 +117,13 @@ def score_command(run: Path, seed: int, episodes: int, episode_s: float, log=pri
         cfg = EvalConfig(episodes=episodes, seed=seed, episode_s=episode_s, baseline=False)
         fixed = evaluate_commands(policy, dataclasses.replace(cfg, commands="fixed"))["dqn"]
         random = evaluate_commands(policy, dataclasses.replace(cfg, commands="random"))["dqn"]
-        error = command_error(fixed["segments"]) if fixed["falls"] == 0 else float("inf")
-        rows.append({"policy": str(path), "qualifies": fixed["falls"] == 0 and random["falls"] == 0,
-                     "fixed_falls": fixed["falls"], "random_falls": random["falls"], "worst_error": error})
-        log(f"  {path.name:32s} fixed falls {fixed['falls']} random falls {random['falls']} worst segment error "
-            f"{error:.2f} of the tolerance")
+        fast = evaluate_commands(policy, dataclasses.replace(cfg, commands="straight"))["dqn"]
+        falls = (fixed["falls"], random["falls"], fast["falls"])
+        error = command_error(fixed["segments"], fast["segments"]) if not any(falls) else float("inf")
+        rows.append({"policy": str(path), "qualifies": not any(falls), "fixed_falls": falls[0], "random_falls": falls[1],
+                     "straight_falls": falls[2], "worst_error": error})
+        log(f"  {path.name:32s} falls fixed {falls[0]} random {falls[1]} straight {falls[2]}; worst error "
+            f"{error:.2f} of the target")
     return rows
 
 

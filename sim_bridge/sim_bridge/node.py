@@ -21,8 +21,8 @@ from . import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged, has_fallen
 from .command import CommandInput, CommandLimits
-from .reward import (COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, RewardConfig, compute_command_reward, compute_reward,
-                     sample_physics)
+from .reward import (COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, HeadingReference, RewardConfig,
+                     compute_command_reward, compute_reward, sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
 from .ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
                          as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
@@ -61,6 +61,7 @@ class SimBridgeNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.commanded = self.config.task == "command"
         self.command_input = CommandInput(dataclass_from_values(CommandLimits, self.values), self.config.cmd_timeout_s)
+        self._heading = HeadingReference()
         self._period_command = self.command_input.current(time.perf_counter())
 
         self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad),
@@ -213,6 +214,7 @@ class SimBridgeNode(Node):
         self.finished = False
         self.episode_return = 0.0
         self._period_start = sample_physics(self.physics)
+        self._heading.reset(self._period_start.yaw_rad)
         self._period_command = self.command_input.current(time.perf_counter())
         self._next_status_step = max(1, round(self.config.status_period_s / robot.PHYSICS_DT_S))
         now = time.perf_counter()
@@ -263,9 +265,10 @@ class SimBridgeNode(Node):
             end = sample_physics(self.physics)
             if self.commanded:
                 c = self._period_command
-                terms = compute_command_reward(self._period_start, end, c.forward_mps, c.yaw_rate_radps,
-                                               self.episode_config.decision_period_s, self.command_reward_config,
-                                               self.reward_config)
+                dt_s = self.episode_config.decision_period_s
+                terms = compute_command_reward(self._period_start, end, c.forward_mps, c.yaw_rate_radps, dt_s,
+                                               self.command_reward_config, self.reward_config,
+                                               self._heading.update(c, end.yaw_rad, dt_s))
                 self._period_command = self.command_input.current(time.perf_counter())
             else:
                 terms = compute_reward(self._period_start, end, self.reward_config)

@@ -147,9 +147,15 @@ class CommandRewardConfig:
     """σ of the yaw-rate kernel (rad/s)."""
     step_when_stopped: bool = False
     """Whether the paper's stride term also applies under a stop command (off: standing still earns 0 there)."""
+    heading_gain_per_s: float = 0.0
+    """Heading hold: the yaw-rate target is the command's minus this × the heading error (the commanded yaw rate
+    integrated, against the torso's yaw; 0 = off)."""
+    heading_max_correction_radps: float = 0.1
+    """... by at most this much either way (rad/s)."""
 
     def __post_init__(self) -> None:
-        for name in ("k_track_forward", "k_track_yaw", "forward_sigma_mps", "yaw_sigma_radps"):
+        for name in ("k_track_forward", "k_track_yaw", "forward_sigma_mps", "yaw_sigma_radps", "heading_gain_per_s",
+                     "heading_max_correction_radps"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"CommandRewardConfig.{name} must be finite and >= 0, got {value!r}")
@@ -177,6 +183,32 @@ COMMAND_TERM_NAMES = ("r_track_forward", "r_roll", "r_pitch", "r_step", "r_total
 """The command task's labelled terms, in the order they are published (r_total at the forward task's place)."""
 
 
+class HeadingReference:
+    """The heading the dog should hold: on a straight command (yaw rate 0, forward > 0) the heading it had when the
+    straight began; under a stop or a turn command it follows the dog (error 0), so a turn's yaw-rate error does not
+    carry over into the next straight."""
+
+    def __init__(self) -> None:
+        self.reset(0.0)
+
+    def reset(self, yaw_rad: float) -> None:
+        self.reference_rad = self._start_rad = float(yaw_rad)
+        self._straight = False
+
+    def update(self, command, yaw_rad: float, dt_s: float) -> float:
+        """Advance by one decision period of `command` ending at `yaw_rad`; return the heading error wrap(yaw − reference) (rad)."""
+        straight = not command.is_stop and command.yaw_rate_radps == 0.0
+        if not straight:
+            self.reference_rad = float(yaw_rad)
+        elif not self._straight:
+            self.reference_rad = self._start_rad  # a straight begins: hold the heading it began with
+        self._straight, self._start_rad = straight, float(yaw_rad)
+        return wrap_angle(yaw_rad - self.reference_rad)
+
+    def error(self, yaw_rad: float) -> float:
+        return wrap_angle(yaw_rad - self.reference_rad)
+
+
 def body_velocity(start: RewardSample, end: RewardSample, dt_s: float) -> tuple[float, float]:
     """(forward speed along the mean heading (m/s), yaw rate (rad/s)) over a period of `dt_s`."""
     dyaw = wrap_angle(end.yaw_rad - start.yaw_rad)
@@ -187,9 +219,15 @@ def body_velocity(start: RewardSample, end: RewardSample, dt_s: float) -> tuple[
 
 def compute_command_reward(start: RewardSample, end: RewardSample, forward_cmd_mps: float, yaw_cmd_radps: float,
                            dt_s: float, config: CommandRewardConfig = CommandRewardConfig(),
-                           paper: RewardConfig = RewardConfig()) -> CommandRewardTerms:
-    """The command task's reward for the decision period from `start` to `end` under the given command."""
+                           paper: RewardConfig = RewardConfig(), heading_error_rad: float = 0.0) -> CommandRewardTerms:
+    """The command task's reward for the decision period from `start` to `end` under the given command.
+
+    `heading_error_rad`: the torso's yaw minus the heading reference at `end` (HeadingReference), for heading hold.
+    """
     forward, yaw_rate = body_velocity(start, end, dt_s)
+    if config.heading_gain_per_s > 0.0:
+        limit = config.heading_max_correction_radps
+        yaw_cmd_radps -= min(limit, max(-limit, config.heading_gain_per_s * heading_error_rad))
     droll = wrap_angle(end.roll_rad - start.roll_rad)
     dpitch = wrap_angle(end.pitch_rad - start.pitch_rad)
     stride = stride_length(start, end)
