@@ -48,8 +48,13 @@ def test_targets_the_dog_does_not_follow_stop_until_the_held_dog_stands_still():
         dead_from = dog.step
         dog.run(period * 8, pose=frozen)
         assert node.restarts == 1 and node.standing, "the joints far from the targets: it stands"
-        last = dog.since(dead_from)[-1]
-        assert np.max(np.abs(frozen - dict(dog.published)[last])) > limit - 0.02, "it stood at the first decision past the limit"
+        sent = dict(dog.published)
+        since = dog.since(dead_from)
+        last = since[-1]
+        errors = [np.max(np.abs(frozen - sent[s])) for s in since]
+        in_a_row = node.config.restart_tracking_error_decisions
+        assert min(errors[-in_a_row:]) > limit - 0.02 and errors[-in_a_row - 1] < limit + 0.02, \
+            "it stood at the decision that made restart_tracking_error_decisions in a row past the limit"
         # Still in damping: at restart_stand_s it finds the joints far from the stance, so it stands on, publishing nothing.
         sag = frozen + np.where(np.arange(12) % 3 == 2, -0.8, 0.3)
         dog.run(node.stand_steps + 3 * period, pose=sag)
@@ -83,3 +88,32 @@ def test_without_an_executor_the_node_stands_once_the_dog_sinks_in_damping():
         dog.spin(0.2)
         assert len(probe.targets) == published, "no targets while the dog does not follow them"
         assert decision.standing
+
+
+def test_one_decision_past_the_limit_is_a_peak_not_a_dog_that_does_not_follow():
+    import rclpy
+
+    from dqn_decision.node import DecisionNode
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=next_domain_id())
+    node = DecisionNode(namespace=unique_namespace(), context=context)
+    try:
+        dog, period, limit = ScriptedDog(node), node.steps_per_decision, node.config.restart_tracking_error_rad
+        in_a_row = node.config.restart_tracking_error_decisions
+        assert in_a_row >= 2
+        dog.run(300)
+        for lagging in range(1, in_a_row):
+            for _ in range(3):
+                # `lagging` decisions in a row with one joint past the limit (a fast gait's peak), then following again.
+                for _ in range(lagging):
+                    dog.run(period, pose=node.targets_now + np.where(np.arange(12) == 4, limit + 0.1, 0.0))
+                dog.run(2 * period)
+        assert node.restarts == 0 and not node.standing, "fewer than restart_tracking_error_decisions in a row: it walks on"
+        assert dog.since(0) == list(range(0, dog.step, period)), "every decision published"
+        for _ in range(in_a_row):
+            dog.run(period, pose=node.targets_now + np.where(np.arange(12) == 4, limit + 0.1, 0.0))
+        assert node.restarts == 1 and node.standing, "restart_tracking_error_decisions in a row: it stands"
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

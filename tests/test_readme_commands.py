@@ -113,10 +113,10 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-patrol": Skip("needs a running dog; tests/test_patrol.py drives the node with odom published over DDS"),
     "dog-eval --policy command --commands fixed --episodes 20":
         Run("{bin}/dog-eval --policy command --commands fixed --episodes 1", "eval_commands"),
-    "dog-train --task command --turn-gait bound --seed 0 --episodes 1600 --out runs/CMDB":
-        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 0 --out {{tmp}}/CMDB {TRAIN_SHORT}",
+    "dog-train --task command --turn-gait bound --seed 2 --episodes 1600 --out runs/C2":
+        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 2 --out {{tmp}}/CMDB {TRAIN_SHORT}",
             "train_command_bound"),
-    "python -m dqn_decision.ship runs/CMDB --command --seed 1 --episodes 5": Skip(
+    "python -m dqn_decision.ship runs/C2 --command --seed 1 --episodes 10": Skip(
         "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
     ".venv/bin/python bench/probes/probe_patrol.py --policy steering_bound --runs 5": Skip(
         "a realtime probe of about 2 minutes a run; its figures (5 runs) are in bench/results/patrol_steering_bound.json"),

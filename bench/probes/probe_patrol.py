@@ -1,7 +1,7 @@
 """Patrol over DDS in realtime: run_dog.sh --patrol 2 (the dog and dog-patrol: a 4 m square, twice), watched from /dog/odom.
 
-Per run (--runs N, each with a fresh stack): whether the patrol finished, the distance from the start at its end, how
-far the path strayed from the square, the falls (the sim's own flags) and the wall time. Writes the paths to
+Per run (--runs N, each with a fresh stack): whether the patrol finished, the distance of the last odometry (the dog
+stopped, the stack down) from the start pose dog-patrol logs, how far that episode's path strayed from the square, the falls (the sim's own flags) and the wall time. Writes the paths to
 bench/results/patrol_<policy>.json (and a plot, .png beside it).
 Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering_bound|steering|command|PATH] [--runs N]
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -26,9 +27,12 @@ from dqn_decision.patrol import PatrolConfig, square_route  # noqa: E402
 RESULTS = ROOT / "bench" / "results"
 
 
-def off_route_m(path, side_m: float) -> list[float]:
-    """Distance of each (x, y) of `path` from the square that starts at its first point, heading +x."""
-    sq = square_route(path[0][0], path[0][1], 0.0, side_m, 1)
+START_POSE = re.compile(r"start pose x (-?[\d.]+) m, y (-?[\d.]+) m, yaw ([-+][\d.]+) rad")
+
+
+def off_route_m(path, start_pose, side_m: float) -> list[float]:
+    """Distance of each (x, y) of `path` from the square that starts at `start_pose` (x, y, yaw)."""
+    sq = square_route(*start_pose, side_m, 1)
     out = []
     for point in np.asarray(path, dtype=float):
         best = math.inf
@@ -57,14 +61,18 @@ def patrol_once(policy: str, timeout_s: float) -> dict:
         log = (logs / "run_dog.log").read_text()
         finished = dog.poll() == 0 and "patrol done" in log
         path = [(o[1], o[2], o[3]) for o in watcher.odom]
-        start_xy = path[0][1:]
-        end = path[-1][1:]
-        off = off_route_m([p[1:] for p in path], PatrolConfig().side_m)
+        # The patrol's own start (its last, after a fall's new episode), and the odometry of that episode.
+        starts = START_POSE.findall(log)
+        start = tuple(float(v) for v in starts[-1]) if starts else (*path[0][1:], 0.0)
+        first = max([0] + [i for i in range(1, len(path)) if path[i][0] < path[i - 1][0]])
+        last_episode = [p[1:] for p in path[first:]]
+        end = last_episode[-1]
+        off = off_route_m(last_episode, start, PatrolConfig().side_m)
         return {"finished": finished, "wall_s": round(wall, 1), "falls": watcher.falls,
-                "episodes_in_odom": watcher.odom_episode,
-                "end_from_start_m": round(math.hypot(end[0] - start_xy[0], end[1] - start_xy[1]), 3),
+                "episodes_in_odom": watcher.odom_episode, "start_pose": start,
+                "end_from_start_m": round(math.hypot(end[0] - start[0], end[1] - start[1]), 3),
                 "off_route_max_m": round(max(off), 3), "off_route_mean_m": round(float(np.mean(off)), 3),
-                "patrol_log": [line for line in log.splitlines() if ".patrol]" in line and ("lap" in line or "done" in line)],
+                "patrol_log": [line for line in log.splitlines() if ".patrol]" in line and ("lap" in line or "done" in line or "start pose" in line)],
                 "path_sim_s_x_y": [[round(v, 3) for v in p] for p in path[::20]]}
     finally:
         watcher.close()
@@ -97,9 +105,9 @@ def main(argv=None) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5, 5))
-        for run in runs:  # each run from its own start, moved to the origin
+        for run in runs:  # each run from its patrol's start, moved to the origin
             xy = np.array([(p[1], p[2]) for p in run["path_sim_s_x_y"]])
-            ax.plot(*(xy - xy[0]).T, lw=1)
+            ax.plot(*(xy - np.array(run["start_pose"][:2])).T, lw=1)
         ax.plot([0, 4, 4, 0, 0], [0, 0, 4, 4, 0], "k--", lw=0.8)
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")

@@ -123,6 +123,8 @@ class DecisionNode(Node):
         """joint_states and imu messages not in the layout the readers take, so deserialized in full."""
         self.restarts = 0
         """Times the gait restarted from the stance after a gap (the executor held the dog) or untracked targets."""
+        self.untracked_decisions = 0
+        """Decisions in a row whose joint state was past restart_tracking_error_rad from the last targets."""
         self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
         self.stand_steps = round(self.config.restart_stand_s / robot.PHYSICS_DT_S)
         self.still_steps_needed = max(1, round(self.config.restart_still_s / robot.PHYSICS_DT_S))
@@ -216,6 +218,7 @@ class DecisionNode(Node):
         about 1 of 16 tries (the feet are not yet under the hips and the body rocks).
         """
         self.restarts += 1
+        self.untracked_decisions = 0
         self._restart_gait()
         self.decided_step = -1
         # No targets until then: the executor keeps holding the dog.
@@ -266,8 +269,11 @@ class DecisionNode(Node):
         # the drives in damping). Gait targets from such a pose would jerk it; the executor's hold settles it first.
         # Not in training, whose transitions are the env's (it has no such stands; they come before many falls).
         error = float(np.max(np.abs(q - self.targets_now)))
-        if self.trainer is None and error > self.config.restart_tracking_error_rad:
-            what = "the stance" if self.decided_step < 0 else "its target"
+        walking = self.decided_step >= 0
+        self.untracked_decisions = self.untracked_decisions + 1 if error > self.config.restart_tracking_error_rad else 0
+        if self.trainer is None and self.untracked_decisions >= (
+                self.config.restart_tracking_error_decisions if walking else 1):
+            what = f"its targets on {self.untracked_decisions} decisions in a row" if walking else "the stance"
             self._stand_then_restart(step, f"a joint is {error:.2f} rad from {what}: the dog is not following its targets")
             return
         self._decide(step, q, qd, imu)

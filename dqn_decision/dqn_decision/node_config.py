@@ -54,7 +54,9 @@ class DecisionNodeConfig:
     still_angular_velocity_radps: float = 0.05
     """Stillness before a restart: the largest IMU angular velocity component (rad/s)."""
     restart_tracking_error_rad: float = 0.5
-    """run: a decision whose joint state is farther than this (rad, any joint) from the last targets (after a hold: from the stance) publishes nothing and restarts the gait as after a hold: the dog is not following them (no executor, the drives in damping)."""
+    """run: when the joint state is farther than this (rad, any joint) from the last targets on restart_tracking_error_decisions decisions in a row (after a hold: from the stance, on the first), the node publishes nothing and restarts the gait as after a hold: the dog is not following them (no executor, the drives in damping)."""
+    restart_tracking_error_decisions: int = 3
+    """run: decisions in a row past restart_tracking_error_rad before the gait restarts; a single one is a fast gait's peak (the bound reaches 0.51 rad in realtime), not a dog that does not follow."""
     cmd_timeout_s: float = 0.5
     """Command-following policies: a cmd_vel older than this (wall s), or none at all, means stop (stand)."""
 
@@ -82,5 +84,8 @@ class DecisionNodeConfig:
                 raise ValueError(f"{name} must be > 0 (and <= 10), got {getattr(self, name)!r}")
         if not 0 < self.restart_tracking_error_rad <= 10:
             raise ValueError(f"restart_tracking_error_rad must be > 0 (and <= 10), got {self.restart_tracking_error_rad!r}")
+        if not 1 <= self.restart_tracking_error_decisions <= 100:
+            raise ValueError("restart_tracking_error_decisions must be 1..100, got "
+                             f"{self.restart_tracking_error_decisions!r}")
         if not self.train_output_dir:
             raise ValueError("train_output_dir must not be empty")
