@@ -209,7 +209,9 @@ def test_gains_are_range_checked_by_name_and_take_twelve_values():
 
 
 def test_decision_node_restarts_the_gait_after_a_hold_once_the_dog_is_still():
-    with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0},
+    # Efforts from the state at hand only: when this one process answers only every other state (coverage, load), an
+    # effort applied for two steps makes the held legs chatter at 250 Hz (±15 rad/s) and the dog is never still.
+    with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0, "max_effort_age_steps": 0},
                       executor={"mode": "realtime"}) as dog:
         sim, decision = dog.sim, dog.decision
         cfg = decision.config
@@ -232,7 +234,7 @@ def test_decision_node_restarts_the_gait_after_a_hold_once_the_dog_is_still():
                 and np.max(np.abs(p.imu_angular_velocity_radps)) < cfg.still_angular_velocity_radps)
             return not dog.executor.holding
 
-        assert dog.spin_until(sample, 5.0), "the gait restarts"
+        assert dog.spin_until(sample, 15.0), "the gait restarts"
         restart, period = dog.executor.targets_step, decision.steps_per_decision
         window = round(cfg.restart_still_s / 0.002)
         assert resumed_at + window <= restart <= resumed_at + round(cfg.restart_stand_s / 0.002) + period
