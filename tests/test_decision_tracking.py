@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from test_decision_node_cost import _imu, _joint_state
@@ -31,7 +33,9 @@ class ScriptedDog:
         return [s for s, _ in self.published if s >= step]
 
 
-def test_targets_the_dog_does_not_follow_stop_until_the_held_dog_stands_still():
+@contextlib.contextmanager
+def decision_node():
+    """A decision node (defaults) in a private context."""
     import rclpy
 
     from dqn_decision.node import DecisionNode
@@ -40,6 +44,14 @@ def test_targets_the_dog_does_not_follow_stop_until_the_held_dog_stands_still():
     rclpy.init(context=context, domain_id=next_domain_id())
     node = DecisionNode(namespace=unique_namespace(), context=context)
     try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+def test_targets_the_dog_does_not_follow_stop_until_the_held_dog_stands_still():
+    with decision_node() as node:
         dog, period, limit = ScriptedDog(node), node.steps_per_decision, node.config.restart_tracking_error_rad
         dog.run(300)
         assert dog.since(0) == list(range(0, 300, period)) and node.restarts == 0, "a dog that follows: every decision"
@@ -72,9 +84,6 @@ def test_targets_the_dog_does_not_follow_stop_until_the_held_dog_stands_still():
         dog.run(400)
         assert dog.since(first) == list(range(-(-first // period) * period, dog.step, period)) and node.restarts == 2, \
             "it walks on"
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 def test_without_an_executor_the_node_stands_once_the_dog_sinks_in_damping():
@@ -91,14 +100,7 @@ def test_without_an_executor_the_node_stands_once_the_dog_sinks_in_damping():
 
 
 def test_one_decision_past_the_limit_is_a_peak_not_a_dog_that_does_not_follow():
-    import rclpy
-
-    from dqn_decision.node import DecisionNode
-
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=next_domain_id())
-    node = DecisionNode(namespace=unique_namespace(), context=context)
-    try:
+    with decision_node() as node:
         dog, period, limit = ScriptedDog(node), node.steps_per_decision, node.config.restart_tracking_error_rad
         in_a_row = node.config.restart_tracking_error_decisions
         assert in_a_row >= 2
@@ -114,6 +116,3 @@ def test_one_decision_past_the_limit_is_a_peak_not_a_dog_that_does_not_follow():
         for _ in range(in_a_row):
             dog.run(period, pose=node.targets_now + np.where(np.arange(12) == 4, limit + 0.1, 0.0))
         assert node.restarts == 1 and node.standing, "restart_tracking_error_decisions in a row: it stands"
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
