@@ -99,9 +99,14 @@ def test_without_an_executor_the_node_stands_once_the_dog_sinks_in_damping():
         assert decision.standing
 
 
+def past_limit(node) -> np.ndarray:
+    """The node's last targets with one joint 0.1 rad beyond restart_tracking_error_rad."""
+    return node.targets_now + np.where(np.arange(12) == 4, node.config.restart_tracking_error_rad + 0.1, 0.0)
+
+
 def test_one_decision_past_the_limit_is_a_peak_not_a_dog_that_does_not_follow():
     with decision_node() as node:
-        dog, period, limit = ScriptedDog(node), node.steps_per_decision, node.config.restart_tracking_error_rad
+        dog, period = ScriptedDog(node), node.steps_per_decision
         in_a_row = node.config.restart_tracking_error_decisions
         assert in_a_row >= 2
         dog.run(300)
@@ -109,10 +114,10 @@ def test_one_decision_past_the_limit_is_a_peak_not_a_dog_that_does_not_follow():
             for _ in range(3):
                 # `lagging` decisions in a row with one joint past the limit (a fast gait's peak), then following again.
                 for _ in range(lagging):
-                    dog.run(period, pose=node.targets_now + np.where(np.arange(12) == 4, limit + 0.1, 0.0))
+                    dog.run(period, pose=past_limit(node))
                 dog.run(2 * period)
         assert node.restarts == 0 and not node.standing, "fewer than restart_tracking_error_decisions in a row: it walks on"
         assert dog.since(0) == list(range(0, dog.step, period)), "every decision published"
         for _ in range(in_a_row):
-            dog.run(period, pose=node.targets_now + np.where(np.arange(12) == 4, limit + 0.1, 0.0))
+            dog.run(period, pose=past_limit(node))
         assert node.restarts == 1 and node.standing, "restart_tracking_error_decisions in a row: it stands"

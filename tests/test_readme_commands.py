@@ -114,7 +114,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-eval --policy command --commands fixed --episodes 20":
         Run("{bin}/dog-eval --policy command --commands fixed --episodes 1", "eval_commands"),
     "dog-train --task command --turn-gait bound --seed 2 --episodes 1600 --out runs/C2":
-        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 2 --out {{tmp}}/CMDB {TRAIN_SHORT}",
+        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 2 --out {{tmp}}/C2 {TRAIN_SHORT}",
             "train_command_bound"),
     "python -m dqn_decision.ship runs/C2 --command --seed 1 --episodes 10": Skip(
         "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
@@ -245,7 +245,7 @@ def check_train_command_bound(result, tmp):
     from dqn_decision import checkpoint as ckpt
 
     _ok(result)
-    contract = ckpt.load_policy(tmp / "CMDB" / "policy.safetensors").contract
+    contract = ckpt.load_policy(tmp / "C2" / "policy.safetensors").contract
     assert contract.task == "command" and contract.steering["turn_gait"] == "bound"
 
 

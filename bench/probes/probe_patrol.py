@@ -1,8 +1,9 @@
 """Patrol over DDS in realtime: run_dog.sh --patrol 2 (the dog and dog-patrol: a 4 m square, twice), watched from /dog/odom.
 
 Per run (--runs N, each with a fresh stack): whether the patrol finished, the distance of the last odometry (the dog
-stopped, the stack down) from the start pose dog-patrol logs, how far that episode's path strayed from the square, the falls (the sim's own flags) and the wall time. Writes the paths to
-bench/results/patrol_<policy>.json (and a plot, .png beside it).
+stopped, the stack down) from the start pose dog-patrol logs, how far that episode's path strayed from the square,
+the falls (the sim's own flags) and the wall time. Writes the paths to bench/results/patrol_<policy>.json (and a
+plot, .png beside it).
 Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering_bound|steering|command|PATH] [--runs N]
 """
 
@@ -27,6 +28,7 @@ from dqn_decision.patrol import PatrolConfig, square_route  # noqa: E402
 RESULTS = ROOT / "bench" / "results"
 
 
+# dog-patrol's log line (patrol_node._on_odom) when it takes its start pose.
 START_POSE = re.compile(r"start pose x (-?[\d.]+) m, y (-?[\d.]+) m, yaw ([-+][\d.]+) rad")
 
 
@@ -72,7 +74,8 @@ def patrol_once(policy: str, timeout_s: float) -> dict:
                 "episodes_in_odom": watcher.odom_episode, "start_pose": start,
                 "end_from_start_m": round(math.hypot(end[0] - start[0], end[1] - start[1]), 3),
                 "off_route_max_m": round(max(off), 3), "off_route_mean_m": round(float(np.mean(off)), 3),
-                "patrol_log": [line for line in log.splitlines() if ".patrol]" in line and ("lap" in line or "done" in line or "start pose" in line)],
+                "patrol_log": [line for line in log.splitlines()
+                               if ".patrol]" in line and any(w in line for w in ("lap", "done", "start pose"))],
                 "path_sim_s_x_y": [[round(v, 3) for v in p] for p in path[::20]]}
     finally:
         watcher.close()
