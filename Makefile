@@ -15,8 +15,10 @@ demo: venv
 # Line coverage of the three packages (pytest-cov), printed after the tests.
 COV := --cov=sim_bridge --cov=joint_executor --cov=dqn_decision --cov-report=term
 
+# Two test processes (pytest-xdist): the wall-clock tests (realtime stacks, kills, `ros2` calls) one after another in
+# one, beside the others, each test file as a unit (tests/conftest.py).
 test: venv
-	$(PY) -m pytest -q $(COV) tests
+	$(PY) -m pytest -q -n 2 --dist loadgroup $(COV) tests
 
 # The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all start
 # orders in train mode, 10 episodes across network namespaces, a 60 s recording); about 16 minutes here.

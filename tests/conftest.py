@@ -1,6 +1,24 @@
-"""Shared test set-up: offscreen rendering and localhost-only DDS discovery."""
+"""Shared test set-up: offscreen rendering, localhost-only DDS discovery, and the groups of a parallel run."""
 
 import os
+from pathlib import Path
+
+import pytest
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+WALL_CLOCK_FILES = frozenset({
+    "test_realtime_stack.py", "test_realtime_nodes.py", "test_netns.py", "test_record_soak.py", "test_ros_multiprocess.py",
+    "test_ros_nodes.py", "test_ros_harness.py", "test_decision_tracking.py", "test_bag.py", "test_viewer.py",
+    "test_ros2_cli.py",
+})
+"""Test files that pace nodes by the wall clock (realtime mode, kills, `ros2` calls, recording, the live view)."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Groups for `pytest -n N --dist loadgroup` (make test): the wall-clock tests run one at a time on one worker,
+    beside the others (each file on one worker)."""
+    for item in items:
+        name = Path(str(item.fspath)).name
+        item.add_marker(pytest.mark.xdist_group("wall_clock" if name in WALL_CLOCK_FILES else name))

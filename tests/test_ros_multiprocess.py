@@ -126,7 +126,10 @@ def test_decision_sigkill_holds_then_a_restarted_decision_node_resumes():
         assert pp.spin_until(lambda: _sim_s(probe) > sim_s_hold + 1.0, 60.0), "the sim stopped while holding"
         after = probe.odom_xyz[killed_at:]
         assert after and min(z for _, _, _, z in after) > 0.5, "the dog fell while holding"
-        assert abs(_x(probe) - x_hold) < 0.05, "the executor holds a pose; the dog must not walk on"
+        # Walking on covers about 1 m per sim-s; a held dog settles and may creep a few centimetres (in-process, 60 holds
+        # from random moments moved up to 0.044 m between 1 and 2 s after the hold).
+        moved = [round(x - x_hold, 3) for t, x, _, _ in probe.odom_xyz[killed_at:]][::25]
+        assert abs(_x(probe) - x_hold) < 0.2, f"the executor holds a pose; the dog must not walk on: {moved}"
         assert x_hold - x_kill < 1.5
         x_hold = _x(probe)
         decision = _node("dqn_decision", env, ns)

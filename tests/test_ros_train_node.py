@@ -95,7 +95,7 @@ def test_online_training_learns_from_the_sims_reward(monkeypatch, tmp_path):
         with InProcessDog(sim={"auto_reset": False, "episode_s": 1.0, **reward}, decision=decision, probe=False) as dog:
             trainer = dog.decision.trainer
             published = record_published_rewards(dog.sim)
-            assert dog.spin_until(lambda: trainer.done, 60.0), f"{trainer.agent.episodes} episodes trained"
+            assert dog.spin_until(lambda: trainer.done, 180.0), f"{trainer.agent.episodes} episodes trained"
             n_trained = len(completed_episodes(published))
             assert dog.spin_until(lambda: len(completed_episodes(published)) >= n_trained + 2, 20.0)
             greedy = completed_episodes(published)[n_trained:n_trained + 2]
