@@ -106,7 +106,7 @@ def test_decision_node_in_another_namespace_drives_the_dog(tmp_path):
         assert all(reason == "time limit" for reason, _ in judged), judged
         assert all(float(x) > 0.6 * episode_s for _, x in judged), f"distances {judged}"
         figures = json.loads(stats.read_text())
-        assert figures["falls"] == 0 and figures["realtime"]["max_effort_age_steps"] <= 1
+        assert figures["falls"] == 0 and figures["realtime"]["max_effort_age_steps"] == 0
         crossed = hosts.bytes_on_link() - before
         assert crossed > 100_000, f"only {crossed} bytes crossed the link: the nodes did not talk over it"
     finally:

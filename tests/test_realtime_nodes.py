@@ -103,7 +103,7 @@ def test_diagnostics_report_the_achieved_realtime_factor():
         _, message, values = r.diagnostics[-1]
         assert float(values["realtime_factor"]) == pytest.approx(0.5, abs=0.05)
         assert float(values["realtime_factor_target"]) == 0.5
-        assert int(values["max_effort_age_steps"]) <= 1 and values["mode"] == "realtime"
+        assert int(values["max_effort_age_steps"]) == 0 and values["mode"] == "realtime"
         from rclpy.parameter import Parameter
 
         assert sim.set_parameters([Parameter("realtime_factor", value=1.0)])[0].successful
@@ -209,9 +209,7 @@ def test_gains_are_range_checked_by_name_and_take_twelve_values():
 
 
 def test_decision_node_restarts_the_gait_after_a_hold_once_the_dog_is_still():
-    # Efforts from the state at hand only: when this one process answers only every other state (coverage, load), an
-    # effort applied for two steps makes the held legs chatter at 250 Hz (±15 rad/s) and the dog is never still.
-    with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0, "max_effort_age_steps": 0},
+    with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 60.0},
                       executor={"mode": "realtime"}) as dog:
         sim, decision = dog.sim, dog.decision
         cfg = decision.config

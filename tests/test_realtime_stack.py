@@ -98,7 +98,7 @@ def test_realtime_under_load_cli_calls_and_kills_never_falls(tmp_path):
         assert text.count("restarting it in") == kills + 1 and text.count("restarted (pid") == kills + 1
         assert watcher.falls == policy_falls + damping_falls, "the log and the fell flags agree"
         assert policy_falls == 0, f"{policy_falls} falls outside the damping state"
-        assert watcher.diag("max_effort_age_steps") <= 1
+        assert watcher.diag("max_effort_age_steps") == 0, "a step integrated with efforts older than its state"
         assert not misses, misses
         assert calls >= 3
         assert not traceback_lines(text), traceback_lines(text)

@@ -68,8 +68,8 @@ class SimNodeConfig:
     """realtime: sim seconds per wall second."""
     max_catch_up_steps: int = 5
     """realtime: how many physics steps sim time may fall behind the wall clock and catch up; older lag is given up (sim time slips; counted as slipped steps)."""
-    max_effort_age_steps: int = 1
-    """realtime: a physics step is integrated only with efforts computed from a state at most this many steps old; later efforts make sim time wait (slip) instead of running open-loop."""
+    max_effort_age_steps: int = 0
+    """realtime: a physics step is integrated only with efforts computed from a state at most this many steps old (0: from the state it starts from, as the PD law of the env); later efforts make sim time wait (slip) instead of running open-loop. 1 lets a lagging executor put the PD law a step behind, which the dog does not survive for long."""
     effort_timeout_s: float = 1.0
     """realtime: with no usable joint_efforts for this long (wall seconds; e.g. the executor died) the sim stops waiting and runs on with the drives in damping; normal stepping resumes when efforts return."""
     damping_nms_per_rad: float = 40.0
