@@ -127,8 +127,8 @@ def test_decision_sigkill_holds_then_a_restarted_decision_node_resumes():
         after = probe.odom_xyz[killed_at:]
         assert after and min(z for _, _, _, z in after) > 0.5, "the dog fell while holding"
         # Walking on covers about 1 m per sim-s; a held dog settles and may creep a few centimetres (in-process, 60 holds
-        # from random moments moved up to 0.044 m between 1 and 2 s after the hold).
-        moved = [round(x - x_hold, 3) for t, x, _, _ in probe.odom_xyz[killed_at:]][::25]
+        # from random moments moved up to 0.044 m between 1 and 2 s after the hold: bench/probes/probe_hold_creep.py).
+        moved = [round(x - x_hold, 3) for _, x, _, _ in probe.odom_xyz[killed_at:]][::25]
         assert abs(_x(probe) - x_hold) < 0.2, f"the executor holds a pose; the dog must not walk on: {moved}"
         assert x_hold - x_kill < 1.5
         x_hold = _x(probe)
