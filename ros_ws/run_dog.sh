@@ -4,7 +4,7 @@
 #                          [--command] [--patrol LAPS] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
 # --terrain: the sim's ground (flat, bumps, slope, steps, mixed; e.g. bumps:0.5), generated per episode seed.
 # --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs
-# policy steering_bound, the open-loop map turning with the bound, unless --policy names another; 600 s episodes).
+# policy command, the shipped command-following DQN, unless --policy names another; 600 s episodes).
 # --patrol LAPS: implies --command, and also starts dog-patrol (dqn_decision.patrol_node), which walks the dog LAPS
 # times round a 4 m square from /dog/odom; when it is done, it stops the dog and all four processes end (exit 0).
 # A node that dies is restarted after --respawn-delay seconds (default 0.2), at most --max-restarts times each (default 5);
@@ -45,7 +45,7 @@ while [ $# -gt 0 ]; do
   esac
   shift
 done
-if [ "$command" = 1 ] && [ ${#policy_args[@]} -eq 0 ]; then policy_args=(-p "policy:=steering_bound"); fi
+if [ "$command" = 1 ] && [ ${#policy_args[@]} -eq 0 ]; then policy_args=(-p "policy:=command"); fi
 case "$max_restarts" in ''|*[!0-9]*) echo "run_dog.sh: --max-restarts needs a whole number, got '$max_restarts'" >&2; exit 2 ;; esac
 case "$respawn_delay" in ''|*[!0-9.]*) echo "run_dog.sh: --respawn-delay needs seconds, got '$respawn_delay'" >&2; exit 2 ;; esac
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

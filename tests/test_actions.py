@@ -200,3 +200,24 @@ def test_swing_path_with_another_duty_factor():
     assert z == pytest.approx(config.swing_height_m * np.sin(np.pi * 0.25) - config.stance_height_m, abs=1e-12)
     x, _ = foot_offset(0.3, 0.2, config)  # half-way through the stance
     assert x == pytest.approx(0.0, abs=1e-12)
+
+
+def test_phase_stride_roll_reflex_lengthens_the_low_sides_legs_and_is_off_by_default():
+    def heights(targets):
+        return np.array([robot.leg_fk(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
+
+    right = np.array([leg[1] == "r" for leg in robot.LEGS])
+    config = ActionSetConfig(roll_gain_m_per_rad=0.2)
+    reflex, plain, default = (PhaseStrideActions(TrotConfig(), c, 0.05) for c in (config, ActionSetConfig(), ActionSetConfig()))
+    for _ in range(5):
+        for acts in (reflex, plain, default):
+            acts.set_roll(0.1)
+        a, b, c = reflex.targets(7), plain.targets(7), default.targets(7)
+        dz = heights(a) - heights(b)
+        np.testing.assert_allclose(dz[right], -0.02, atol=1e-9)  # right side down (roll > 0): its feet reach lower
+        np.testing.assert_allclose(dz[~right], 0.02, atol=1e-9)
+        assert np.array_equal(b, c) and np.array_equal(b, trot_targets(plain.phase, plain.stride_m, TrotConfig()))
+    reflex.set_roll(-1.0)
+    assert heights(reflex.targets(7))[right] - heights(plain.targets(7))[right] == pytest.approx([0.03, 0.03])
+    with pytest.raises(ValueError):
+        ActionSetConfig(roll_gain_m_per_rad=-0.1)

@@ -252,6 +252,109 @@ def test_a_stop_damps_the_stand_with_the_measured_joint_velocities_and_walking_i
             SteeringConfig(stand_damping_s=bad)
 
 
+def _leg_heights(targets):
+    from sim_bridge import robot
+
+    return np.array([robot.leg_fk(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
+
+
+def test_the_roll_reflex_lengthens_the_low_sides_legs_while_trotting_only():
+    from sim_bridge import robot
+
+    config = SteeringConfig(turn_gait="bound")
+    rolled, level = SteeringActions(TrotConfig(), config, 0.05), SteeringActions(TrotConfig(), config, 0.05)
+    right = np.array([leg[1] == "r" for leg in robot.LEGS])
+
+    def step(command, roll_rad):
+        rolled.set_command(command)
+        level.set_command(command)
+        rolled.set_roll(roll_rad)
+        return _leg_heights(rolled.targets(4)) - _leg_heights(level.targets(4))
+
+    for _ in range(10):
+        step(VelocityCommand(0.6, 0.0), 0.0)
+    dz = step(VelocityCommand(0.6, 0.0), 0.1)  # rolled right side down: the right feet reach lower
+    np.testing.assert_allclose(dz[right], -config.roll_gain_m_per_rad * 0.1, atol=1e-9)
+    np.testing.assert_allclose(dz[~right], config.roll_gain_m_per_rad * 0.1, atol=1e-9)
+    np.testing.assert_allclose(step(VelocityCommand(0.6, 0.0), -1.0)[right], config.max_leg_extension_m, atol=1e-9)
+    for _ in range(60):
+        dz = step(VelocityCommand(0.5, 0.3), 0.1)
+    assert rolled.bound_mix == 1.0 and np.allclose(dz, 0.0), "not in the bound"
+    for _ in range(30):
+        dz = step(STOP, 0.1)
+    assert rolled.swing_scale == 0.0 and np.allclose(dz, 0.0), "nor in the stand"
+    off = SteeringActions(TrotConfig(), SteeringConfig(roll_gain_m_per_rad=0.0), 0.05)
+    plain = SteeringActions(TrotConfig(), SteeringConfig(), 0.05)
+    for _ in range(10):
+        off.set_command(VelocityCommand(0.6, 0.0))
+        plain.set_command(VelocityCommand(0.6, 0.0))
+        off.set_roll(0.2)
+        assert np.array_equal(off.targets(4), plain.targets(4)), "gain 0 switches it off"
+
+
+def test_a_positive_roll_puts_the_right_feet_lower():
+    """The sign the roll reflex relies on: roll about the body's forward axis, right side down when positive."""
+    from sim_bridge import robot
+
+    env = command_env(episode_s=1.0)
+    env.reset(seed=0)
+    p = env.physics
+    p.data.qpos[3:7] = math.cos(0.05), math.sin(0.05), 0.0, 0.0  # roll +0.1 rad
+    import mujoco
+
+    mujoco.mj_forward(p.model, p.data)
+    z = p.foot_positions_world_m[:, 2]
+    right = np.array([leg[1] == "r" for leg in robot.LEGS])
+    assert p.rpy_rad[0] == pytest.approx(0.1) and z[right].max() < z[~right].min()
+
+
+def test_the_bounds_heading_loop_turns_harder_when_the_dog_lags_the_command_and_less_when_it_leads():
+    turn = VelocityCommand(0.5, 0.3)
+
+    def half_differences(config, yaw_of_time):
+        acts = SteeringActions(TrotConfig(), config, 0.05)
+        out = []
+        for i in range(80):
+            acts.set_command(turn)
+            if yaw_of_time is not None:
+                acts.set_yaw(yaw_of_time(0.05 * i))
+            acts.targets(4)
+            if acts.bound_mix == 1.0 and acts.swing_scale == 1.0:
+                out.append(acts.stride_difference_m)
+        return np.array(out)
+
+    config = SteeringConfig(turn_gait="bound")
+    mapped = SteeringActions(TrotConfig(), config, 0.05).open_loop(turn)[1]
+    lagging = half_differences(config, lambda t: 0.0)
+    leading = half_differences(config, lambda t: 2.0 * 0.3 * t)
+    exact = half_differences(config, lambda t: 0.3 * t)
+    assert lagging[-1] > mapped + 0.02 and leading[-1] < mapped - 0.01, (lagging[-1], leading[-1], mapped)
+    assert np.all(lagging <= config.bound_max_difference_m + 1e-12), "within the bound's limit"
+    assert np.allclose(exact[-10:], mapped, atol=0.005), "on course: the map"
+    assert np.allclose(half_differences(config, None)[-10:], mapped), "no yaw measured: the map"
+    off = SteeringConfig(turn_gait="bound", bound_heading_gain_m_per_rad=0.0, bound_yaw_rate_gain_m_per_radps=0.0)
+    assert np.allclose(half_differences(off, lambda t: 0.0)[-10:], mapped), "gains 0: the map"
+    # The yaw is unwrapped: crossing ±pi (at 1.8 s, in the bound) is no jump of 2 pi in the heading error.
+    wrapped = half_differences(config, lambda t: math.remainder(2.6 + 0.3 * t, 2.0 * math.pi))
+    assert np.allclose(wrapped[-10:], mapped, atol=0.005)
+
+
+def test_a_policy_trained_before_the_maps_feedback_keeps_it_off():
+    import dataclasses
+
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.actions import LEGACY_STEERING
+    from dqn_decision.env import EnvConfig
+
+    fresh = ckpt.policy_contract(EnvConfig(task="command", action_set="steering", observation="command",
+                                           steering=SteeringConfig(turn_gait="bound")))
+    assert ckpt.env_config_for(fresh).steering == SteeringConfig(turn_gait="bound"), "a new one keeps its values"
+    older = dataclasses.replace(fresh, steering={k: v for k, v in fresh.steering.items() if k not in LEGACY_STEERING})
+    steering = ckpt.env_config_for(older).steering
+    assert all(getattr(steering, name) == value == 0.0 for name, value in LEGACY_STEERING.items())
+    assert steering == SteeringConfig(turn_gait="bound", **LEGACY_STEERING)
+
+
 @pytest.mark.parametrize("policy, gait", [("steering", "trot"), ("steering_bound", "bound")])
 def test_the_decision_node_runs_either_open_loop_steering_map(policy, gait):
     from dqn_decision.env import EnvConfig

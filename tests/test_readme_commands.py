@@ -94,9 +94,9 @@ COMMANDS: dict[str, Run | Skip] = {
     "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
     "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
     # Velocity commands
-    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; the nodes with task command and the open-loop map are driven "
-                                        "over DDS by tests/test_ros_command.py; steering_bound's resolution is "
-                                        "tests/test_command.py"),
+    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; the nodes with task command and a command DQN are driven "
+                                        "over DDS by tests/test_ros_command.py; the shipped command policy's contract "
+                                        "is checked by test_shipped_command_policy below"),
     'ros2 topic pub -r 10 /dog/cmd_vel geometry_msgs/msg/Twist "{linear: {x: 0.6}, angular: {z: 0.0}}"':
         Skip(NEEDS_A_RUNNING_DOG),
     "dog-train --task command --seed 0 --out runs/CMD":
@@ -108,18 +108,18 @@ COMMANDS: dict[str, Run | Skip] = {
             "eval_commands_json"),
     ".venv/bin/python bench/probes/probe_turning.py": Skip("a probe of about 2 minutes; its figures are in "
                                                           "bench/results/turning.md"),
-    "ros_ws/run_dog.sh --command --policy command": Skip(
-        "runs until Ctrl-C; the shipped command policy's contract is checked by test_shipped_command_policy below"),
+    "ros_ws/run_dog.sh --command --policy steering_bound": Skip(
+        "runs until Ctrl-C; steering_bound's resolution is tests/test_command.py, the map over DDS tests/test_ros_command.py"),
     "dog-patrol": Skip("needs a running dog; tests/test_patrol.py drives the node with odom published over DDS"),
     "dog-eval --policy command --commands fixed --episodes 20":
         Run("{bin}/dog-eval --policy command --commands fixed --episodes 1", "eval_commands"),
-    "dog-train --task command --turn-gait bound --seed 2 --episodes 1600 --out runs/C2":
-        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 2 --out {{tmp}}/C2 {TRAIN_SHORT}",
+    "dog-train --task command --turn-gait bound --seed 2 --episodes 1600 --out runs/C3":
+        Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 2 --out {{tmp}}/C3 {TRAIN_SHORT}",
             "train_command_bound"),
-    "python -m dqn_decision.ship runs/C2 --command --seed 1 --episodes 10": Skip(
+    "python -m dqn_decision.ship runs/C3 --command --seed 1 --episodes 10": Skip(
         "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
-    ".venv/bin/python bench/probes/probe_patrol.py --policy steering_bound --runs 5": Skip(
-        "a realtime probe of about 2 minutes a run; its figures (5 runs) are in bench/results/patrol_steering_bound.json"),
+    ".venv/bin/python bench/probes/probe_patrol.py --policy command --runs 5": Skip(
+        "a realtime probe of about 2 minutes a run; its figures (5 runs) are in bench/results/patrol_command.json"),
     "ros_ws/run_dog.sh --patrol 2": Skip("about 2 minutes in realtime: bench/probes/probe_patrol.py runs it; "
                                          "tests/test_ros_multiprocess.py checks its argument"),
     "dog-eval --policy command --commands straight --episodes 20":
@@ -245,20 +245,24 @@ def check_train_command_bound(result, tmp):
     from dqn_decision import checkpoint as ckpt
 
     _ok(result)
-    contract = ckpt.load_policy(tmp / "C2" / "policy.safetensors").contract
+    contract = ckpt.load_policy(tmp / "C3" / "policy.safetensors").contract
     assert contract.task == "command" and contract.steering["turn_gait"] == "bound"
 
 
 def test_shipped_command_policy():
     from dqn_decision import checkpoint as ckpt
 
+    from dqn_decision.actions import LEGACY_STEERING, SteeringConfig
+
     policy = ckpt.load_policy(ckpt.named_policy_path("command"))
     assert policy.contract.task == "command" and policy.contract.steering["turn_gait"] == "bound"
+    assert ckpt.env_config_for(policy.contract).steering == SteeringConfig(turn_gait="bound"), "trained with the reflexes"
+    assert set(LEGACY_STEERING) <= set(policy.contract.steering)
 
 
 def check_eval_commands(result, tmp):
     _ok(result)
-    assert "DQN: falls" in result.stdout and "open-loop map: falls" in result.stdout
+    assert "DQN: falls" in result.stdout and "command map: falls" in result.stdout
     for label in ("segment", "straight 0.3", "drift/10m", "stop s"):  # a 2-episode policy may fall before the stop
         assert label in result.stdout, label
 

@@ -14,15 +14,17 @@ from test_ros_harness import InProcessDog
 COMMAND_ENV = dict(task="command", action_set="steering", observation="command")
 
 
-def command_policy(tmp_path):
+def command_policy(tmp_path, turn_gait: str = "trot"):
     """An untrained command-task DQN (its decisions depend on every observation entry)."""
     from dqn_decision import checkpoint as ckpt
+    from dqn_decision.actions import SteeringConfig
     from dqn_decision.agent import DQNAgent, DQNConfig
     from dqn_decision.env import EnvConfig
     from dqn_decision.observation import observation_size
 
     agent = DQNAgent(observation_size("command"), 9, DQNConfig(hidden_sizes=(16,)), seed=3)
-    return ckpt.save_policy(agent, tmp_path / "command.safetensors", ckpt.policy_contract(EnvConfig(**COMMAND_ENV)))
+    contract = ckpt.policy_contract(EnvConfig(**COMMAND_ENV, steering=SteeringConfig(turn_gait=turn_gait)))
+    return ckpt.save_policy(agent, tmp_path / "command.safetensors", contract)
 
 
 class Teleop:
@@ -89,8 +91,12 @@ def test_a_turn_command_on_cmd_vel_turns_the_dog():
         assert labels == ["r_track_forward", "r_roll", "r_pitch", "r_step", "r_total", "fell", "truncated", "r_track_yaw"]
 
 
-def test_lockstep_command_task_equals_the_env(tmp_path):
-    """A DQN over DDS under a constant cmd_vel: the trajectory and every reward term are the env's."""
+@pytest.mark.parametrize("turn_gait", ["trot", "bound"])
+def test_lockstep_command_task_equals_the_env(tmp_path, turn_gait):
+    """A DQN over DDS under a constant cmd_vel: the trajectory and every reward term are the env's.
+
+    The trot's roll reflex (from the observed roll) and the bound's heading loop (from the IMU's yaw) act over DDS
+    as in the env."""
     import dataclasses
 
     from std_srvs.srv import Trigger
@@ -100,7 +106,7 @@ def test_lockstep_command_task_equals_the_env(tmp_path):
     from sim_bridge.command import VelocityCommand
 
     seed, command = 4, VelocityCommand(0.6, 0.2)
-    path = command_policy(tmp_path)
+    path = command_policy(tmp_path, turn_gait=turn_gait)
     with InProcessDog(sim={"auto_reset": False, "episode_s": 5.0, "task": "command", "seed": seed,
                            "cmd_timeout_s": 30.0},
                       decision={"policy": str(path), "cmd_timeout_s": 30.0}) as dog:

@@ -78,6 +78,41 @@ def test_lockstep_trajectory_equals_the_gymnasium_env(seed, terrain):
     np.testing.assert_array_equal(np.float32(ros_rewards), np.float32([row[4] for row in env_rows]))
 
 
+def test_lockstep_roll_reflex_of_the_phase_stride_actions_equals_the_env(tmp_path):
+    """An untrained policy whose action set has the roll reflex, on bumps: the node feeds it the roll the env does."""
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.actions import ActionSetConfig
+    from dqn_decision.agent import DQNAgent, DQNConfig
+    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dqn_decision.observation import observation_size
+
+    seed, ground = 5, {"terrain": "bumps", "terrain_difficulty": 1.0}
+    config = EnvConfig(observation="extended", actions=ActionSetConfig(roll_gain_m_per_rad=0.3))
+    agent = DQNAgent(observation_size("extended"), 12, DQNConfig(hidden_sizes=(16,)), seed=2)
+    path = ckpt.save_policy(agent, tmp_path / "reflex.safetensors", ckpt.policy_contract(config))
+    with InProcessDog(sim={"auto_reset": False, "episode_s": 3.0, "seed": seed, **ground},
+                      decision={"policy": str(path)}) as dog:
+        assert dog.spin_until(lambda: dog.sim.finished, 60.0)
+        assert dog.spin_until(lambda: dog.probe.reward_terms and max(dog.probe.reward_terms[-1][1][5:7]) == 1.0, 10.0)
+        ros_xyz, ros_q = dog.sim.physics.torso_position_m, dog.sim.physics.joint_positions_rad
+        ros_terms = [v for _, v, _ in dog.probe.reward_terms]
+        env = BionicDogEnv(dataclasses.replace(dog.decision.env_config, episode_s=3.0, **ground))
+        policy = dog.decision.policy
+    assert env.config.actions.roll_gain_m_per_rad == 0.3
+    obs, _ = env.reset(seed=seed)
+    rows, rolls, done = [], [], False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        done = terminated or truncated
+        rows.append([info["r_forward"], info["r_roll"], info["r_pitch"], info["r_step"], reward, float(terminated),
+                     float(truncated)])
+        rolls.append(abs(info["roll_rad"]))
+    assert max(rolls) > 0.02, "the reflex had a roll to act on"
+    assert np.max(np.abs(ros_xyz - env.physics.torso_position_m)) < 1e-3
+    assert np.max(np.abs(ros_q - env.physics.joint_positions_rad)) < 1e-6
+    np.testing.assert_allclose(np.array(ros_terms), np.array(rows), rtol=0, atol=1e-9)
+
+
 BAD_VECTORS = [[0.0] * 11, [0.0] * 13, [], [math.nan] + [0.0] * 11, [math.inf] + [0.0] * 11, [0.0] * 11 + [-math.inf]]
 
 

@@ -4,7 +4,7 @@ Per run (--runs N, each with a fresh stack): whether the patrol finished, the di
 stopped, the stack down) from the start pose dog-patrol logs, how far that episode's path strayed from the square,
 the falls (the sim's own flags) and the wall time. Writes the paths to bench/results/patrol_<policy>.json (and a
 plot, .png beside it).
-Run: .venv/bin/python bench/probes/probe_patrol.py [--policy steering_bound|steering|command|PATH] [--runs N]
+Run: .venv/bin/python bench/probes/probe_patrol.py [--policy command|steering_bound|steering|PATH] [--runs N]
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def main(argv=None) -> int:
     parser.add_argument("--timeout-s", type=float, default=240.0)
     parser.add_argument("--out", type=Path, default=None, help="default: bench/results/patrol_<policy>.json")
     args = parser.parse_args(argv)
-    name = Path(args.policy).stem if args.policy else "steering_bound"
+    name = Path(args.policy).stem if args.policy else "command"
     if args.out is None:
         args.out = RESULTS / f"patrol_{name}.json"
     runs = []
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
     summary = {"runs": len(runs), "finished": len(done), "falls": sum(r["falls"] for r in runs),
                "end_from_start_m_max": max((r["end_from_start_m"] for r in done), default=None),
                "off_route_max_m": max(r["off_route_max_m"] for r in runs), "wall_s": [r["wall_s"] for r in runs]}
-    result = {"policy": args.policy or "steering_bound", "summary": summary, "runs": runs}
+    result = {"policy": args.policy or "command", "summary": summary, "runs": runs}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     try:

@@ -28,11 +28,16 @@ class ActionSetConfig:
     """paper: stride of the trot cycle the 12 poses are taken from (the paper's foot x from −0.15 to 0.15 m)."""
     paper_swing_height_m: float = 0.05
     """paper: toe lift of those poses (the paper's ~0.05 m clearance)."""
+    roll_gain_m_per_rad: float = 0.0
+    """phase_stride: roll reflex, the right legs longer and the left ones shorter by this × the observed roll (m/rad; 0 = off, the shipped policies' setting)."""
+    max_leg_extension_m: float = 0.03
+    """phase_stride: the roll reflex's largest change of a leg's length (m)."""
 
     def __post_init__(self) -> None:
         if len(self.phase_rates) * len(self.stride_levels_m) != 12:
             raise ValueError("phase_rates × stride_levels_m must give 12 actions (the paper's 12 outputs)")
-        values = (*self.phase_rates, *self.stride_levels_m, self.max_stride_change_m, self.paper_stride_m, self.paper_swing_height_m)
+        values = (*self.phase_rates, *self.stride_levels_m, self.max_stride_change_m, self.paper_stride_m, self.paper_swing_height_m,
+                  self.roll_gain_m_per_rad, self.max_leg_extension_m)
         if not all(math.isfinite(v) and v >= 0 for v in values):
             raise ValueError("action-set values must be finite and >= 0")
         if self.max_stride_change_m <= 0:
@@ -51,6 +56,9 @@ class ActionSet:
     def targets(self, action: int) -> np.ndarray:
         """Advance one decision period under `action` and return the 12 joint targets (rad)."""
         raise NotImplementedError
+
+    def set_roll(self, roll_rad: float) -> None:
+        """The roll the policy observes at this decision (rad), for a roll reflex; ignored by sets without one."""
 
     @property
     def phase(self) -> float:
@@ -90,6 +98,10 @@ class PhaseStrideActions(ActionSet):
     def reset(self) -> None:
         self._phase = 0.0
         self._stride = 0.0
+        self._roll_rad = 0.0
+
+    def set_roll(self, roll_rad: float) -> None:
+        self._roll_rad = float(roll_rad)
 
     def decode(self, action: int) -> tuple[float, float]:
         """(phase rate, stride level) of an action index."""
@@ -102,7 +114,9 @@ class PhaseStrideActions(ActionSet):
         step = self.config.max_stride_change_m
         self._stride += min(step, max(-step, level - self._stride))
         self._phase = (self._phase + rate * self.trot.frequency_hz * self.decision_period_s) % 1.0
-        return trot_targets(self._phase, self._stride, self.trot)
+        c = self.config
+        extension = min(max(c.roll_gain_m_per_rad * self._roll_rad, -c.max_leg_extension_m), c.max_leg_extension_m)
+        return trot_targets(self._phase, self._stride, self.trot, extension)
 
     @property
     def phase(self) -> float:
@@ -150,6 +164,12 @@ class PaperPoseActions(ActionSet):
 
 
 TURN_GAITS = ("trot", "bound")
+
+
+LEGACY_STEERING = {"bound_heading_gain_m_per_rad": 0.0, "bound_yaw_rate_gain_m_per_radps": 0.0, "roll_gain_m_per_rad": 0.0}
+"""SteeringConfig fields added after policies were shipped, with the values that reproduce a contract without them."""
+OFF_AT_ZERO = ("min_stride_m", "stand_damping_s", *LEGACY_STEERING)
+"""SteeringConfig fields that may be 0 (or, min_stride_m, negative)."""
 
 
 @dataclass(frozen=True)
@@ -206,6 +226,16 @@ class SteeringConfig:
     """How far one action moves the half-difference from the map's in the bound (its yaw rate varies more)."""
     gait_change_stand_s: float = 0.5
     """Between the trot and the bound the dog stands (strides 0, feet down) this long (s)."""
+    bound_heading_gain_m_per_rad: float = 0.2
+    """Bound's heading loop: half-difference added per radian of (the yaw command integrated since the bound began − the measured yaw) (m/rad; 0 = off)."""
+    bound_yaw_rate_gain_m_per_radps: float = 0.05
+    """... plus this × (the yaw command − the yaw rate measured over the last bound cycle) (m per rad/s; 0 = off)."""
+    bound_heading_error_limit_rad: float = 0.5
+    """... the heading error the loop sees is clipped to ±this (rad)."""
+    roll_gain_m_per_rad: float = 0.15
+    """Roll reflex while trotting: the right legs longer and the left ones shorter by this × the observed roll (m/rad; 0 = off)."""
+    max_leg_extension_m: float = 0.03
+    """Roll reflex: the largest change of a leg's length (m)."""
 
     def __post_init__(self) -> None:
         if self.turn_gait not in TURN_GAITS:
@@ -213,7 +243,7 @@ class SteeringConfig:
         for name, value in self.__dict__.items():
             if name == "turn_gait":
                 continue
-            if not math.isfinite(value) or (value <= 0 and name not in ("min_stride_m", "stand_damping_s")):
+            if not math.isfinite(value) or (value <= 0 and name not in OFF_AT_ZERO):
                 raise ValueError(f"SteeringConfig.{name} must be finite and > 0, got {value!r}")
         if not -0.1 <= self.min_stride_m <= 0 < self.max_stride_m <= 0.4:
             raise ValueError("need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4")
@@ -224,12 +254,13 @@ class SteeringConfig:
 
 
 class SteeringActions(ActionSet):
-    """9 actions = stride correction × turn correction (each −, 0, +) around the command's open-loop strides.
+    """9 actions = stride correction × turn correction (each −, 0, +) around the command map's strides.
 
     The command (set_command) gives a stride s and a half-difference d through the open-loop map; the right legs
     stride s + d, the left ones s − d. A stop command ramps both strides to 0 and then lowers the feet (toe lift
     0): a stand on all four feet, whatever the action, damped by the joint velocities (set_joint_velocities).
-    Action 4 (no correction) is the open-loop map itself.
+    Two reflexes close the map's loop: while trotting, the observed roll (set_roll) lengthens the low side's legs;
+    in the bound, the heading error from the measured yaw (set_yaw) adds to d. Action 4 (no correction) is the map.
     """
 
     name = "steering"
@@ -250,10 +281,51 @@ class SteeringActions(ActionSet):
         self._mix = 0.0
         self._settle = 0
         self._qd = None
+        self._yaw = None
+        self._yaws = []
+        self._yaw_ref = None
+        self._roll_rad = 0.0
 
     def set_joint_velocities(self, qd_radps) -> None:
         """The joint velocities measured at this decision (rad/s, 12), for the stand's damping; None = none."""
         self._qd = None if qd_radps is None else np.array(qd_radps, dtype=np.float64)
+
+    def set_roll(self, roll_rad: float) -> None:
+        """The roll the policy observes at this decision (rad), for the roll reflex."""
+        self._roll_rad = float(roll_rad)
+
+    def set_yaw(self, yaw_rad) -> None:
+        """The yaw measured at this decision (rad, from the IMU), for the bound's heading loop; None = none."""
+        if yaw_rad is None:
+            self._yaw, self._yaws = None, []
+            return
+        if self._yaw is not None:
+            yaw_rad = self._yaw + math.remainder(yaw_rad - self._yaw, 2.0 * math.pi)
+        self._yaw = float(yaw_rad)
+        self._yaws = (self._yaws + [self._yaw])[-(self._cycle_decisions() + 1):]
+
+    def _cycle_decisions(self) -> int:
+        return max(1, round(1.0 / (self.config.bound_frequency_hz * self.decision_period_s)))
+
+    def _cycle_yaw_rate(self) -> float | None:
+        """Yaw rate over the last bound cycle (rad/s), or None before a cycle's yaws are in."""
+        if len(self._yaws) <= self._cycle_decisions():
+            return None
+        return (self._yaws[-1] - self._yaws[0]) / (self._cycle_decisions() * self.decision_period_s)
+
+    def _heading_correction(self) -> float:
+        """The bound's heading loop: the half-difference to add at this decision (m)."""
+        c = self.config
+        if self._yaw is None or (c.bound_heading_gain_m_per_rad == 0.0 and c.bound_yaw_rate_gain_m_per_radps == 0.0):
+            return 0.0
+        if self._yaw_ref is None:
+            self._yaw_ref = self._yaw
+        else:
+            self._yaw_ref += self.command.yaw_rate_radps * self.decision_period_s
+        error = min(max(self._yaw_ref - self._yaw, -c.bound_heading_error_limit_rad), c.bound_heading_error_limit_rad)
+        rate = self._cycle_yaw_rate()
+        rate_error = 0.0 if rate is None else self.command.yaw_rate_radps - rate
+        return c.bound_heading_gain_m_per_rad * error + c.bound_yaw_rate_gain_m_per_radps * rate_error
 
     def turning(self, command: VelocityCommand) -> bool:
         """Whether `command` asks for a turn, which the bound walks."""
@@ -284,10 +356,14 @@ class SteeringActions(ActionSet):
     def targets(self, action: int) -> np.ndarray:
         ds, dd = self.decode(action)
         c = self.config
+        if not (self.turning(self.command) and self._mix == 1.0 and self._settle == 0):
+            self._yaw_ref = None  # the heading loop starts afresh with each bound
         if self.command.is_stop:
             left = right = 0.0
         else:
             stride, diff = self.open_loop(self.command)
+            if self.turning(self.command) and self._mix == 1.0 and self._settle == 0:
+                diff = min(max(diff + self._heading_correction(), -c.bound_max_difference_m), c.bound_max_difference_m)
             stride += ds * c.stride_correction_m
             diff += dd * (c.bound_turn_correction_m if self.turning(self.command) else c.turn_correction_m)
             left = min(max(stride - diff, c.min_stride_m), c.max_stride_m)
@@ -311,8 +387,11 @@ class SteeringActions(ActionSet):
             self._settle -= 1
         frequency = self.trot.frequency_hz + self._mix * (c.bound_frequency_hz - self.trot.frequency_hz)
         self._phase = (self._phase + frequency * self.decision_period_s) % 1.0
+        # A pitch-only leg can still push its side up: longer legs on the low side right the trot's slow roll.
+        extension = min(max(c.roll_gain_m_per_rad * self._roll_rad, -c.max_leg_extension_m), c.max_leg_extension_m)
+        extension *= (1.0 - self._mix) * self._swing
         targets = steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,
-                                   c.bound_duty_factor, c.bound_swing_height_m)
+                                   c.bound_duty_factor, c.bound_swing_height_m, extension)
         if self.command.is_stop and self._swing < 1.0 and self._qd is not None and c.stand_damping_s > 0.0:
             targets -= (c.stand_damping_s * (1.0 - self._swing)) * self._qd
         return targets

@@ -53,7 +53,7 @@ class PolicyContract:
     task: str = "forward"
     """forward or command (EnvConfig.task)."""
     steering: dict | None = None
-    """SteeringConfig values (the command task's open-loop map and corrections); None for the forward task."""
+    """SteeringConfig values (the command task's map, its reflexes and corrections); None for the forward task."""
 
     def to_json(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -67,6 +67,14 @@ class PolicyContract:
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
         if isinstance(values.get("trot"), dict):
             values["trot"] = {"gait": "trot", **values["trot"]}  # contracts written before gaits were selectable
+        from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig
+
+        # Contracts written before the roll reflexes and the heading loop: the settings that reproduce them.
+        if isinstance(values.get("actions"), dict):
+            values["actions"] = {**_asdict_json(ActionSetConfig(**_tuples(values["actions"]))), **values["actions"]}
+        if isinstance(values.get("steering"), dict):
+            full = SteeringConfig(**{**LEGACY_STEERING, **values["steering"]})
+            values["steering"] = {**_asdict_json(full), **values["steering"]}
         return cls(**values)
 
     def mismatches(self, expected: "PolicyContract") -> list[str]:
@@ -79,6 +87,14 @@ class PolicyContract:
             if not _close(have.get(key), value):
                 out.append(f"{key}: checkpoint has {have.get(key)!r}, expected {value!r}")
         return out
+
+
+def _tuples(values: dict) -> dict:
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+
+
+def _asdict_json(config) -> dict:
+    return json.loads(json.dumps(dataclasses.asdict(config)))
 
 
 def _close(a, b) -> bool:
@@ -123,13 +139,14 @@ def env_config_for(contract: PolicyContract, **overrides):
     """An EnvConfig that satisfies `contract` (episode length, pushes etc. from `overrides`)."""
     from joint_executor.pd import PDGains
 
-    from .actions import ActionSetConfig, SteeringConfig
+    from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig
     from .env import EnvConfig
     from .gait import TrotConfig
 
     actions = {k: tuple(v) if isinstance(v, list) else v for k, v in contract.actions.items()}
     if contract.steering is not None:
-        overrides.setdefault("steering", SteeringConfig(**contract.steering))
+        # A policy trained before the map's feedback (the roll reflex, the bound's heading loop) keeps it off.
+        overrides.setdefault("steering", SteeringConfig(**{**LEGACY_STEERING, **contract.steering}))
     return EnvConfig(
         task=contract.task, action_set=contract.action_set, observation=contract.observation,
         decision_period_s=contract.decision_period_s,

@@ -185,6 +185,9 @@ class BionicDogEnv(gym.Env):
         if self.config.task == "command":
             self.actions.set_command(command)
             self.actions.set_joint_velocities(self._observed_qd)
+            self.actions.set_yaw(self._imu_yaw())
+        if self.config.observation != "paper":
+            self.actions.set_roll(self._observed_roll)
         self._prev_targets = self._targets
         self._targets = self.pd.validate_targets(self.actions.targets(action))
         physics, targets = self.physics, self._targets
@@ -306,6 +309,8 @@ class BionicDogEnv(gym.Env):
             obs[SENSOR_SLICES["joint_positions"]] = q
             obs[SENSOR_SLICES["joint_velocities"]] = qd * JOINT_VELOCITY_SCALE
             self._observed_qd = qd
+        if self.config.observation != "paper":
+            self._observed_roll = float(obs[SENSOR_SLICES["roll_pitch"]][0])
         return obs
 
     def _clean_observation(self) -> np.ndarray:

@@ -213,7 +213,7 @@ def format_command_table(result: dict, title: str) -> str:
         r = result[who]
         if r is None:
             continue
-        lines.append(f"  {'DQN' if who == 'dqn' else 'open-loop map'}: falls {r['falls']} of {r['episodes']}")
+        lines.append(f"  {'DQN' if who == 'dqn' else 'command map'}: falls {r['falls']} of {r['episodes']}")
         if "segments" in r:
             lines.append(f"    {'segment':14s} {'cmd v':>6s} {'cmd w':>6s} " + " ".join(f"{h:>9s}" for _, h, _ in COMMAND_SHOWN))
             for seg in r["segments"]:

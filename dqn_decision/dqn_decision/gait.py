@@ -69,9 +69,16 @@ def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[
     return x + config.foot_x_offset_m, z - config.stance_height_m
 
 
-def trot_targets(phase: float, stride_m: float, config: TrotConfig) -> np.ndarray:
-    """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`."""
+def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extension_m: float = 0.0) -> np.ndarray:
+    """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`.
+
+    `right_extension_m` lengthens the right legs and shortens the left ones by that much (the roll reflex)."""
     targets = np.empty(robot.NUM_JOINTS)
+    if right_extension_m != 0.0:
+        for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
+            x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
+            targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x, z + (right_extension_m if LEG_IS_LEFT[leg] else -right_extension_m))
+        return targets
     angles = {}
     for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
         if offset not in angles:  # legs of a diagonal pair share their phase, hence their angles
@@ -91,7 +98,7 @@ through them without sliding sideways, which the diagonal pairs of a trot cannot
 
 def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, swing_scale: float,
                      config: TrotConfig, bound_mix: float = 0.0, bound_duty_factor: float = 0.4,
-                     bound_swing_height_m: float = 0.12) -> np.ndarray:
+                     bound_swing_height_m: float = 0.12, right_extension_m: float = 0.0) -> np.ndarray:
     """Trot targets with one stride for the left legs and another for the right ones, and the toe lift scaled.
 
     A negative stride sweeps the foot forward in stance (that side steps backwards); unequal strides turn the dog;
@@ -110,5 +117,6 @@ def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, 
         else:
             s = (leg_phase - duty) / (1.0 - duty)
             x, z = -half + stride * (0.5 - 0.5 * math.cos(math.pi * s)), lift * math.sin(math.pi * s)
-        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x + config.foot_x_offset_m, z - config.stance_height_m)
+        extension = -right_extension_m if LEG_IS_LEFT[leg] else right_extension_m
+        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x + config.foot_x_offset_m, z - config.stance_height_m - extension)
     return targets

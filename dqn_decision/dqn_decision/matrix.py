@@ -90,14 +90,17 @@ def run_cell(make_policy, env_config, episodes: int, seeds) -> dict:
 
 
 def evaluate_matrix(policy, base_env_config, episodes: int, seeds, matrix_cells, baseline: bool = True, log=None) -> list[dict]:
-    """[{cell, dqn, baseline}] for each cell, the policy and the baseline on the same seeds."""
+    """[{cell, dqn, baseline}] for each cell, the policy and the baseline on the same seeds.
+
+    The baseline plays the policy's gait generator open-loop: its trot action, and no roll reflex."""
     out = []
     for cell in matrix_cells:
         env_config = dataclasses.replace(base_env_config, terrain=cell.terrain, terrain_difficulty=cell.difficulty,
                                          randomize=("all",) if cell.randomized else (), push_force_n=cell.push_force_n)
+        open_loop = dataclasses.replace(env_config, actions=dataclasses.replace(env_config.actions, roll_gain_m_per_rad=0.0))
         row = {"cell": dataclasses.asdict(cell), "label": cell.label,
                "dqn": run_cell(lambda env: policy, env_config, episodes, seeds),
-               "baseline": run_cell(OpenLoopTrot, env_config, episodes, seeds) if baseline else None}
+               "baseline": run_cell(OpenLoopTrot, open_loop, episodes, seeds) if baseline else None}
         out.append(row)
         if log is not None:
             log(format_row(row))

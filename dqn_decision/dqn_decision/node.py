@@ -31,10 +31,10 @@ from .actions import SteeringConfig, make_action_set
 from .env import EnvConfig
 from .node_config import AUTO, DecisionNodeConfig
 from .command import HeadingReference
-from .observation import build_observation, command_features
+from .observation import SENSOR_SLICES, build_observation, command_features
 
 OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
-"""policy values of the open-loop steering map, and the gait each turns with."""
+"""policy values of the command map (no learning), and the gait each turns with."""
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -138,7 +138,7 @@ class DecisionNode(Node):
             self.create_subscription(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS)
         name = f"policy {self.config.policy}"
         if self.policy is None:
-            name = f"the open-loop steering map (turns: {cfg.steering.turn_gait})" if self.commanded else "open-loop trot"
+            name = f"the command map (no learning; turns: {cfg.steering.turn_gait})" if self.commanded else "open-loop trot"
         self.get_logger().info(f"{self.config.mode} mode, {name}, observation {cfg.observation}, action set {cfg.action_set}")
 
     def _restart_gait(self) -> None:
@@ -294,6 +294,9 @@ class DecisionNode(Node):
         if self.commanded:
             self.actions.set_command(self._period_command)
             self.actions.set_joint_velocities(qd)
+            self.actions.set_yaw(quat_to_rpy(*imu[0])[2])
+        if self.env_config.observation != "paper":
+            self.actions.set_roll(float(obs[SENSOR_SLICES["roll_pitch"]][0]))
         self.targets_prev = self.targets_now
         self.targets_now = self.pd.validate_targets(self.actions.targets(action))
         self._msg.data = array.array("d", self.targets_now.tobytes())

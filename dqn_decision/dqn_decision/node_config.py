@@ -22,7 +22,7 @@ class DecisionNodeConfig:
     mode: str = "run"
     """run: act with the policy; train: learn online from reward_terms (ε-greedy, replay, target network), resetting through the sim's service."""
     policy: str = "shipped"
-    """trot (the open-loop trot: the action set's trot action), steering (the command's open-loop strides, no learning), steering_bound (the same, turning with the bound gait), shipped (the policy in the package's data/), robust (data/'s policy trained on terrain with randomized dynamics; it walks instead of trotting), command (data/'s command-following policy: cmd_vel, turning with the bound), or the path of a policy or training checkpoint."""
+    """trot (the open-loop trot: the action set's trot action), steering (the command map: its strides, roll reflex and heading loop, no learning), steering_bound (the same, turning with the bound gait), shipped (the policy in the package's data/), robust (data/'s policy trained on terrain with randomized dynamics; it walks instead of trotting), command (data/'s command-following policy: cmd_vel, turning with the bound), or the path of a policy or training checkpoint."""
     observation: str = AUTO
     """Policy observation (paper or extended); auto takes the policy's; any other value must match the policy's contract."""
     action_set: str = AUTO

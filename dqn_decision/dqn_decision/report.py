@@ -229,7 +229,7 @@ def command_figure(dqn_trace: np.ndarray, map_trace: np.ndarray, out: Path) -> P
     for ax, cmd, got, unit in ((axes[0], 1, 3, "forward speed (m/s)"), (axes[1], 2, 4, "yaw rate (rad/s)")):
         ax.plot(dqn_trace[:, 0], dqn_trace[:, cmd], "k--", lw=1.5, label="commanded")
         ax.plot(dqn_trace[:, 0], dqn_trace[:, got], lw=1, label="DQN")
-        ax.plot(map_trace[:, 0], map_trace[:, got], lw=1, alpha=0.7, label="open-loop map")
+        ax.plot(map_trace[:, 0], map_trace[:, got], lw=1, alpha=0.7, label="command map (action 4)")
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)
     axes[0].legend(loc="upper right")

@@ -51,6 +51,8 @@ class TrainConfig:
     """Gait generator of the phase_stride actions: trot (the shipped policy's) or walk (one leg at a time, duty factor 0.75, phase rates 1.0/1.25/1.5: WALK_TROT, WALK_ACTIONS)."""
     turn_gait: str = "trot"
     """Command task: the gait of turn commands, trot or bound (SteeringConfig.turn_gait)."""
+    roll_reflex_m_per_rad: float = 0.0
+    """phase_stride actions: the roll reflex's gain (ActionSetConfig.roll_gain_m_per_rad; 0 = off, as the forward and robust policies were trained)."""
     terrain: str = EnvConfig.terrain
     """Ground of the training episodes: flat, bumps, slope, steps or mixed (sim_bridge.terrain)."""
     terrain_difficulty: float = EnvConfig.terrain_difficulty
@@ -204,6 +206,8 @@ def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
     if config.gait not in ("trot", "walk"):
         raise ValueError(f"gait must be trot or walk, got {config.gait!r}")
     gait = {"trot": WALK_TROT, "actions": WALK_ACTIONS} if config.gait == "walk" else {}
+    if config.roll_reflex_m_per_rad != 0.0:
+        gait["actions"] = dataclasses.replace(gait.get("actions", ActionSetConfig()), roll_gain_m_per_rad=config.roll_reflex_m_per_rad)
     return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s, **ground, **gait)
 
 
