@@ -94,9 +94,8 @@ COMMANDS: dict[str, Run | Skip] = {
     "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
     "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
     # Velocity commands
-    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; the nodes with task command and a command DQN are driven "
-                                        "over DDS by tests/test_ros_command.py; the shipped command policy's contract "
-                                        "is checked by test_shipped_command_policy below"),
+    "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; tests/test_ros_multiprocess.py starts it, checks that it runs "
+                                        "the shipped command DQN and stops it"),
     'ros2 topic pub -r 10 /dog/cmd_vel geometry_msgs/msg/Twist "{linear: {x: 0.6}, angular: {z: 0.0}}"':
         Skip(NEEDS_A_RUNNING_DOG),
     "dog-train --task command --seed 0 --out runs/CMD":

@@ -188,6 +188,26 @@ def test_a_bad_parameter_stops_the_node_with_a_clear_error():
         _kill_all([proc])
 
 
+def test_run_dog_sh_command_runs_the_shipped_command_policy(tmp_path):
+    """--command without --policy: the command-following DQN (what make demo's --patrol implies), standing until cmd_vel."""
+    from stack_harness import run_dog
+
+    env, ns = isolated_env(udp_only=True), unique_namespace()
+    log = tmp_path / "run_dog.log"
+    proc = run_dog(env, ns, log, "--command", "--lockstep")
+    try:
+        deadline = time.perf_counter() + 60.0
+        while time.perf_counter() < deadline and "t=  1.00 s" not in log.read_text():
+            time.sleep(0.1)
+        text = log.read_text()
+        assert f"[{ns}.dqn_decision]: run mode, policy command, observation command, action set steering" in text, text[-2000:]
+        assert f"[{ns}.sim_bridge]: lockstep mode" in text and "episodes of 600.0 s" in text, text[-2000:]
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        _kill_all([proc])
+
+
 def test_run_dog_sh_flags_and_its_status_when_a_node_dies_for_good(tmp_path):
     from stack_harness import child_pid, run_dog
 
