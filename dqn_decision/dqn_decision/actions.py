@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,6 +13,15 @@ from sim_bridge.command import STOP, VelocityCommand
 from .gait import TrotConfig, steering_targets, trot_targets
 
 ACTION_SETS = ("phase_stride", "paper", "steering")
+
+
+MAX_LEG_EXTENSION_M = 0.03
+"""Default largest change of a leg's length by a roll reflex (m)."""
+
+
+def roll_extension_m(gain_m_per_rad: float, roll_rad: float, limit_m: float) -> float:
+    """A roll reflex's lengthening of the right legs (and shortening of the left ones): gain × roll within ±limit."""
+    return min(max(gain_m_per_rad * roll_rad, -limit_m), limit_m)
 
 
 @dataclass(frozen=True)
@@ -30,7 +40,7 @@ class ActionSetConfig:
     """paper: toe lift of those poses (the paper's ~0.05 m clearance)."""
     roll_gain_m_per_rad: float = 0.0
     """phase_stride: roll reflex, the right legs longer and the left ones shorter by this × the observed roll (m/rad; 0 = off, the shipped policies' setting)."""
-    max_leg_extension_m: float = 0.03
+    max_leg_extension_m: float = MAX_LEG_EXTENSION_M
     """phase_stride: the roll reflex's largest change of a leg's length (m)."""
 
     def __post_init__(self) -> None:
@@ -115,7 +125,7 @@ class PhaseStrideActions(ActionSet):
         self._stride += min(step, max(-step, level - self._stride))
         self._phase = (self._phase + rate * self.trot.frequency_hz * self.decision_period_s) % 1.0
         c = self.config
-        extension = min(max(c.roll_gain_m_per_rad * self._roll_rad, -c.max_leg_extension_m), c.max_leg_extension_m)
+        extension = roll_extension_m(c.roll_gain_m_per_rad, self._roll_rad, c.max_leg_extension_m)
         return trot_targets(self._phase, self._stride, self.trot, extension)
 
     @property
@@ -234,7 +244,7 @@ class SteeringConfig:
     """... the heading error the loop sees is clipped to ±this (rad)."""
     roll_gain_m_per_rad: float = 0.15
     """Roll reflex while trotting: the right legs longer and the left ones shorter by this × the observed roll (m/rad; 0 = off)."""
-    max_leg_extension_m: float = 0.03
+    max_leg_extension_m: float = MAX_LEG_EXTENSION_M
     """Roll reflex: the largest change of a leg's length (m)."""
 
     def __post_init__(self) -> None:
@@ -282,7 +292,8 @@ class SteeringActions(ActionSet):
         self._settle = 0
         self._qd = None
         self._yaw = None
-        self._yaws = []
+        cycle_decisions = max(1, round(1.0 / (self.config.bound_frequency_hz * self.decision_period_s)))
+        self._yaws = deque(maxlen=cycle_decisions + 1)  # one bound cycle of yaws, for its yaw rate
         self._yaw_ref = None
         self._roll_rad = 0.0
 
@@ -297,21 +308,19 @@ class SteeringActions(ActionSet):
     def set_yaw(self, yaw_rad) -> None:
         """The yaw measured at this decision (rad, from the IMU), for the bound's heading loop; None = none."""
         if yaw_rad is None:
-            self._yaw, self._yaws = None, []
+            self._yaw = None
+            self._yaws.clear()
             return
         if self._yaw is not None:
             yaw_rad = self._yaw + math.remainder(yaw_rad - self._yaw, 2.0 * math.pi)
         self._yaw = float(yaw_rad)
-        self._yaws = (self._yaws + [self._yaw])[-(self._cycle_decisions() + 1):]
-
-    def _cycle_decisions(self) -> int:
-        return max(1, round(1.0 / (self.config.bound_frequency_hz * self.decision_period_s)))
+        self._yaws.append(self._yaw)
 
     def _cycle_yaw_rate(self) -> float | None:
         """Yaw rate over the last bound cycle (rad/s), or None before a cycle's yaws are in."""
-        if len(self._yaws) <= self._cycle_decisions():
+        if len(self._yaws) < self._yaws.maxlen:
             return None
-        return (self._yaws[-1] - self._yaws[0]) / (self._cycle_decisions() * self.decision_period_s)
+        return (self._yaws[-1] - self._yaws[0]) / ((self._yaws.maxlen - 1) * self.decision_period_s)
 
     def _heading_correction(self) -> float:
         """The bound's heading loop: the half-difference to add at this decision (m)."""
@@ -356,13 +365,14 @@ class SteeringActions(ActionSet):
     def targets(self, action: int) -> np.ndarray:
         ds, dd = self.decode(action)
         c = self.config
-        if not (self.turning(self.command) and self._mix == 1.0 and self._settle == 0):
+        bounding = self.turning(self.command) and self._mix == 1.0 and self._settle == 0
+        if not bounding:
             self._yaw_ref = None  # the heading loop starts afresh with each bound
         if self.command.is_stop:
             left = right = 0.0
         else:
             stride, diff = self.open_loop(self.command)
-            if self.turning(self.command) and self._mix == 1.0 and self._settle == 0:
+            if bounding:
                 diff = min(max(diff + self._heading_correction(), -c.bound_max_difference_m), c.bound_max_difference_m)
             stride += ds * c.stride_correction_m
             diff += dd * (c.bound_turn_correction_m if self.turning(self.command) else c.turn_correction_m)
@@ -388,7 +398,7 @@ class SteeringActions(ActionSet):
         frequency = self.trot.frequency_hz + self._mix * (c.bound_frequency_hz - self.trot.frequency_hz)
         self._phase = (self._phase + frequency * self.decision_period_s) % 1.0
         # A pitch-only leg can still push its side up: longer legs on the low side right the trot's slow roll.
-        extension = min(max(c.roll_gain_m_per_rad * self._roll_rad, -c.max_leg_extension_m), c.max_leg_extension_m)
+        extension = roll_extension_m(c.roll_gain_m_per_rad, self._roll_rad, c.max_leg_extension_m)
         extension *= (1.0 - self._mix) * self._swing
         targets = steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,
                                    c.bound_duty_factor, c.bound_swing_height_m, extension)

@@ -67,15 +67,17 @@ class PolicyContract:
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
         if isinstance(values.get("trot"), dict):
             values["trot"] = {"gait": "trot", **values["trot"]}  # contracts written before gaits were selectable
+        return cls(**values)
+
+    def __post_init__(self) -> None:
+        # Contracts written before the roll reflexes and the heading loop: filled with the settings that reproduce them.
         from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig
 
-        # Contracts written before the roll reflexes and the heading loop: the settings that reproduce them.
-        if isinstance(values.get("actions"), dict):
-            values["actions"] = {**_asdict_json(ActionSetConfig(**_tuples(values["actions"]))), **values["actions"]}
-        if isinstance(values.get("steering"), dict):
-            full = SteeringConfig(**{**LEGACY_STEERING, **values["steering"]})
-            values["steering"] = {**_asdict_json(full), **values["steering"]}
-        return cls(**values)
+        if isinstance(self.actions, dict):
+            object.__setattr__(self, "actions", {**_asdict_json(ActionSetConfig(**_tuples(self.actions))), **self.actions})
+        if isinstance(self.steering, dict):
+            full = SteeringConfig(**_tuples({**LEGACY_STEERING, **self.steering}))
+            object.__setattr__(self, "steering", {**_asdict_json(full), **self.steering})
 
     def mismatches(self, expected: "PolicyContract") -> list[str]:
         """'field: have X, expected Y' for each field that differs (expected preset None matches any)."""
@@ -139,14 +141,13 @@ def env_config_for(contract: PolicyContract, **overrides):
     """An EnvConfig that satisfies `contract` (episode length, pushes etc. from `overrides`)."""
     from joint_executor.pd import PDGains
 
-    from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig
+    from .actions import ActionSetConfig, SteeringConfig
     from .env import EnvConfig
     from .gait import TrotConfig
 
-    actions = {k: tuple(v) if isinstance(v, list) else v for k, v in contract.actions.items()}
+    actions = _tuples(contract.actions)
     if contract.steering is not None:
-        # A policy trained before the map's feedback (the roll reflex, the bound's heading loop) keeps it off.
-        overrides.setdefault("steering", SteeringConfig(**{**LEGACY_STEERING, **contract.steering}))
+        overrides.setdefault("steering", SteeringConfig(**contract.steering))
     return EnvConfig(
         task=contract.task, action_set=contract.action_set, observation=contract.observation,
         decision_period_s=contract.decision_period_s,

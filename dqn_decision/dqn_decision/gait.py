@@ -69,6 +69,15 @@ def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[
     return x + config.foot_x_offset_m, z - config.stance_height_m
 
 
+LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
+"""fl and hl are on the left (+y), fr and hr on the right."""
+
+
+def _extension(leg: int, right_extension_m: float) -> float:
+    """How much longer the roll reflex makes `leg` (m): the right legs by right_extension_m, the left ones shorter."""
+    return -right_extension_m if LEG_IS_LEFT[leg] else right_extension_m
+
+
 def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extension_m: float = 0.0) -> np.ndarray:
     """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`.
 
@@ -77,7 +86,7 @@ def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extens
     if right_extension_m != 0.0:
         for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
             x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
-            targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x, z + (right_extension_m if LEG_IS_LEFT[leg] else -right_extension_m))
+            targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x, z - _extension(leg, right_extension_m))
         return targets
     angles = {}
     for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
@@ -85,10 +94,6 @@ def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extens
             angles[offset] = robot.leg_ik(*foot_offset((phase + offset) % 1.0, stride_m, config))
         targets[3 * leg : 3 * leg + 3] = angles[offset]
     return targets
-
-
-LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
-"""fl and hl are on the left (+y), fr and hr on the right."""
 
 
 BOUND_PHASE_OFFSETS = (0.0, 0.0, 0.5, 0.5)
@@ -117,6 +122,6 @@ def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, 
         else:
             s = (leg_phase - duty) / (1.0 - duty)
             x, z = -half + stride * (0.5 - 0.5 * math.cos(math.pi * s)), lift * math.sin(math.pi * s)
-        extension = -right_extension_m if LEG_IS_LEFT[leg] else right_extension_m
-        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x + config.foot_x_offset_m, z - config.stance_height_m - extension)
+        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x + config.foot_x_offset_m,
+                                                      z - config.stance_height_m - _extension(leg, right_extension_m))
     return targets

@@ -94,6 +94,7 @@ class DecisionNode(Node):
         self.command_input = CommandInput(dataclass_from_values(CommandLimits, values), self.config.cmd_timeout_s)
         self.heading = HeadingReference()
         self._heading_fresh = True
+        self._decision_yaw = 0.0
         self._period_command = None
         self.steps_per_decision = decision_steps(cfg.decision_period_s)
         lower_rad, upper_rad, self.home_rad = robot.joint_limits_and_home()
@@ -294,7 +295,7 @@ class DecisionNode(Node):
         if self.commanded:
             self.actions.set_command(self._period_command)
             self.actions.set_joint_velocities(qd)
-            self.actions.set_yaw(quat_to_rpy(*imu[0])[2])
+            self.actions.set_yaw(self._decision_yaw)
         if self.env_config.observation != "paper":
             self.actions.set_roll(float(obs[SENSOR_SLICES["roll_pitch"]][0]))
         self.targets_prev = self.targets_now
@@ -308,7 +309,7 @@ class DecisionNode(Node):
 
     def _command_features(self, quat_wxyz) -> tuple:
         """The command observation's features at this decision, as the env builds them (heading, then command)."""
-        yaw = quat_to_rpy(*quat_wxyz)[2]
+        yaw = self._decision_yaw = quat_to_rpy(*quat_wxyz)[2]
         if self._heading_fresh:
             self.heading.reset(yaw)
             self._heading_fresh = False
