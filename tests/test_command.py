@@ -290,6 +290,9 @@ def test_the_roll_reflex_lengthens_the_low_sides_legs_while_trotting_only():
         plain.set_command(VelocityCommand(0.6, 0.0))
         off.set_roll(0.2)
         assert np.array_equal(off.targets(4), plain.targets(4)), "gain 0 switches it off"
+    for name in ("roll_gain_m_per_rad", "bound_heading_gain_m_per_rad", "bound_yaw_rate_gain_m_per_radps"):
+        with pytest.raises(ValueError, match=f"{name} must be >= 0"):
+            SteeringConfig(**{name: -0.1})
 
 
 def test_a_positive_roll_puts_the_right_feet_lower():

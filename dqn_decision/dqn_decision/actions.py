@@ -261,6 +261,9 @@ class SteeringConfig:
             raise ValueError("need 0.2 <= bound_duty_factor <= 0.8")
         if not 0.0 <= self.stand_damping_s <= 0.06:
             raise ValueError(f"need 0 <= stand_damping_s <= 0.06, got {self.stand_damping_s!r}")
+        for name in LEGACY_STEERING:
+            if getattr(self, name) < 0:
+                raise ValueError(f"SteeringConfig.{name} must be >= 0 (0 = off), got {getattr(self, name)!r}")
 
 
 class SteeringActions(ActionSet):
