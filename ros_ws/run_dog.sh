@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
-# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|steering_bound|shipped|robust|command|PATH] [--namespace NS]
+# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|steering_bound|shipped|robust|careful|command|PATH] [--namespace NS]
 #                          [--command] [--patrol LAPS] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
 # --terrain: the sim's ground (flat, bumps, slope, steps, mixed; e.g. bumps:0.5), generated per episode seed.
 # --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs

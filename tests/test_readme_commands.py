@@ -139,6 +139,14 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-train --gait walk --terrain mixed --randomize all --curriculum --num-envs 2 --episodes 800 --seed 0 --checkpoint-every 100 --out runs/robust_s0":
         Run(f"{{bin}}/dog-train --gait walk --terrain mixed --randomize all --curriculum --episodes 2 --seed 0 "
             f"--out {{tmp}}/ROBUST {TRAIN_SHORT}", "train_robust"),
+    "dog-train --gait walk --phase-rates 0.75 1.0 1.5 --roll-reflex-m-per-rad 0.3 --terrain mixed --randomize all --curriculum --num-envs 2 --episodes 800 --seed 0 --checkpoint-every 100 --out runs/robust_slow":
+        Run(f"{{bin}}/dog-train --gait walk --phase-rates 0.75 1.0 1.5 --roll-reflex-m-per-rad 0.3 --terrain mixed "
+            f"--randomize all --curriculum --episodes 2 --seed 0 --out {{tmp}}/SLOW {TRAIN_SHORT}", "train_careful"),
+    "python -m dqn_decision.ship runs/robust_slow --robust --min-speed-mps 0.35 --seed 1 --episodes 5 --dest careful": Skip(
+        "validates every snapshot of an 800-episode run (about 4 min); the rule and --dest careful are tests/test_ship.py"),
+    "ros_ws/run_dog.sh --terrain steps --policy careful": Skip(
+        "runs until Ctrl-C; the phase_stride roll reflex over DDS is tests/test_ros_nodes.py, careful's resolution "
+        "tests/test_terrain.py"),
 }
 
 
@@ -316,6 +324,13 @@ def check_train_robust(result, tmp):
     train = json.loads((tmp / "ROBUST" / "config.json").read_text())["train"]
     assert (train["gait"], train["terrain"], train["randomize"], train["curriculum"]) == ("walk", "mixed", ["all"], True)
     assert json.loads((tmp / "ROBUST" / "summary.json").read_text())["curriculum_level"] is not None
+
+
+def check_train_careful(result, tmp):
+    _ok(result)
+    contract = json.loads((tmp / "SLOW" / "config.json").read_text())["contract"]
+    assert contract["actions"]["phase_rates"] == [0.75, 1.0, 1.5] and contract["actions"]["roll_gain_m_per_rad"] == 0.3
+    assert contract["trot"]["gait"] == "walk"
 
 
 CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items() if name.startswith("check_")}

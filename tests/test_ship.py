@@ -124,6 +124,13 @@ def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fa
     assert all(s[1] == 3 and not s[3] for s in seen) and len(seen) == len(results)
     assert seen[0][2] == __import__("dqn_decision.evaluate", fromlist=["x"]).eval_seed(1, 0), "validation seed 1"
     assert "fewest falls" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
+    # A lower speed floor lets the snapshot that falls least but walks slowly win; --dest may name a shipped policy.
+    monkeypatch.setattr(ckpt, "default_policy_path", lambda: tmp_path / "pkg2" / ckpt.POLICY_FILE)
+    assert ship.main([str(run), "--robust", "--min-speed-mps", "0.45", "--dest", "careful", "--episodes", "3"]) == 0
+    careful = tmp_path / "pkg2" / "policy_careful.safetensors"
+    table = json.loads(careful.with_name("policy_careful_selection.json").read_text())
+    assert table["chosen"]["policy"] == str(run / "policies" / "policy_ep000050.safetensors")
+    assert "Minimum mean speed: 0.45 m/s" in json.loads(ckpt.sidecar_path(careful).read_text())["extra"]["selection"]["rule"]
 
 
 def _segments(speed_errors, yaw_errors):

@@ -181,6 +181,26 @@ def test_walk_gait_keeps_three_feet_down_and_old_contracts_read_as_trot():
     assert load_policy(default_policy_path()).contract.trot["gait"] == "trot"
 
 
+def test_training_flags_set_the_walks_phase_rates_and_roll_reflex_and_the_contract_keeps_them():
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.agent import preset
+    from dqn_decision.env import BionicDogEnv
+    from dqn_decision.train import TrainConfig, WALK_ACTIONS, env_config_for_training
+
+    dqn = preset("tuned")
+    plain = env_config_for_training(TrainConfig(gait="walk"), dqn)
+    assert plain.actions == WALK_ACTIONS
+    slow = env_config_for_training(TrainConfig(gait="walk", phase_rates=(0.75, 1.0, 1.5), roll_reflex_m_per_rad=0.3), dqn)
+    assert slow.actions.phase_rates == (0.75, 1.0, 1.5) and slow.actions.roll_gain_m_per_rad == 0.3
+    assert slow.trot == plain.trot
+    back = ckpt.env_config_for(ckpt.policy_contract(slow, "tuned"))
+    assert back.actions == slow.actions, "a policy trained so is played with the same action set"
+    assert env_config_for_training(TrainConfig(phase_rates=(0.5, 1.0, 2.0)), dqn).actions.phase_rates == (0.5, 1.0, 2.0)
+    without_1 = env_config_for_training(TrainConfig(phase_rates=(0.5, 0.75, 2.0)), dqn)
+    with pytest.raises(ValueError, match="rate 1.0"):
+        BionicDogEnv(without_1)
+
+
 def test_curriculum_climbs_on_good_episodes_and_drops_on_falls():
     from dqn_decision.curriculum import CurriculumConfig, TerrainCurriculum
 
@@ -257,3 +277,17 @@ def test_the_robust_policy_is_shipped_and_the_decision_node_drives_its_walk():
     assert flat_config.trot.gait == "trot" and ckpt.named_policy_path("robust").name == "policy_robust.safetensors"
     selection = __import__("json").loads(ckpt.named_policy_path("robust").with_name("policy_robust_selection.json").read_text())
     assert selection["chosen"]["mean_speed_mps"] >= 0.5
+
+
+def test_the_careful_policy_is_shipped_with_its_slower_walk_and_roll_reflex():
+    from dqn_decision import checkpoint as ckpt
+    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import DecisionNodeConfig
+
+    policy, env_config = resolve_policy(DecisionNodeConfig(policy="careful"), EnvConfig())
+    assert env_config.trot.gait == "walk" and env_config.actions.phase_rates == (0.75, 1.0, 1.5)
+    assert env_config.actions.roll_gain_m_per_rad == 0.3 and env_config.actions == ckpt.env_config_for(policy.contract).actions
+    path = ckpt.named_policy_path("careful")
+    selection = __import__("json").loads(path.with_name("policy_careful_selection.json").read_text())
+    assert selection["chosen"]["mean_speed_mps"] >= 0.35
+    assert "Minimum mean speed: 0.35 m/s" in __import__("json").loads(ckpt.sidecar_path(path).read_text())["extra"]["selection"]["rule"]

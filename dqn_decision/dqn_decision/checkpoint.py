@@ -161,13 +161,15 @@ def default_policy_path() -> Path:
     return Path(__file__).resolve().parent / "data" / POLICY_FILE
 
 
-SHIPPED_POLICIES = {"shipped": POLICY_FILE, "robust": "policy_robust.safetensors", "command": "policy_command.safetensors"}
-"""Policies in the package's data/: the default (flat ground), the one trained on terrain with randomized dynamics,
-and the command-following one (velocity commands on cmd_vel, turning with the bound)."""
+SHIPPED_POLICIES = {"shipped": POLICY_FILE, "robust": "policy_robust.safetensors", "careful": "policy_careful.safetensors",
+                    "command": "policy_command.safetensors"}
+"""Policies in the package's data/: the default (flat ground), two trained on terrain with randomized dynamics (robust;
+careful: a slower walk with the roll reflex, which falls less on steps and slopes and crawls up them), and the
+command-following one (velocity commands on cmd_vel, turning with the bound)."""
 
 
 def named_policy_path(name: str) -> Path | None:
-    """The data/ file of a shipped policy's name (shipped, robust, command), or None for any other name."""
+    """The data/ file of a shipped policy's name (shipped, robust, careful, command), or None for any other name."""
     return default_policy_path().with_name(SHIPPED_POLICIES[name]) if name in SHIPPED_POLICIES else None
 
 

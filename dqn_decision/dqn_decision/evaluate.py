@@ -28,7 +28,7 @@ class EvalConfig:
     """Settings of dog-eval."""
 
     policy: str = ""
-    """Policy file (.safetensors), a run folder to evaluate each of its policy snapshots, or a shipped policy's name (shipped, robust); empty = the shipped policy."""
+    """Policy file (.safetensors), a run folder to evaluate each of its policy snapshots, or a shipped policy's name (shipped, robust, careful, command); empty = the shipped policy."""
     episodes: int = 20
     """Evaluation episodes per policy."""
     seed: int = 0

@@ -23,7 +23,7 @@ from sim_bridge import robot
 from sim_bridge.command import CommandInput, CommandLimits
 from sim_bridge.physics import quat_to_rpy
 from sim_bridge.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
-                                   declare_parameters, read_imu, run_node, take_cmd_vel)
+                                   ResubscribingSubscription, declare_parameters, read_imu, run_node, take_cmd_vel)
 from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from . import checkpoint as ckpt
@@ -104,8 +104,10 @@ class DecisionNode(Node):
         # Taken serialized: both come at the physics rate and a decision only every period, so building two messages
         # a step cost more than all the rest; the readers take the few values used (see _on_joint_states, _on_imu).
         self._joint_reader = JointStateReader(robot.JOINT_NAMES)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS, raw=True)
-        self.create_subscription(Imu, "imu", self._on_imu, STATE_QOS, raw=True)
+        after_s = self.config.resubscribe_after_s
+        self.state_subscriptions = (
+            ResubscribingSubscription(self, JointState, "joint_states", self._on_joint_states, STATE_QOS, after_s, raw=True),
+            ResubscribingSubscription(self, Imu, "imu", self._on_imu, STATE_QOS, after_s, raw=True))
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self._msg = Float64MultiArray()
         self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
@@ -320,9 +322,13 @@ class DecisionNode(Node):
                                 command.yaw_rate_radps, self.heading.error(yaw))
 
     def poll(self) -> float:
-        """Start training with a reset of the sim when due; return how long the spin loop may block."""
+        """Start training with a reset of the sim when due, make a deaf state subscription anew; return how long the
+        spin loop may block."""
         if self.trainer is not None:
             self.trainer.poll()
+        now_s = time.monotonic()
+        for subscription in self.state_subscriptions:
+            subscription.check(now_s)
         return 0.1
 
 

@@ -22,7 +22,7 @@ class DecisionNodeConfig:
     mode: str = "run"
     """run: act with the policy; train: learn online from reward_terms (ε-greedy, replay, target network), resetting through the sim's service."""
     policy: str = "shipped"
-    """trot (the open-loop trot: the action set's trot action), steering (the command map: its strides, roll reflex and heading loop, no learning), steering_bound (the same, turning with the bound gait), shipped (the policy in the package's data/), robust (data/'s policy trained on terrain with randomized dynamics; it walks instead of trotting), command (data/'s command-following policy: cmd_vel, turning with the bound), or the path of a policy or training checkpoint."""
+    """trot (the open-loop trot: the action set's trot action), steering (the command map: its strides, roll reflex and heading loop, no learning), steering_bound (the same, turning with the bound gait), shipped (the policy in the package's data/), robust (data/'s policy trained on terrain with randomized dynamics; it walks instead of trotting), careful (data/'s other such policy: a slower walk with the roll reflex, fewer falls on steps and slopes, slow uphill), command (data/'s command-following policy: cmd_vel, turning with the bound), or the path of a policy or training checkpoint."""
     observation: str = AUTO
     """Policy observation (paper or extended); auto takes the policy's; any other value must match the policy's contract."""
     action_set: str = AUTO
@@ -59,6 +59,8 @@ class DecisionNodeConfig:
     """run: decisions in a row past restart_tracking_error_rad before the gait restarts; a single one is a fast gait's peak (the bound reaches 0.51 rad in realtime), not a dog that does not follow."""
     cmd_timeout_s: float = 0.5
     """Command-following policies: a cmd_vel older than this (wall s), or none at all, means stop (stand)."""
+    resubscribe_after_s: float = 2.0
+    """Make the joint_states or imu subscription anew after this many wall seconds without a message while the topic has a publisher: a reader that discovery did not match after a respawn (0 = never)."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
@@ -77,6 +79,8 @@ class DecisionNodeConfig:
             raise ValueError(f"restart_stand_s must be >= 0 (and < 60), got {self.restart_stand_s!r}")
         if not (self.cmd_timeout_s > 0 and self.cmd_timeout_s < 3600):
             raise ValueError(f"cmd_timeout_s must be > 0, got {self.cmd_timeout_s!r}")
+        if not 0 <= self.resubscribe_after_s <= 3600:
+            raise ValueError(f"resubscribe_after_s must be >= 0 (and <= 3600; 0 = never), got {self.resubscribe_after_s!r}")
         if not 0 < self.restart_still_s <= 10:
             raise ValueError(f"restart_still_s must be > 0 (and <= 10), got {self.restart_still_s!r}")
         for name in ("still_joint_velocity_radps", "still_angular_velocity_radps"):

@@ -7,6 +7,7 @@ mean pushed |roll| p95 is shipped (latest snapshot on a tie).
 
     python -m dqn_decision.ship runs/tuned_s0 --seed 1 --episodes 5
     python -m dqn_decision.ship runs/robust_s0 --robust --seed 1 --episodes 5
+    python -m dqn_decision.ship runs/robust_slow --robust --min-speed-mps 0.35 --seed 1 --episodes 5 --dest careful
     python -m dqn_decision.ship runs/CMDB --command --seed 1 --episodes 5
 """
 
@@ -32,8 +33,9 @@ COMMAND_RULE = ("--command: every snapshot follows the fixed schedule, a random 
                 f"on the fast straight the worst speed error ({FAST_SPEED_TOLERANCE_MPS} m/s) and |roll|, |pitch| p95 "
                 f"({ANGLE_LIMIT_RAD} rad).")
 ROBUST_RULE = ("--robust: every snapshot runs the randomized cells of the matrix (flat with pushes, bumps, slope, steps; "
-               f"difficulty 1) on the validation seed; of those with a mean speed of at least {ROBUST_MIN_SPEED_MPS} m/s "
-               "(a dog that barely walks falls least), the fewest falls in all wins, then the higher mean speed.")
+               "difficulty 1) on the validation seed; of those with a mean speed of at least --min-speed-mps "
+               f"(default {ROBUST_MIN_SPEED_MPS} m/s; a dog that barely walks falls least), the fewest falls in all wins, "
+               "then the higher mean speed.")
 
 
 def score_snapshots(run: Path, seed: int, episodes: int, episode_s: float, push_force_n: float, log=print) -> list[dict]:
@@ -134,8 +136,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=5, help="validation episodes per snapshot and condition")
     parser.add_argument("--episode-s", type=float, default=20.0, help="validation episode length (s)")
     parser.add_argument("--push-force-n", type=float, default=EvalConfig.push_force_n, help="peak push force (N)")
-    parser.add_argument("--dest", default="", help="where the chosen policy is copied (default: data/'s policy, or "
-                        "data/'s robust policy with --robust)")
+    parser.add_argument("--dest", default="", help="where the chosen policy is copied, a path or a shipped policy's name "
+                        "(default: data/'s policy, or data/'s robust policy with --robust)")
+    parser.add_argument("--min-speed-mps", type=float, default=ROBUST_MIN_SPEED_MPS,
+                        help=f"--robust: the least mean validation speed of a snapshot that may be shipped (default {ROBUST_MIN_SPEED_MPS})")
     parser.add_argument("--robust", action="store_true", help=ROBUST_RULE.removeprefix("--robust: "))
     parser.add_argument("--command", action="store_true", help=COMMAND_RULE.removeprefix("--command: ")
                         + " Default --dest: data/'s command policy.")
@@ -152,11 +156,12 @@ def main(argv: list[str] | None = None) -> int:
         best, trot, rule = min(reversed(good), key=lambda r: r["worst_error"]), None, COMMAND_RULE
     elif args.robust:
         rows = score_robust(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
-        walking = [r for r in rows if r["mean_speed_mps"] >= ROBUST_MIN_SPEED_MPS]
+        walking = [r for r in rows if r["mean_speed_mps"] >= args.min_speed_mps]
         if not walking:
-            print(f"no snapshot walks at {ROBUST_MIN_SPEED_MPS} m/s or more; nothing shipped")
+            print(f"no snapshot walks at {args.min_speed_mps} m/s or more; nothing shipped")
             return 1
-        best, trot, rule = min(walking, key=lambda r: (r["total_falls"], -r["mean_speed_mps"])), None, ROBUST_RULE
+        best = min(walking, key=lambda r: (r["total_falls"], -r["mean_speed_mps"]))
+        trot, rule = None, f"{ROBUST_RULE} Minimum mean speed: {args.min_speed_mps} m/s."
     else:
         rows, trot = score_snapshots(Path(args.run_dir), args.seed, args.episodes, args.episode_s, args.push_force_n)
         good = [r for r in rows if r["qualifies"]]
@@ -164,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             print("no snapshot qualifies; nothing shipped")
             return 1
         best, rule = min(reversed(good), key=lambda r: r["push_roll_p95_rad"]), __doc__.split("\n\n")[1].replace("\n", " ")
-    dest = ckpt.tensors_path(args.dest or ckpt.named_policy_path(name))
+    dest = ckpt.tensors_path(ckpt.named_policy_path(args.dest) or args.dest or ckpt.named_policy_path(name))
     dest.parent.mkdir(parents=True, exist_ok=True)
     src = Path(best["policy"])
     ckpt.load_policy(src)  # validates before copying

@@ -53,6 +53,8 @@ class TrainConfig:
     """Command task: the gait of turn commands, trot or bound (SteeringConfig.turn_gait)."""
     roll_reflex_m_per_rad: float = 0.0
     """phase_stride actions: the roll reflex's gain (ActionSetConfig.roll_gain_m_per_rad; 0 = off, as the forward and robust policies were trained)."""
+    phase_rates: tuple[float, ...] = ()
+    """phase_stride actions: the three gait-phase rates, as multiples of 2 Hz (empty: the gait's own, trot 0.75 1.0 1.25, walk 1.0 1.25 1.5; must include 1.0)."""
     terrain: str = EnvConfig.terrain
     """Ground of the training episodes: flat, bumps, slope, steps or mixed (sim_bridge.terrain)."""
     terrain_difficulty: float = EnvConfig.terrain_difficulty
@@ -208,6 +210,8 @@ def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
     gait = {"trot": WALK_TROT, "actions": WALK_ACTIONS} if config.gait == "walk" else {}
     if config.roll_reflex_m_per_rad != 0.0:
         gait["actions"] = dataclasses.replace(gait.get("actions", ActionSetConfig()), roll_gain_m_per_rad=config.roll_reflex_m_per_rad)
+    if config.phase_rates:
+        gait["actions"] = dataclasses.replace(gait.get("actions", ActionSetConfig()), phase_rates=tuple(config.phase_rates))
     return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s, **ground, **gait)
 
 

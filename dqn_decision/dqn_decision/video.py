@@ -22,7 +22,7 @@ class VideoConfig:
     """Settings of dog-video."""
 
     policy: str = ""
-    """Policy file or a shipped policy's name (shipped, robust; default: shipped); 'trot' renders the open-loop trot."""
+    """Policy file or a shipped policy's name (shipped, robust, careful, command; default: shipped); 'trot' renders the open-loop trot."""
     out: str = "gait.gif"
     """Output file: .gif, or .mp4 (needs ffmpeg on PATH)."""
     seconds: float = 10.0

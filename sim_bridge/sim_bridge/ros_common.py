@@ -181,6 +181,48 @@ def diagnostic_array(node: Node, *statuses: DiagnosticStatus) -> DiagnosticArray
     return msg
 
 
+class ResubscribingSubscription:
+    """A subscription made anew when it hears nothing for `after_s` wall seconds while its topic has a publisher.
+
+    A node respawned beside running ones can come up with a reader that discovery never matches to the publisher
+    it should hear; a new reader is matched afresh. The topic's own publishers resend (the sim publishes every step,
+    and resends in lockstep), so silence with a publisher in the graph is such a reader, not a quiet topic.
+    """
+
+    def __init__(self, node: Node, msg_type, topic: str, callback, qos, after_s: float, **kwargs) -> None:
+        def heard(msg) -> None:
+            self.heard = True
+            callback(msg)
+
+        self.node, self.after_s = node, after_s
+        self._create = lambda: node.create_subscription(msg_type, topic, heard, qos, **kwargs)
+        self.subscription = self._create()
+        self.heard = False
+        self.silent_since_s = time.monotonic()
+        self.recreated = 0
+        """Times the subscription was made anew."""
+
+    def check(self, now_s: float) -> bool:
+        """Make the subscription anew if it is due (see the class); whether it was."""
+        if self.heard:
+            self.heard, self.silent_since_s = False, now_s
+            return False
+        if self.after_s <= 0 or now_s - self.silent_since_s < self.after_s:
+            return False
+        self.silent_since_s = now_s
+        topic = self.subscription.topic_name
+        publishers = self.node.count_publishers(topic)
+        if publishers == 0:
+            return False
+        matched = self.subscription.get_publisher_count()
+        self.node.destroy_subscription(self.subscription)
+        self.subscription = self._create()
+        self.recreated += 1
+        self.node.get_logger().warning(f"no {topic} for {self.after_s} s though {publishers} publisher(s) are in the "
+                                       f"graph ({matched} matched to this node): subscribed anew")
+        return True
+
+
 def make_executor(kind: str, context=None):
     """The executor `kind` names (events or single), for driving with spin_once."""
     if kind == "events":
