@@ -152,9 +152,6 @@ def markdown(result: dict) -> str:
             "—" if n == 1 else f"**{result['ratios'][f'envs_{n}_vs_1']:.2f}×**"
             + (f" ({result['ratios'][f'envs_{n}_vs_in_process']:.2f}× vs `--no-env-workers`)" if serial else "")
             for n in ns) + " |")
-        if serial:
-            lines.append("| ceiling: every core doing the in-process run's work per decision | — | " + " | ".join(
-                f"{result['ratios'][f'envs_{n}_ceiling_vs_1']:.2f}× 1 env" for n in ns if n != 1) + " |")
     loads = [r["other_load_cores"] for r in (*ours_.values(), *sb3_.values(), *([serial] if serial else []))
              if r.get("other_load_cores") is not None]
     note = f"\nOne run of `bench/bench_train.py` on {result['machine']}"
@@ -206,10 +203,6 @@ def main() -> int:
             rate = result["ours"][str(n)]["decisions_per_s"]
             result["ratios"][f"envs_{n}_vs_1"] = rate / one["decisions_per_s"]
             result["ratios"][f"envs_{n}_vs_in_process"] = rate / result["ours_in_process"]["decisions_per_s"]
-            # One environment already steps in a worker beside the learner, so N environments gain only what the
-            # cores have left: at most min(N, cores) × the in-process rate, if each core did that run's work.
-            cores = min(n, os.cpu_count() or 1)
-            result["ratios"][f"envs_{n}_ceiling_vs_1"] = cores * result["ours_in_process"]["decisions_per_s"] / one["decisions_per_s"]
     if result["ours_in_process"] and "1" in result["sb3"]:
         result["ratios"]["in_process_vs_sb3_1"] = result["sb3"]["1"]["wall_s"] / result["ours_in_process"]["wall_s"]
     RESULTS.mkdir(exist_ok=True)
