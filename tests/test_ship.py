@@ -131,6 +131,9 @@ def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fa
     table = json.loads(careful.with_name("policy_careful_selection.json").read_text())
     assert table["chosen"]["policy"] == str(run / "policies" / "policy_ep000050.safetensors")
     assert "Minimum mean speed: 0.45 m/s" in json.loads(ckpt.sidecar_path(careful).read_text())["extra"]["selection"]["rule"]
+    for bad in ("-1", "nan"):
+        with pytest.raises(SystemExit):
+            ship.main([str(run), "--robust", "--min-speed-mps", bad])
 
 
 def _segments(speed_errors, yaw_errors):

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 from . import checkpoint as ckpt
@@ -146,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.robust and args.command:
         parser.error("--robust and --command exclude each other")
+    if not (math.isfinite(args.min_speed_mps) and args.min_speed_mps >= 0):
+        parser.error(f"--min-speed-mps must be a finite number >= 0, got {args.min_speed_mps}")
     name = "robust" if args.robust else "command" if args.command else "shipped"
     if args.command:
         rows = score_command(Path(args.run_dir), args.seed, args.episodes, args.episode_s)
