@@ -39,12 +39,9 @@ class PatchedWalk(actions.PhaseStrideActions):
         super().set_roll(roll_rad + self.roll_rate_gain_s * self.roll_rate_radps)
 
     def targets(self, action: int) -> np.ndarray:
+        plain = super().targets(action)  # advances the phase and the stride
         if self.heading_gain_m_per_rad == 0.0:
-            return super().targets(action)
-        rate, level = self.decode(action)
-        step = self.config.max_stride_change_m
-        self._stride += min(step, max(-step, level - self._stride))
-        self._phase = (self._phase + rate * self.trot.frequency_hz * self.decision_period_s) % 1.0
+            return plain
         c = self.config
         extension = actions.roll_extension_m(c.roll_gain_m_per_rad, self._roll_rad, c.max_leg_extension_m)
         d = min(max(-self.heading_gain_m_per_rad * self.yaw_rad, -self.heading_limit_m), self.heading_limit_m)
