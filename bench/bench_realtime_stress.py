@@ -6,6 +6,7 @@ Conditions (each a fresh run_dog.sh in realtime, `--episodes` episodes of 10 s):
   c  a fresh DDS participant every 2 s (`ros2 topic echo --once /NS/reward`, `ros2 topic list`, in turn)
   d  b and c together
   e  5 SIGKILLs of the decision node (run_dog.sh respawns it), spread over the run
+  f  b, c and e together (what tests/test_realtime_stack.py's under-load test does, for longer)
 Per condition: falls (policy, and in the drives' damping state), achieved real-time factor (mean, min over 1 s
 windows), slipped steps, the largest effort age applied, restarts, and (e) the seconds from each kill until the
 respawned node's targets have the dog walking again (0.3 m; target 5 s). Figures go to bench/results/realtime_stress.{json,md}.
@@ -32,14 +33,27 @@ from stack_harness import Watcher, child_pid, cpu_hogs, kill_all, run_dog, stack
 
 RESULTS = ROOT / "bench" / "results"
 CONDITIONS = {"a": "nothing", "b": "CPU hog per core", "c": "DDS newcomer every 2 s", "d": "b + c",
-              "e": "5 SIGKILLs of the decision node"}
+              "e": "5 SIGKILLs of the decision node", "f": "b + c + e"}
 KILLS = 5
 
 
-def run_condition(key: str, episodes: int, workdir: Path) -> dict:
+def params_file(max_target_age_steps: int | None, workdir: Path) -> list[str]:
+    """run_dog.sh arguments for the bundled parameters, with the executor's max_target_age_steps overridden if given."""
+    if max_target_age_steps is None:
+        return []
+    path = workdir / "dog.yaml"
+    head = "/**/joint_executor:\n  ros__parameters:\n"
+    text = (ROOT / "ros_ws" / "config" / "dog.yaml").read_text()
+    if head not in text:
+        raise RuntimeError("ros_ws/config/dog.yaml has no joint_executor block to override")
+    path.write_text(text.replace(head, f"{head}    max_target_age_steps: {max_target_age_steps}\n"))
+    return ["--params", str(path)]
+
+
+def run_condition(key: str, episodes: int, workdir: Path, max_target_age_steps: int | None = None) -> dict:
     env, ns = stack_env(), unique_namespace()
     log = workdir / f"run_dog_{key}.log"
-    dog = run_dog(env, ns, log, "--max-restarts", "100")
+    dog = run_dog(env, ns, log, "--max-restarts", "100", *params_file(max_target_age_steps, workdir))
     watcher = Watcher(env, ns)
     hogs: list[subprocess.Popen] = []
     cli: subprocess.Popen | None = None
@@ -50,7 +64,7 @@ def run_condition(key: str, episodes: int, workdir: Path) -> dict:
         if not watcher.spin_until(lambda: watcher.periods > 0, 60.0):
             raise RuntimeError(f"condition {key}: the dog did not start: {log.read_text()[-2000:]}")
         wall_limit = episodes * 10.0 * 3 + 60.0
-        if key in "bd":
+        if key in "bdf":
             hogs = cpu_hogs(os.cpu_count() or 2, wall_limit)
         next_cli = time.perf_counter() + 2.0
         kill_every = episodes / (KILLS + 1)
@@ -58,13 +72,13 @@ def run_condition(key: str, episodes: int, workdir: Path) -> dict:
         while watcher.episodes_ended < episodes and time.perf_counter() - t0 < wall_limit:
             watcher.spin(0.05)
             now = time.perf_counter()
-            if key in "cd" and now >= next_cli and (cli is None or cli.poll() is not None):
+            if key in "cdf" and now >= next_cli and (cli is None or cli.poll() is not None):
                 args = ["topic", "echo", "--once", f"/{ns}/reward"] if cli_calls % 2 == 0 else ["topic", "list"]
                 cli = subprocess.Popen([str(Path(sys.executable).with_name("ros2")), *args], env=env,
                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                 cli_calls += 1
                 next_cli = now + 2.0
-            if key == "e" and kills < KILLS and watcher.episodes_ended >= (kills + 1) * kill_every - 0.5:
+            if key in "ef" and kills < KILLS and watcher.episodes_ended >= (kills + 1) * kill_every - 0.5:
                 pid = child_pid(dog, "dqn_decision")
                 if pid is not None:
                     os.kill(pid, signal.SIGKILL)
@@ -105,18 +119,21 @@ def markdown(rows: list[dict], cores: int) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=30, help="episodes of 10 s per condition (default 30)")
-    parser.add_argument("--conditions", default="abcde", help="which conditions, e.g. 'ac' (default abcde)")
+    parser.add_argument("--conditions", default="abcdef", help="which conditions, e.g. 'ac' (default abcdef)")
+    parser.add_argument("--max-target-age-steps", type=int, default=None,
+                        help="the executor's max_target_age_steps for every condition (default: the bundled parameters')")
     parser.add_argument("--out", type=Path, default=RESULTS / "realtime_stress.json")
     args = parser.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for key in args.conditions:
-            row = run_condition(key, args.episodes, Path(tmp))
+            row = run_condition(key, args.episodes, Path(tmp), args.max_target_age_steps)
             rows.append(row)
             print(json.dumps(row), flush=True)
     cores = os.cpu_count() or 0
     result = {"machine": {"cores": cores, "platform": platform.platform(), "python": platform.python_version()},
-              "episodes_per_condition": args.episodes, "rows": rows,
+              "episodes_per_condition": args.episodes, "max_target_age_steps": args.max_target_age_steps or "bundled",
+              "rows": rows,
               "targets": {"falls": 0, "rtf_mean_a_c": ">= 0.9"}}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

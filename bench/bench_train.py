@@ -1,7 +1,9 @@
 """Training speed: 400-episode `tuned` dog-train runs with 1 and N environments (N = CPU cores; and 1 stepped in
 the learner's process, as before the worker processes), each beside Stable-Baselines3's DQN on the same env, network,
 hyperparameters and number of environment steps (its own SubprocVecEnv at N); one torch thread each. Writes
-bench/results/train.{json,md}.
+bench/results/train.{json,md}. It also times the environment alone (BionicDogEnv stepped the same number of
+decisions with random actions, no learner): one environment cannot step faster than that, so SB3's 1-env wall over it
+is the most any 1-env trainer can gain on SB3 with this environment.
 
     .venv/bin/python bench/bench_train.py [--install-sb3] [--episodes 400] [--num-envs 1 2]
 
@@ -83,6 +85,34 @@ def sb3_schedule(train_freq: int, num_envs: int) -> tuple[int, int]:
     raise ValueError(f"train_freq {train_freq} and {num_envs} environments: no whole SB3 schedule")
 
 
+def env_alone(decisions: int) -> dict:
+    """Wall time of BionicDogEnv (the extended observation, as in both trainers) stepped `decisions` times at random."""
+    import numpy as np
+    import torch
+
+    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dqn_decision.train import episode_seed
+
+    torch.set_flush_denormal(True)
+    env = BionicDogEnv(EnvConfig(observation="extended"))
+    rng = np.random.default_rng(0)
+    done, episodes = decisions, 0
+    with LoadMeter() as load:
+        t0 = time.perf_counter()
+        while done > 0:
+            env.reset(seed=episode_seed(0, episodes))
+            episodes += 1
+            while done > 0:
+                done -= 1
+                _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+                if terminated or truncated:
+                    break
+        wall = time.perf_counter() - t0
+    env.close()
+    return {"wall_s": wall, "decisions": decisions, "episodes": episodes, "decisions_per_s": decisions / wall,
+            "other_load_cores": load.other_cores}
+
+
 def sb3(decisions: int, episodes: int, num_envs: int) -> dict:
     import torch
     from stable_baselines3 import DQN
@@ -142,17 +172,25 @@ def markdown(result: dict) -> str:
     if serial:
         lines.append("| same, environment in the learner's process (`--no-env-workers`) | " + _cell(serial, "decisions")
                      + " |" + " — |" * (len(ns) - 1))
+    alone = result.get("env_alone")
+    if alone:
+        lines.append("| the environment alone, random actions, no learner | " + _cell(alone, "decisions")
+                     + " |" + " — |" * (len(ns) - 1))
     if sb3_:
         lines.append(f"| Stable-Baselines3 {next(iter(sb3_.values()))['version']} DQN, same steps | "
                      + " | ".join(_cell(sb3_[str(n)], "steps") for n in ns) + " |")
         lines.append("| ours vs SB3, wall-clock | " + " | ".join(
             f"**{result['ratios'][f'vs_sb3_{n}']:.2f}×**" for n in ns) + " |")
+        if "sb3_1_vs_env_alone" in result["ratios"]:
+            lines.append("| most a 1-env trainer can gain on SB3 here (SB3's wall / the environment alone) | "
+                         f"{result['ratios']['sb3_1_vs_env_alone']:.2f}× |" + " — |" * (len(ns) - 1))
     if "1" in ours_:
         lines.append("| ours vs 1 env, decisions/s | " + " | ".join(
             "—" if n == 1 else f"**{result['ratios'][f'envs_{n}_vs_1']:.2f}×**"
             + (f" ({result['ratios'][f'envs_{n}_vs_in_process']:.2f}× vs `--no-env-workers`)" if serial else "")
             for n in ns) + " |")
-    loads = [r["other_load_cores"] for r in (*ours_.values(), *sb3_.values(), *([serial] if serial else []))
+    loads = [r["other_load_cores"] for r in (*ours_.values(), *sb3_.values(), *([serial] if serial else []),
+                                             *([alone] if alone else []))
              if r.get("other_load_cores") is not None]
     note = f"\nOne run of `bench/bench_train.py` on {result['machine']}"
     if loads:
@@ -186,6 +224,9 @@ def main() -> int:
             report("dog-train, 1 env in the learner's process", serial)
         result["ours"][str(n)] = run = ours(args.episodes, n)
         report(f"dog-train, {n} env(s)", run)
+        if n == 1:
+            result["env_alone"] = alone = env_alone(run["decisions"])
+            print(f"the environment alone: {alone['wall_s']:.1f} s, {alone['decisions_per_s']:.0f} decisions/s", flush=True)
         if have_sb3:
             try:
                 result["sb3"][str(n)] = sb = sb3(run["decisions"], args.episodes, n)
@@ -203,6 +244,8 @@ def main() -> int:
             rate = result["ours"][str(n)]["decisions_per_s"]
             result["ratios"][f"envs_{n}_vs_1"] = rate / one["decisions_per_s"]
             result["ratios"][f"envs_{n}_vs_in_process"] = rate / result["ours_in_process"]["decisions_per_s"]
+    if result.get("env_alone") and "1" in result["sb3"]:
+        result["ratios"]["sb3_1_vs_env_alone"] = result["sb3"]["1"]["wall_s"] / result["env_alone"]["wall_s"]
     if result["ours_in_process"] and "1" in result["sb3"]:
         result["ratios"]["in_process_vs_sb3_1"] = result["sb3"]["1"]["wall_s"] / result["ours_in_process"]["wall_s"]
     RESULTS.mkdir(exist_ok=True)

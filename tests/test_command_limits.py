@@ -105,7 +105,7 @@ def test_hold_after_must_be_longer_than_a_decision_period():
 
 
 def test_max_target_age_lies_between_a_decision_period_and_the_hold():
-    assert ExecutorNodeConfig().max_target_age_steps == 40
+    assert ExecutorNodeConfig().max_target_age_steps == 30
     ExecutorNodeConfig(max_target_age_steps=25)
     ExecutorNodeConfig(max_target_age_steps=49)
     ExecutorNodeConfig(max_target_age_steps=0)

@@ -1,6 +1,7 @@
 """Trainer: metrics file, flags from the dataclasses, and a killed-and-resumed run ending bit-identical."""
 
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -44,6 +45,13 @@ def test_short_run_writes_metrics_checkpoints_and_policy(tmp_path):
     assert len(ckpt.list_checkpoints(tmp_path / "a" / "checkpoints")) == 2  # keep_checkpoints
     ckpt.load_policy(tmp_path / "a" / "policy.safetensors", expected=ckpt.policy_contract(
         __import__("dqn_decision.env", fromlist=["EnvConfig"]).EnvConfig(observation="extended", episode_s=1.0)))
+
+
+def test_out_may_be_a_path(tmp_path):
+    config = TrainConfig(out=tmp_path / "p", episode_s=0.5, checkpoint_every=2, progress=False, tensorboard=False)
+    result = train(config, preset("tuned", **{**SMALL, "episodes": 2}), log=lambda *a: None)
+    assert result.finished
+    assert json.loads((tmp_path / "p" / "config.json").read_text())["train"]["out"] == str(tmp_path / "p")
 
 
 def test_metrics_reader_ignores_a_cut_last_line(tmp_path):

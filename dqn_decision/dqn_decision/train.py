@@ -273,7 +273,7 @@ def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Pa
             log("no valid checkpoint to resume from; starting afresh")
     log(f"preset {config.preset!r}:\n{format_config(dqn)}")
     log(f"run:\n{format_config(config)}\ndevice {agent.device}, torch threads {torch.get_num_threads()}")
-    run_info = {"train": dataclasses.asdict(config), "dqn": dataclasses.asdict(dqn), "contract": contract.to_json()}
+    run_info = {"train": {**dataclasses.asdict(config), "out": str(config.out)}, "dqn": dataclasses.asdict(dqn), "contract": contract.to_json()}
     ckpt.write_atomic(out / "config.json", (json.dumps(run_info, indent=1) + "\n").encode())
 
     metrics = MetricsWriter(out / "metrics.csv", start)

@@ -22,8 +22,8 @@ class ExecutorNodeConfig:
     """Hold the measured pose when the targets waited for have not come for this long (wall seconds; lockstep: a decision step's, realtime: ones within max_target_age_steps); resume on the next valid one."""
     hold_after_s: float = 0.1
     """realtime: hold the measured pose when no valid joint_targets arrived for this long in sim time (two decision periods; with max_target_age_steps on, the wait for fresh targets comes first); resume on the next valid one."""
-    max_target_age_steps: int = 40
-    """realtime: use targets computed from a state at most this many physics steps old (one decision period plus 15 steps of latency); older ones make the executor wait (up to target_timeout_s, then hold) for newer targets, so sim time slips instead of walking on stale ones; below hold_after_s (0 = off)."""
+    max_target_age_steps: int = 30
+    """realtime: use targets computed from a state at most this many physics steps old (one decision period plus 5 steps, 10 ms, of latency); older ones make the executor wait (up to target_timeout_s, then hold) for newer targets, so sim time slips instead of walking on stale ones; below hold_after_s (0 = off)."""
     target_tolerance_rad: float = 0.05
     """joint_targets with a value outside its joint's range by more than this are rejected whole (within it they are clamped)."""
     hold_settle_s: float = 0.2
