@@ -2,8 +2,9 @@
 the learner's process, as before the worker processes), each beside Stable-Baselines3's DQN on the same env, network,
 hyperparameters and number of environment steps (its own SubprocVecEnv at N); one torch thread each. Writes
 bench/results/train.{json,md}. It also times the environment alone (BionicDogEnv stepped the same number of
-decisions with random actions, no learner): one environment cannot step faster than that, so SB3's 1-env wall over it
-is the most any 1-env trainer can gain on SB3 with this environment.
+decisions with random actions, no learner; those fall more often, so it holds more resets than training): a 1-env
+trainer steps its environment at least that long, so SB3's 1-env wall over it is about the most any 1-env trainer can
+gain on SB3 with this environment.
 
     .venv/bin/python bench/bench_train.py [--install-sb3] [--episodes 400] [--num-envs 1 2]
 
