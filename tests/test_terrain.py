@@ -201,6 +201,24 @@ def test_training_flags_set_the_walks_phase_rates_and_roll_reflex_and_the_contra
         BionicDogEnv(without_1)
 
 
+def test_stride_band_flag_sets_the_rewarded_toe_travel_and_defaults_to_the_papers():
+    from dqn_decision.agent import preset
+    from dqn_decision.train import TrainConfig, build_parser, env_config_for_training
+    from sim_bridge.reward import RewardConfig, step_term
+
+    dqn = preset("tuned")
+    assert env_config_for_training(TrainConfig(gait="walk"), dqn).reward == RewardConfig()
+    args = build_parser().parse_args(["--gait", "walk", "--stride-band-m", "0.08", "0.25"])
+    wide = env_config_for_training(TrainConfig(gait="walk", stride_band_m=tuple(args.stride_band_m)), dqn).reward
+    assert (wide.stride_min_m, wide.stride_max_m) == (0.08, 0.25)
+    assert step_term(0.2, wide) > 0 > step_term(0.2, RewardConfig()), "0.2 m of toe travel is rewarded only in the wide band"
+    for bad in ((0.1,), (0.1, 0.2, 0.3), (0.3, 0.1)):
+        with pytest.raises(ValueError, match="stride_band_m must be MIN MAX|stride_min_m <= stride_max_m"):
+            env_config_for_training(TrainConfig(gait="walk", stride_band_m=bad), dqn)
+    with pytest.raises(ValueError, match="forward task"):
+        env_config_for_training(TrainConfig(task="command", stride_band_m=(0.08, 0.25)), dqn)
+
+
 def test_curriculum_climbs_on_good_episodes_and_drops_on_falls():
     from dqn_decision.curriculum import CurriculumConfig, TerrainCurriculum
 

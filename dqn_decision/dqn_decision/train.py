@@ -17,6 +17,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from sim_bridge.reward import RewardConfig
+
 from . import checkpoint as ckpt
 from .actions import ActionSetConfig, SteeringConfig
 from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, preset
@@ -55,6 +57,8 @@ class TrainConfig:
     """phase_stride actions: the roll reflex's gain (ActionSetConfig.roll_gain_m_per_rad; 0 = off, as the forward and robust policies were trained)."""
     phase_rates: tuple[float, ...] = ()
     """phase_stride actions: the three gait-phase rates, as multiples of 2 Hz (empty: the gait's own, trot 0.75 1.0 1.25, walk 1.0 1.25 1.5; must include 1.0)."""
+    stride_band_m: tuple[float, ...] = ()
+    """Forward task: the rewarded band of toe travel per decision, MIN MAX (m; empty: the paper's 0.08 0.15, RewardConfig.stride_min_m/stride_max_m)."""
     terrain: str = EnvConfig.terrain
     """Ground of the training episodes: flat, bumps, slope, steps or mixed (sim_bridge.terrain)."""
     terrain_difficulty: float = EnvConfig.terrain_difficulty
@@ -202,6 +206,8 @@ WALK_ACTIONS = ActionSetConfig(phase_rates=(1.0, 1.25, 1.5))
 def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
     ground = {"terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
               "randomize": tuple(config.randomize)}
+    if config.task == "command" and config.stride_band_m:
+        raise ValueError("stride_band_m belongs to the forward task's reward; the command task has its own")
     if config.task == "command":
         return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s,
                          steering=SteeringConfig(turn_gait=config.turn_gait), **ground)
@@ -212,6 +218,10 @@ def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
         gait["actions"] = dataclasses.replace(gait.get("actions", ActionSetConfig()), roll_gain_m_per_rad=config.roll_reflex_m_per_rad)
     if config.phase_rates:
         gait["actions"] = dataclasses.replace(gait.get("actions", ActionSetConfig()), phase_rates=tuple(config.phase_rates))
+    if config.stride_band_m:
+        if len(config.stride_band_m) != 2:
+            raise ValueError(f"stride_band_m must be MIN MAX, got {config.stride_band_m!r}")
+        gait["reward"] = RewardConfig(stride_min_m=config.stride_band_m[0], stride_max_m=config.stride_band_m[1])
     return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s, **ground, **gait)
 
 
