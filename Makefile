@@ -21,9 +21,11 @@ test: venv
 	$(PY) -m pytest -q -n 2 --dist loadgroup $(COV) tests
 
 # The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all start
-# orders in train mode, 10 episodes across network namespaces, a 60 s recording); about 16 minutes here.
+# orders in train mode, 10 episodes across network namespaces, a 60 s recording) and the shipped policy retrained
+# bit for bit; about 17 minutes here.
 soak: venv
-	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py tests/test_record_soak.py
+	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py tests/test_record_soak.py \
+		tests/test_train.py::test_the_tuned_run_reproduces_the_shipped_policy_bit_for_bit
 
 bench: venv
 	$(PY) bench/run_all.py

@@ -4,9 +4,10 @@ hyperparameters and number of environment steps (its own SubprocVecEnv at N); on
 bench/results/train.{json,md}. It also times the environment alone (BionicDogEnv stepped the same number of
 decisions with random actions, no learner; those fall more often, so it holds more resets than training): a 1-env
 trainer steps its environment at least that long, so SB3's 1-env wall over it is about the most any 1-env trainer can
-gain on SB3 with this environment.
+gain on SB3 with this environment. Likewise the in-process run does on one core all the work a decision takes, so
+N environments can at most be min(N, cores) times its decisions/s: that over 1 env's is the most N can gain on 1.
 
-    .venv/bin/python bench/bench_train.py [--install-sb3] [--episodes 400] [--num-envs 1 2]
+    .venv/bin/python bench/bench_train.py [--install-sb3] [--episodes 400] [--num-envs 1 2] [--render]
 
 --install-sb3 runs `pip install stable-baselines3==2.9.2 torch==2.13.0` into the venv first (torch stays pinned).
 """
@@ -17,6 +18,7 @@ import argparse
 import dataclasses
 import inspect
 import json
+import math
 import os
 import platform
 import resource
@@ -190,6 +192,10 @@ def markdown(result: dict) -> str:
             "—" if n == 1 else f"**{result['ratios'][f'envs_{n}_vs_1']:.2f}×**"
             + (f" ({result['ratios'][f'envs_{n}_vs_in_process']:.2f}× vs `--no-env-workers`)" if serial else "")
             for n in ns) + " |")
+        if any(f"envs_{n}_ceiling" in result["ratios"] for n in ns):
+            lines.append("| most N envs can gain on 1 here (min(N, cores) × the decisions/s in one process / 1 env's) | "
+                         + " | ".join("—" if n == 1 else f"{result['ratios'].get(f'envs_{n}_ceiling', math.nan):.2f}×" for n in ns)
+                         + " |")
     loads = [r["other_load_cores"] for r in (*ours_.values(), *sb3_.values(), *([serial] if serial else []),
                                              *([alone] if alone else []))
              if r.get("other_load_cores") is not None]
@@ -199,6 +205,26 @@ def markdown(result: dict) -> str:
     return "\n".join(lines) + "\n" + note + ".\n"
 
 
+def ratios(result: dict) -> dict[str, float]:
+    """The ratios between the runs of `result` (SB3's against ours are added as each SB3 run ends)."""
+    out, one, serial = {}, result["ours"].get("1"), result["ours_in_process"]
+    cores = int(result.get("cores") or os.cpu_count() or 1)
+    for n in result["num_envs"]:
+        if one is not None and n != 1:
+            rate = result["ours"][str(n)]["decisions_per_s"]
+            out[f"envs_{n}_vs_1"] = rate / one["decisions_per_s"]
+            if serial:
+                out[f"envs_{n}_vs_in_process"] = rate / serial["decisions_per_s"]
+                # The in-process run does all the work one decision takes on one core; N environments can at most
+                # spread that work over min(N, cores) cores.
+                out[f"envs_{n}_ceiling"] = min(n, cores) * serial["decisions_per_s"] / one["decisions_per_s"]
+    if result.get("env_alone") and "1" in result["sb3"]:
+        out["sb3_1_vs_env_alone"] = result["sb3"]["1"]["wall_s"] / result["env_alone"]["wall_s"]
+    if serial and "1" in result["sb3"]:
+        out["in_process_vs_sb3_1"] = result["sb3"]["1"]["wall_s"] / serial["wall_s"]
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=400, help="training episodes (default 400)")
@@ -206,11 +232,19 @@ def main() -> int:
                         help="environment counts to time (default: 1 and the number of CPU cores)")
     parser.add_argument("--install-sb3", action="store_true", help="pip install the pinned SB3 into this venv first")
     parser.add_argument("--skip-sb3", action="store_true", help="time only our trainer")
+    parser.add_argument("--render", action="store_true", help="time nothing: recompute the ratios and train.md from train.json")
     args = parser.parse_args()
+    if args.render:
+        result = json.loads((RESULTS / "train.json").read_text())
+        result["ratios"].update(ratios(result))
+        (RESULTS / "train.json").write_text(json.dumps(result, indent=1) + "\n")
+        (RESULTS / "train.md").write_text(markdown(result))
+        print(markdown(result))
+        return 0
     if args.install_sb3:
         subprocess.run([sys.executable, "-m", "pip", "install", "-q", *SB3_PIN], check=True)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    result = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+    result = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}", "cores": os.cpu_count(),
               "episodes": args.episodes, "num_envs": args.num_envs, "ours": {}, "ours_in_process": None, "sb3": {},
               "ratios": {}}
 
@@ -239,16 +273,7 @@ def main() -> int:
             report(f"SB3 {sb['version']} DQN, {n} env(s)", sb)
     if not have_sb3:
         result["sb3"] = {}
-    one = result["ours"].get("1")
-    for n in args.num_envs:
-        if one is not None and n != 1:
-            rate = result["ours"][str(n)]["decisions_per_s"]
-            result["ratios"][f"envs_{n}_vs_1"] = rate / one["decisions_per_s"]
-            result["ratios"][f"envs_{n}_vs_in_process"] = rate / result["ours_in_process"]["decisions_per_s"]
-    if result.get("env_alone") and "1" in result["sb3"]:
-        result["ratios"]["sb3_1_vs_env_alone"] = result["sb3"]["1"]["wall_s"] / result["env_alone"]["wall_s"]
-    if result["ours_in_process"] and "1" in result["sb3"]:
-        result["ratios"]["in_process_vs_sb3_1"] = result["sb3"]["1"]["wall_s"] / result["ours_in_process"]["wall_s"]
+    result["ratios"].update(ratios(result))
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "train.json").write_text(json.dumps(result, indent=1) + "\n")
     table = markdown(result)

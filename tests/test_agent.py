@@ -130,3 +130,50 @@ def test_learns_a_contextual_bandit(kw):
         agent.update()
     assert all(agent.act(np.eye(3)[k], epsilon=0.0) == k for k in range(3))
     assert agent.updates > 1000
+
+
+def _reference_learn(agent: DQNAgent, optimizer: torch.optim.Optimizer, idx: np.ndarray) -> float:
+    """One gradient step the plain way: autograd's backward() and torch's Adam."""
+    c, batch = agent.config, agent.replay.rows(idx, agent.device)
+    with torch.no_grad():
+        next_target = agent.target(batch.next_observations)
+        if c.double_dqn:
+            next_value = next_target.gather(1, agent.q(batch.next_observations).argmax(dim=1, keepdim=True))
+        else:
+            next_value = next_target.max(dim=1, keepdim=True).values
+        td_target = batch.rewards + batch.discounts * next_value
+    q = agent.q(batch.observations).gather(1, batch.actions)
+    loss = torch.nn.functional.mse_loss(q, td_target) if c.loss == "mse" else torch.nn.functional.smooth_l1_loss(q, td_target)
+    agent.q.zero_grad(set_to_none=False)
+    loss.backward()
+    if c.max_grad_norm > 0:
+        torch.nn.utils.clip_grad_norm_(agent.q.parameters(), c.max_grad_norm)
+    optimizer.step()
+    agent.updates += 1
+    return loss.item()
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(loss="mse", double_dqn=False, batch_size=24), dict(max_grad_norm=0.5),
+                                dict(hidden_sizes=(40, 30, 20), batch_size=7, learning_rate=0.01)])
+def test_gradient_step_is_bit_identical_to_autograd_and_torch_adam(kw):
+    """learn() writes the gradient itself and steps FlatAdam; the losses, weights and Adam state (its state_dict
+    included) stay those of loss.backward() + torch.optim.Adam(fused=True).step(), to the bit, over many steps."""
+    cfg = dataclasses.replace(PRESETS["tuned"], **kw)
+    fast, slow = DQNAgent(9, 5, cfg, seed=3), DQNAgent(9, 5, cfg, seed=3)
+    adam = torch.optim.Adam([slow._flat], lr=cfg.learning_rate, fused=True)
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        row = (*rng.normal(size=(2, 9)).astype(np.float32) * 3, int(rng.integers(5)), float(rng.normal() * 4),
+               0.9 if rng.random() > 0.1 else 0.0)
+        for a in (fast, slow):
+            a.replay.add(row[0], row[2], row[3], row[1], row[4])
+    for step in range(400):
+        idx = fast.replay.draw(cfg.batch_size, rng)
+        assert fast.learn(idx) == _reference_learn(slow, adam, idx)
+        if step % 50 == 49:
+            fast.sync_target(), slow.sync_target()
+    assert torch.equal(fast._flat, slow._flat)
+    fs, ss = fast.optimizer.state_dict(), adam.state_dict()
+    assert fs["param_groups"] == ss["param_groups"] and set(fs["state"][0]) == set(ss["state"][0])
+    assert all(torch.equal(fs["state"][0][k], ss["state"][0][k]) for k in ss["state"][0])
+    assert fast.updates == slow.updates == 400

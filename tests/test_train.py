@@ -126,3 +126,15 @@ def test_pure_core_imports_no_rclpy():
     code = ("import sys, dqn_decision.agent, dqn_decision.checkpoint, dqn_decision.train, dqn_decision.evaluate;"
             "assert 'rclpy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.skipif(os.environ.get("DOG_SOAK", "") in ("", "0"), reason="a 400-episode run, about 70 s: make soak (DOG_SOAK=1)")
+def test_the_tuned_run_reproduces_the_shipped_policy_bit_for_bit(tmp_path):
+    """`dog-train --preset tuned --seed 0 --checkpoint-every 25` gives the shipped training metrics and, at episode
+    250, the shipped policy's weights, to the bit (what the trainer's overlapping and hand-written gradient keep)."""
+    data = Path(ckpt.__file__).parent / "data"
+    train(TrainConfig(out=str(tmp_path), seed=0, checkpoint_every=25, progress=False, tensorboard=False), preset("tuned"),
+          log=lambda *a: None)
+    assert (tmp_path / "metrics.csv").read_text() == (data / "training_metrics.csv").read_text()
+    ours, shipped = load_file(str(tmp_path / "policies" / "policy_ep000250.safetensors")), load_file(str(data / "policy.safetensors"))
+    assert ours.keys() == shipped.keys() and all(np.array_equal(ours[k], shipped[k]) for k in shipped)

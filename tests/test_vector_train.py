@@ -206,6 +206,63 @@ def test_act_batch_draws_as_act_row_by_row():
         assert a.rng.bit_generator.state == b.rng.bit_generator.state
 
 
+def test_rng_after_act_is_the_rng_act_batch_leaves():
+    cfg = dataclasses.replace(PRESETS["tuned"], hidden_sizes=(16,))
+    obs = np.random.default_rng(1).normal(size=(3, 4)).astype(np.float32)
+    agent = DQNAgent(4, 6, cfg, seed=2)
+    for epsilons in ([1.0], [0.0], [0.4], [0.5, 0.0, 0.9]):
+        for _ in range(10):
+            copy = agent.rng_after_act(epsilons)
+            agent.act_batch(obs[:len(epsilons)], epsilons)
+            assert copy.bit_generator.state == agent.rng.bit_generator.state
+            assert copy.random() == agent.rng.random()  # and the copy is independent of the agent's RNG
+
+
+def test_one_env_run_overlaps_the_learner_with_the_worker(tmp_path, monkeypatch):
+    """With one environment in a worker, the forward half of the step due after every second decision is taken
+    during the decision before it (_prepare), and a transition is stored after the next action is sent
+    (_store_later): most gradient steps start from a prepared half, not from learn(), and most decisions skip
+    _store_and_learn. (Small minibatches: a large one from a small replay buffer often holds a row the coming
+    steps overwrite.)"""
+    from dqn_decision import train as train_module
+
+    learned, stored = [], []
+    learn, store = DQNAgent.learn, train_module._store_and_learn
+    monkeypatch.setattr(DQNAgent, "learn", lambda self, idx: (learned.append(1), learn(self, idx))[1])
+    monkeypatch.setattr(train_module, "_store_and_learn", lambda *a: (stored.append(1), store(*a))[1])
+    monkeypatch.setattr(vector, "_cores", lambda: 8)
+    result = _run(tmp_path / "one", {"buffer_size": 2000, "batch_size": 4, "episodes": 12}, num_envs=1)
+    print(f"{len(learned)} of {result.updates} gradient steps from learn(), {len(stored)} of {result.decisions} "
+          "decisions through _store_and_learn")
+    assert result.updates > 80 and len(learned) < 0.5 * result.updates
+    assert len(stored) < 0.5 * result.decisions
+
+
+def _step(obs, reward=0.0, terminated=False, truncated=False, episode=None):
+    return vector.Step(np.asarray(obs, dtype=np.float32), reward, terminated, truncated, episode)
+
+
+def test_store_later_only_when_the_transition_goes_where_store_and_learn_puts_it():
+    from dqn_decision.train import _Lookahead, _store_later
+
+    cfg = dataclasses.replace(PRESETS["tuned"], learning_starts=0, batch_size=4, buffer_size=10, n_step=1,
+                              train_freq=2, hidden_sizes=(8,))
+    agent = DQNAgent(3, 2, cfg, seed=0)
+    for _ in range(5):  # steps 5, replay 5, pos 5: an update is due after the next step
+        agent.remember(np.zeros(3), 0, 0.0, np.ones(3), False, False)
+    ok = _step([1.0, 2.0, 3.0])
+    guess = _Lookahead(6, np.array([0, 1, 2, 3]), 0.5, agent.snapshot())
+    assert _store_later(agent, 0, ok, {0: guess})
+    assert not _store_later(agent, 0, ok, {})  # due, but nothing was taken ahead
+    assert not _store_later(agent, 0, ok, {0: guess._replace(idx=np.array([0, 1, 5, 3]))})  # slot 5 is written now
+    assert not _store_later(agent, 0, ok, {0: guess._replace(replay_size=5)})
+    assert not _store_later(agent, 0, _step([1.0, np.nan, 3.0]), {0: guess})  # stored as terminal instead
+    assert not _store_later(agent, 0, _step([1.0, 2.0, 3.0], reward=np.inf), {0: guess})
+    assert not _store_later(agent, 0, _step([1.0, 2.0, 3.0], truncated=True, episode={}), {0: guess})
+    agent.remember(np.zeros(3), 0, 0.0, np.ones(3), False, False)  # now no update is due after the next step
+    assert _store_later(agent, 0, ok, {}) and not _store_later(agent, 0, ok, {0: guess})
+
+
 @pytest.mark.parametrize("first", [True, False])
 def test_restore_undoes_gradient_steps_exactly(first):
     cfg = dataclasses.replace(PRESETS["tuned"], learning_starts=0, batch_size=8, hidden_sizes=(16,))

@@ -135,6 +135,18 @@ class ReplayBatch(NamedTuple):
     discounts: torch.Tensor
 
 
+class PreparedStep(NamedTuple):
+    """The forward half of a gradient step (DQNAgent.prepare_learn), for DQNAgent.finish_learn."""
+
+    idx: np.ndarray
+    batch: ReplayBatch
+    td_target: torch.Tensor
+    inputs: list[torch.Tensor]
+    """Each layer's input (the last entry: the head's), without the dueling head; empty with it."""
+    output: torch.Tensor | None
+    """Q-values of the batch's observations (None with the dueling head: autograd does that step)."""
+
+
 class ReplayBuffer:
     """Fixed-size ring buffer of (obs, action, n-step return, obs after n steps, bootstrap discount)."""
 
@@ -209,6 +221,51 @@ def _flatten_parameters(net: nn.Module) -> nn.Parameter:
     return flat
 
 
+class FlatAdam:
+    """torch.optim.Adam(fused=True) over one parameter: the same kernel and state_dict, without its per-step
+    bookkeeping or the torch._dynamo import (over a second) that constructing a torch optimizer costs."""
+
+    def __init__(self, param: torch.Tensor, lr: float, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8) -> None:
+        self.param = param
+        self.param_groups = [{"lr": lr, "betas": tuple(betas), "eps": eps, "weight_decay": 0, "amsgrad": False,
+                              "maximize": False, "foreach": None, "capturable": False, "differentiable": False,
+                              "fused": True, "decoupled_weight_decay": False}]
+        self.state: dict[torch.Tensor, dict[str, torch.Tensor]] = {}
+
+    def step(self) -> None:
+        state = self.state.get(self.param)
+        if not state:
+            state = self.state[self.param] = {"step": torch.zeros((), dtype=torch.float32, device=self.param.device),
+                                              "exp_avg": torch.zeros_like(self.param), "exp_avg_sq": torch.zeros_like(self.param)}
+        group, steps = self.param_groups[0], [state["step"]]
+        torch._foreach_add_(steps, 1)
+        beta1, beta2 = group["betas"]
+        torch._fused_adam_([self.param], [self.param.grad], [state["exp_avg"]], [state["exp_avg_sq"]], [], steps,
+                           amsgrad=False, lr=group["lr"], beta1=beta1, beta2=beta2, weight_decay=0.0, eps=group["eps"],
+                           maximize=False, grad_scale=None, found_inf=None)
+
+    def state_dict(self) -> dict:
+        """The layout of torch.optim.Adam's state_dict (parameter index 0)."""
+        state = self.state.get(self.param)
+        return {"state": {0: dict(state)} if state else {}, "param_groups": [{**self.param_groups[0], "params": [0]}]}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        groups = state_dict["param_groups"]
+        if len(groups) != 1 or list(groups[0].get("params", ())) != [0] or set(state_dict["state"]) - {0}:
+            raise ValueError("optimizer state is not that of one flat parameter")
+        group = groups[0]
+        if group.get("amsgrad") or group.get("weight_decay") or group.get("maximize"):
+            raise ValueError("optimizer state uses Adam options FlatAdam does not have (amsgrad, weight decay, maximize)")
+        self.param_groups[0].update(lr=group["lr"], betas=tuple(group["betas"]), eps=group["eps"])
+        self.state.clear()
+        saved = state_dict["state"].get(0)
+        if saved:
+            device = self.param.device
+            self.state[self.param] = {"step": saved["step"].to(dtype=torch.float32, device=device).reshape(()),
+                                      "exp_avg": saved["exp_avg"].to(dtype=self.param.dtype, device=device).reshape(self.param.shape),
+                                      "exp_avg_sq": saved["exp_avg_sq"].to(dtype=self.param.dtype, device=device).reshape(self.param.shape)}
+
+
 def resolve_device(name: str) -> torch.device:
     """`auto` → CUDA when present, else CPU; otherwise the named torch device."""
     if name == "auto":
@@ -250,8 +307,10 @@ class DQNAgent:
         self.target.load_state_dict(self.q.state_dict())
         self.target.requires_grad_(False)
         self._flat = _flatten_parameters(self.q)
-        fused = self.device.type in ("cpu", "cuda")
-        self.optimizer = torch.optim.Adam([self._flat], lr=config.learning_rate, fused=fused)
+        if self.device.type in ("cpu", "cuda"):
+            self.optimizer = FlatAdam(self._flat, lr=config.learning_rate)
+        else:
+            self.optimizer = torch.optim.Adam([self._flat], lr=config.learning_rate)
         self.replay = ReplayBuffer(config.buffer_size, obs_size)
         self.steps = 0
         """Environment steps remembered."""
@@ -286,8 +345,17 @@ class DQNAgent:
             return int(self.rng.integers(self.n_actions))
         return int(self.q_values(obs).argmax())
 
+    def rng_after_act(self, epsilons) -> np.random.Generator:
+        """A copy of the agent's RNG, advanced as act_batch with these ε will advance it (whatever the observations)."""
+        rng = np.random.Generator(type(self.rng.bit_generator)())
+        rng.bit_generator.state = self.rng.bit_generator.state
+        for eps in epsilons:
+            if eps > 0 and rng.random() < eps:
+                rng.integers(self.n_actions)
+        return rng
+
     def act_batch(self, obs, epsilons) -> list[int]:
-        """ε-greedy actions for a batch of observations, one ε each; the greedy ones from one forward pass.
+        """ε-greedy actions for a sequence of observations, one ε each; the greedy ones from one forward pass.
 
         The random draws are those of act() called row by row; a single row is act() itself.
         """
@@ -296,7 +364,7 @@ class DQNAgent:
         actions = [int(self.rng.integers(self.n_actions)) if eps > 0 and self.rng.random() < eps else -1
                    for eps in epsilons]
         if -1 in actions:
-            greedy = self.q_values(obs).argmax(axis=1)
+            greedy = self.q_values(np.stack(obs)).argmax(axis=1)
             actions = [int(g) if a < 0 else a for a, g in zip(actions, greedy)]
         return actions
 
@@ -325,9 +393,10 @@ class DQNAgent:
             discount = c.gamma ** k if bootstrap or not done else 0.0
             self.replay.add(first_obs, first_action, ret, next_obs, discount)
 
-    def stored_by_step(self, env: int) -> int:
-        """Transitions the next step of environment `env` adds to the replay buffer if it does not end the episode."""
-        return 1 if len(self._pending.get(env, ())) + 1 >= self.config.n_step else 0
+    def stored_by_step(self, env: int, ahead: int = 1) -> int:
+        """Transitions the `ahead`-th coming step of environment `env` adds to the replay buffer if neither it nor
+        the steps before it end the episode."""
+        return 1 if len(self._pending.get(env, ())) + ahead >= self.config.n_step else 0
 
     def update(self) -> float | None:
         """One gradient step when due (after learning_starts, every train_freq steps); returns the loss."""
@@ -342,25 +411,66 @@ class DQNAgent:
 
     def learn(self, idx: np.ndarray) -> float:
         """One gradient step on the replay rows `idx`; returns the loss."""
+        return self.finish_learn(self.prepare_learn(idx))
+
+    @torch.no_grad()
+    def prepare_learn(self, idx: np.ndarray) -> PreparedStep:
+        """The first half of a gradient step, which reads the replay rows and the weights and changes nothing:
+        the TD targets and the online network's forward pass."""
         c = self.config
         batch = self.replay.rows(idx, self.device)
-        with torch.no_grad():
-            next_target = self.target(batch.next_observations)
-            if c.double_dqn:
-                next_action = self.q(batch.next_observations).argmax(dim=1, keepdim=True)
-                next_value = next_target.gather(1, next_action)
-            else:
-                next_value = next_target.max(dim=1, keepdim=True).values
-            td_target = batch.rewards + batch.discounts * next_value
-        q = self.q(batch.observations).gather(1, batch.actions)
-        loss = F.mse_loss(q, td_target) if c.loss == "mse" else F.smooth_l1_loss(q, td_target)
-        self._flat.grad.zero_()
-        loss.backward()
+        next_target = self.target(batch.next_observations)
+        if c.double_dqn:
+            next_action = self.q(batch.next_observations).argmax(dim=1, keepdim=True)
+            next_value = next_target.gather(1, next_action)
+        else:
+            next_value = next_target.max(dim=1, keepdim=True).values
+        td_target = batch.rewards + batch.discounts * next_value
+        if self.q.dueling:
+            return PreparedStep(idx, batch, td_target, [], None)
+        inputs, h = [], batch.observations
+        for layer in (*self.q._linears, self.q.head):
+            inputs.append(h)
+            h = F.linear(h, layer.weight, layer.bias)
+            if layer is not self.q.head:
+                h = torch.relu(h)
+        return PreparedStep(idx, batch, td_target, inputs, h)
+
+    def finish_learn(self, step: PreparedStep) -> float:
+        """The second half: the loss, its gradient and the Adam step; returns the loss."""
+        c = self.config
+        if self.q.dueling:
+            q = self.q(step.batch.observations).gather(1, step.batch.actions)
+            loss = F.mse_loss(q, step.td_target) if c.loss == "mse" else F.smooth_l1_loss(q, step.td_target)
+            self._flat.grad.zero_()
+            loss.backward()
+        else:
+            loss = self._backward(step)
         if c.max_grad_norm > 0:
             nn.utils.clip_grad_norm_(self.q.parameters(), c.max_grad_norm)
         self.optimizer.step()
         self.updates += 1
         return loss.item()
+
+    @torch.no_grad()
+    def _backward(self, step: PreparedStep) -> torch.Tensor:
+        """The TD loss, with its gradient written into the parameters' .grad: autograd's kernels, called in
+        autograd's order, so the result is bit-identical to loss.backward() at a fraction of its overhead."""
+        layers, inputs, actions, td_target = [*self.q._linears, self.q.head], step.inputs, step.batch.actions, step.td_target
+        q = step.output.gather(1, actions)
+        one = torch.ones((), dtype=q.dtype)
+        if self.config.loss == "mse":
+            loss, grad_q = F.mse_loss(q, td_target), torch.ops.aten.mse_loss_backward(one, q, td_target, 1)
+        else:
+            loss, grad_q = F.smooth_l1_loss(q, td_target), torch.ops.aten.smooth_l1_loss_backward(one, q, td_target, 1, 1.0)
+        grad = torch.zeros_like(step.output).scatter_add_(1, actions, grad_q)
+        for k in range(len(layers) - 1, -1, -1):
+            layer = layers[k]
+            torch.mm(grad.t(), inputs[k], out=layer.weight.grad)
+            torch.sum(grad, 0, out=layer.bias.grad)
+            if k:
+                grad = torch.ops.aten.threshold_backward(grad.mm(layer.weight), inputs[k], 0)
+        return loss
 
     def snapshot(self) -> LearnerState:
         """What a gradient step changes (weights, Adam state, RNG, update count), for restore()."""

@@ -21,7 +21,7 @@ from sim_bridge.reward import RewardConfig
 
 from . import checkpoint as ckpt
 from .actions import ActionSetConfig, SteeringConfig
-from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, preset
+from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, PreparedStep, preset
 from .env import TASKS, EnvConfig
 from .curriculum import CurriculumConfig, TerrainCurriculum
 from .flags import add_dataclass_flags, format_config, overrides_from_args
@@ -264,6 +264,18 @@ class _Lookahead(NamedTuple):
     before: LearnerState
 
 
+class _Prepared(NamedTuple):
+    """The forward half of the gradient step due after the step after the coming one, taken while the coming one
+    (after which none is due) steps: on the guess that the episode goes on and the minibatch is the one foreseen."""
+
+    steps: int
+    replay_size: int
+    written: int
+    updates: int
+    episodes: int
+    step: PreparedStep
+
+
 def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Path, log) -> TrainResult:
     agent = DQNAgent(contract.observation_size, contract.n_actions, dqn, seed=config.seed, device=config.device)
     curriculum = TerrainCurriculum(CurriculumConfig(), config.terrain_difficulty) if config.curriculum else None
@@ -297,6 +309,8 @@ def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Pa
         return min(dqn.episodes, (episode // every + 1) * every)
 
     running: dict[int, _Episode] = {}
+    prepared: _Prepared | None = None
+    deferred: tuple | None = None  # a transition to store once the next action is sent (_store_later)
     rows: dict[int, dict] = {}
     next_episode = next_row = start
     boundary = boundary_after(start)
@@ -311,18 +325,31 @@ def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Pa
                 if curriculum is not None:
                     difficulty[i] = running[i].terrain_difficulty = curriculum.difficulty
                 next_episode += 1
-        for i, obs in pool.reset(seeds, difficulty or None).items():
-            running[i].obs = obs
+        if seeds:
+            for i, obs in pool.reset(seeds, difficulty or None).items():
+                running[i].obs = obs
         if not running:
             break
         envs = sorted(running)
         episodes = [running[i] for i in envs]
-        actions = agent.act_batch(np.stack([e.obs for e in episodes]), [e.epsilon for e in episodes])
+        actions = agent.act_batch([e.obs for e in episodes], [e.epsilon for e in episodes])
         for e, action in zip(episodes, actions):
             e.action = action
         pool.step_async(envs, actions)
-        ahead = _look_ahead(agent, envs) if pool.overlaps else {}
+        if deferred is not None:
+            agent.remember(*deferred)
+            deferred = None
+        ahead = _look_ahead(agent, envs, prepared) if pool.overlaps else {}
+        prepared = _prepare(agent, envs[0], episodes[0].epsilon) if pool.overlaps and not ahead and len(envs) == 1 else None
         steps = pool.step_wait()
+        if len(envs) == 1 and pool.overlaps and _store_later(agent, envs[0], steps[0], ahead):
+            e, step = episodes[0], steps[0]
+            if ahead:
+                e.loss_sum += ahead[0].loss
+                e.loss_n += 1
+            deferred = (e.obs, e.action, step.reward, step.obs, False, False, envs[0])
+            e.obs = step.obs
+            continue
         _store_and_learn(agent, envs, episodes, steps, ahead)
         for i, e, step in zip(envs, episodes, steps):
             if step.episode is None:
@@ -373,11 +400,12 @@ def _train(config: TrainConfig, dqn: DQNConfig, contract, pool: EnvPool, out: Pa
     return TrainResult(out, agent, agent.episodes, wall, decisions, updates, finished)
 
 
-def _look_ahead(agent: DQNAgent, envs: list[int]) -> dict[int, _Lookahead]:
+def _look_ahead(agent: DQNAgent, envs: list[int], prepared: _Prepared | None = None) -> dict[int, _Lookahead]:
     """Take now the gradient steps that will follow the coming steps of `envs` if none of them ends its episode.
 
     Keyed by position in `envs`. _store_and_learn keeps each one whose minibatch is what it would have drawn
-    then, and undoes the rest, so the result is the same as stepping first and learning after.
+    then, and undoes the rest, so the result is the same as stepping first and learning after. A `prepared`
+    forward half (_prepare) stands in for the first one's when the run went as it foresaw.
     """
     c, replay = agent.config, agent.replay
     steps, size, ahead = agent.steps, replay.size, {}
@@ -387,8 +415,46 @@ def _look_ahead(agent: DQNAgent, envs: list[int]) -> dict[int, _Lookahead]:
         if agent.update_due(steps, size):
             before = agent.snapshot()
             idx = replay.draw(c.batch_size, agent.rng, size)
-            ahead[k] = _Lookahead(size, idx, agent.learn(idx), before)
+            if (k == 0 and prepared is not None and np.array_equal(prepared.step.idx, idx)
+                    and prepared[:5] == (steps, size, replay.written, agent.updates, agent.episodes)):
+                loss = agent.finish_learn(prepared.step)
+            else:
+                loss = agent.learn(idx)
+            ahead[k] = _Lookahead(size, idx, loss, before)
     return ahead
+
+
+def _prepare(agent: DQNAgent, env: int, epsilon: float) -> _Prepared | None:
+    """While the coming step of `env` steps and no gradient step is due after it, the forward half of the one due
+    after the step after it, if one is: it reads weights that do not change before then and replay rows that the
+    two steps do not overwrite, and draws the minibatch that act() and the draw will have drawn by then."""
+    c, replay = agent.config, agent.replay
+    first, second = agent.stored_by_step(env, 1), agent.stored_by_step(env, 2)
+    if agent.update_due(agent.steps + 1, min(replay.capacity, replay.size + first)):
+        return None
+    size = min(replay.capacity, replay.size + first + second)
+    if not agent.update_due(agent.steps + 2, size):
+        return None
+    idx = replay.draw(c.batch_size, agent.rng_after_act([epsilon]), size)
+    if _overwritten(idx, replay.pos, first + second, replay.capacity):
+        return None
+    return _Prepared(agent.steps + 2, size, replay.written + first, agent.updates, agent.episodes, agent.prepare_learn(idx))
+
+
+def _store_later(agent: DQNAgent, env: int, step: Step, ahead: dict[int, _Lookahead]) -> bool:
+    """Whether the one environment's transition can be stored after the next action is sent: the step does not end
+    the episode, and the gradient step due after it, if one is, was taken ahead on the minibatch it draws (so the
+    weights the next action reads are final). The transition then goes where _store_and_learn would put it."""
+    if step.episode is not None or step.terminated or step.truncated:
+        return False
+    if not (math.isfinite(step.reward) and np.all(np.isfinite(step.obs))):
+        return False  # stored as terminal: more than the usual one transition
+    replay, stored = agent.replay, agent.stored_by_step(env)
+    size = min(replay.capacity, replay.size + stored)
+    guess = ahead.get(0)
+    if not agent.update_due(agent.steps + 1, size):
+        return guess is None
+    return guess is not None and guess.replay_size == size and not _overwritten(guess.idx, replay.pos, stored, replay.capacity)
 
 
 def _store_and_learn(agent: DQNAgent, envs: list[int], episodes: list[_Episode], steps: list[Step],
