@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from dqn_decision import checkpoint as ckpt
-from dqn_decision.agent import PRESETS, DQNAgent, DQNConfig
+from dqn_decision.agent import PRESETS, DQNAgent, DQNConfig, FlatAdam
 from dqn_decision.env import EnvConfig
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
@@ -334,6 +334,33 @@ def test_training_checkpoint_restores_the_whole_state(tmp_path):
     state = saved.optimizer.state_dict()["state"][0]
     assert int(state["step"]) == side["counters"]["updates"] and state["exp_avg"].abs().sum() > 0
     assert _continue(saved) == expected, "a restored agent continues exactly like the one that was saved"
+
+
+def test_a_checkpoint_of_torchs_adam_resumes_under_flat_adam(tmp_path):
+    """Runs checkpointed while the agent stepped torch.optim.Adam (fused) resume exactly under FlatAdam."""
+    import dataclasses
+
+    import torch
+
+    cfg = dataclasses.replace(PRESETS["tuned"], hidden_sizes=(16,), learning_starts=5, batch_size=4, buffer_size=64,
+                              n_step=3, episodes=10)
+    agent = DQNAgent(56, 12, cfg, seed=3)
+    agent.optimizer = torch.optim.Adam([agent._flat], lr=cfg.learning_rate, fused=True)
+    rng = np.random.default_rng(3)
+    for step in range(16):
+        obs, nxt = rng.normal(size=56), rng.normal(size=56)
+        agent.remember(obs, agent.act(obs), float(rng.normal()), nxt, False, step % 8 == 7)
+        agent.update()
+        if step % 8 == 7:
+            agent.end_episode()
+    contract = ckpt.policy_contract(EnvConfig(observation="extended"), "tuned")
+    path = tmp_path / ckpt.checkpoint_name(2)
+    agent.save(path, contract)
+    resumed = DQNAgent(56, 12, cfg, seed=99)
+    resumed.load(path, contract)
+    assert isinstance(resumed.optimizer, FlatAdam)
+    assert _continue(resumed) == _continue(agent)
+    assert torch.equal(resumed._flat, agent._flat)
 
 
 def test_training_checkpoint_refusals(tmp_path):
