@@ -143,6 +143,8 @@ def test_vector_run_counts_episodes_steps_and_updates(tmp_path):
     c = agent.config
     assert result.updates == sum(1 for s in range(1, agent.steps + 1) if s >= c.learning_starts and s % c.train_freq == 0)
     assert len(agent.replay) == c.buffer_size and not agent._pending
+    # Updates start at step 40, during episodes 2 and 3; from then on every episode, whichever env it ran in, has a loss.
+    assert np.isfinite(data["mean_loss"][4:]).all()
 
 
 def test_vector_run_stopped_and_resumed_is_bit_identical(tmp_path):

@@ -30,7 +30,8 @@ from .vector import SUM_FIELDS, TERM_COLUMNS, EnvPool, Step  # noqa: F401 (TERM_
 
 METRIC_FIELDS = ("episode", "return", "r_forward", "r_roll", "r_pitch", "r_step", "mean_loss", "epsilon", "steps",
                  "fell", "distance_m")
-"""Columns of metrics.csv: the reward terms are per-episode sums of the unweighted terms."""
+"""Columns of metrics.csv: the reward terms are per-episode sums of the unweighted terms; mean_loss is the mean TD
+loss of the gradient steps taken while the episode ran (with several environments, those after any of their steps)."""
 
 
 @dataclass(frozen=True)
@@ -476,8 +477,9 @@ def _store_and_learn(agent: DQNAgent, envs: list[int], episodes: list[_Episode],
             ahead.clear()
         if due:
             loss = guess.loss if guess is not None else agent.learn(replay.draw(agent.config.batch_size, agent.rng))
-            e.loss_sum += loss
-            e.loss_n += 1
+            for other in episodes:  # each episode's mean_loss: the gradient steps taken while it ran
+                other.loss_sum += loss
+                other.loss_n += 1
 
 
 def _overwritten(idx: np.ndarray, pos0: int, written: int, capacity: int) -> bool:
