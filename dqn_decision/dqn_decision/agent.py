@@ -113,6 +113,19 @@ class QNetwork(nn.Module):
         self.value = nn.Linear(width, 1) if dueling else None
 
         self._linears = [m for m in self.body if isinstance(m, nn.Linear)]
+        self.layers = [*self._linears, self.head]
+        """The linear layers in order, the head last (each hidden one followed by a ReLU)."""
+
+    def forward_with_inputs(self, obs: torch.Tensor) -> tuple[list[torch.Tensor], torch.Tensor]:
+        """Each of `layers`' inputs and the Q-values (no dueling head): what a hand-written backward pass needs."""
+        if self.value is not None:
+            raise ValueError("forward_with_inputs has no dueling head")
+        inputs, h = [], obs
+        for layer in self._linears:
+            inputs.append(h)
+            h = torch.relu(F.linear(h, layer.weight, layer.bias))
+        inputs.append(h)
+        return inputs, F.linear(h, self.head.weight, self.head.bias)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         # Same maths as self.body(obs), without the per-module call overhead (it dominates at this size).
@@ -319,6 +332,7 @@ class DQNAgent:
         self.episodes = 0
         """Episodes ended."""
         self._pending = NStepQueues()
+        self._rng_scratch: np.random.Generator | None = None
 
     # ----------------------------------------------------------------- acting
     @property
@@ -346,8 +360,13 @@ class DQNAgent:
         return int(self.q_values(obs).argmax())
 
     def rng_after_act(self, epsilons) -> np.random.Generator:
-        """A copy of the agent's RNG, advanced as act_batch with these ε will advance it (whatever the observations)."""
-        rng = np.random.Generator(type(self.rng.bit_generator)())
+        """A copy of the agent's RNG, advanced as act_batch with these ε will advance it (whatever the observations).
+
+        The copy is one scratch generator, set anew by each call (seeding a fresh one would cost more than the rest).
+        """
+        rng = self._rng_scratch
+        if rng is None or type(rng.bit_generator) is not type(self.rng.bit_generator):
+            rng = self._rng_scratch = np.random.Generator(type(self.rng.bit_generator)(0))
         rng.bit_generator.state = self.rng.bit_generator.state
         for eps in epsilons:
             if eps > 0 and rng.random() < eps:
@@ -428,13 +447,7 @@ class DQNAgent:
         td_target = batch.rewards + batch.discounts * next_value
         if self.q.dueling:
             return PreparedStep(idx, batch, td_target, [], None)
-        inputs, h = [], batch.observations
-        for layer in (*self.q._linears, self.q.head):
-            inputs.append(h)
-            h = F.linear(h, layer.weight, layer.bias)
-            if layer is not self.q.head:
-                h = torch.relu(h)
-        return PreparedStep(idx, batch, td_target, inputs, h)
+        return PreparedStep(idx, batch, td_target, *self.q.forward_with_inputs(batch.observations))
 
     def finish_learn(self, step: PreparedStep) -> float:
         """The second half: the loss, its gradient and the Adam step; returns the loss."""
@@ -456,7 +469,7 @@ class DQNAgent:
     def _backward(self, step: PreparedStep) -> torch.Tensor:
         """The TD loss, with its gradient written into the parameters' .grad: autograd's kernels, called in
         autograd's order, so the result is bit-identical to loss.backward() at a fraction of its overhead."""
-        layers, inputs, actions, td_target = [*self.q._linears, self.q.head], step.inputs, step.batch.actions, step.td_target
+        layers, inputs, actions, td_target = self.q.layers, step.inputs, step.batch.actions, step.td_target
         q = step.output.gather(1, actions)
         one = torch.ones((), dtype=q.dtype)
         if self.config.loss == "mse":

@@ -264,6 +264,11 @@ class _Lookahead(NamedTuple):
     loss: float
     before: LearnerState
 
+    def holds(self, replay_size: int, pos0: int, written: int, capacity: int) -> bool:
+        """Whether the guess drew over the replay size there is, from rows that the `written` slots from `pos0` on
+        (the transitions stored since) leave as they were."""
+        return self.replay_size == replay_size and not _overwritten(self.idx, pos0, written, capacity)
+
 
 class _Prepared(NamedTuple):
     """The forward half of the gradient step due after the step after the coming one, taken while the coming one
@@ -455,7 +460,7 @@ def _store_later(agent: DQNAgent, env: int, step: Step, ahead: dict[int, _Lookah
     guess = ahead.get(0)
     if not agent.update_due(agent.steps + 1, size):
         return guess is None
-    return guess is not None and guess.replay_size == size and not _overwritten(guess.idx, replay.pos, stored, replay.capacity)
+    return guess is not None and guess.holds(size, replay.pos, stored, replay.capacity)
 
 
 def _store_and_learn(agent: DQNAgent, envs: list[int], episodes: list[_Episode], steps: list[Step],
@@ -467,8 +472,7 @@ def _store_and_learn(agent: DQNAgent, envs: list[int], episodes: list[_Episode],
         agent.remember(e.obs, e.action, step.reward, step.obs, step.terminated, step.truncated, env=i)
         due = agent.update_due(agent.steps, len(replay))
         guess = ahead.pop(k, None)
-        if guess is not None and not (due and guess.replay_size == replay.size
-                                      and not _overwritten(guess.idx, pos0, replay.written - written0, replay.capacity)):
+        if guess is not None and not (due and guess.holds(replay.size, pos0, replay.written - written0, replay.capacity)):
             agent.restore(guess.before)  # a wrong guess: undo it and the steps taken after it
             ahead.clear()
             guess = None
