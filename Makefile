@@ -12,8 +12,8 @@ venv:
 demo: venv
 	bash ros_ws/run_dog.sh --patrol 100
 
-# Line coverage of the three packages (pytest-cov), printed after the tests.
-COV := --cov=sim_bridge --cov=joint_executor --cov=dqn_decision --cov-report=term
+# Line coverage of the six packages (pytest-cov), printed after the tests.
+COV := --cov=dog_common --cov=sim_bridge --cov=joint_executor --cov=dqn_decision --cov=dog_tools --cov=dog_learning --cov-report=term
 
 # Two test processes (pytest-xdist): the wall-clock tests (realtime stacks, kills, `ros2` calls) one after another in
 # one, beside the others, each test file as a unit (tests/conftest.py).

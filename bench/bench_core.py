@@ -12,7 +12,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from dqn_decision.env import BionicDogEnv
+from dog_learning.env import BionicDogEnv
 from dqn_decision.policies import OpenLoopTrot
 
 RESULTS = Path(__file__).resolve().parent / "results"

@@ -21,7 +21,7 @@ PERIOD_STEPS = 25
 
 def start_recorder(bag: Path, domain_id: int, nice: int) -> subprocess.Popen:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    return subprocess.Popen([sys.executable, "-m", "sim_bridge.record_node", "--output", str(bag), "--progress-period-s", "0",
+    return subprocess.Popen([sys.executable, "-m", "dog_tools.record_node", "--output", str(bag), "--progress-period-s", "0",
                              "--nice", str(nice)],
                             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
@@ -73,7 +73,7 @@ def clock_rate(domain_id: int, warmup_s: float, window_s: float) -> dict:
 
 def bag_check(bag: Path) -> dict:
     """Counts per topic and the reward periods missing from the bag (gaps in reward_terms' step tags)."""
-    from sim_bridge.bag import BagReader, decoded
+    from dog_tools.bag import BagReader, decoded
 
     counts: dict[str, int] = {}
     first_ns = last_ns = None

@@ -63,8 +63,8 @@ def _own_cpu_s() -> float:
 def ours(episodes: int, num_envs: int, env_workers: bool = True) -> dict:
     import torch
 
-    from dqn_decision.agent import preset
-    from dqn_decision.train import TrainConfig, train
+    from dog_learning.agent import preset
+    from dog_learning.train import TrainConfig, train
 
     torch.set_num_threads(1)
     dqn = preset("tuned", episodes=episodes)
@@ -93,8 +93,8 @@ def env_alone(decisions: int) -> dict:
     import numpy as np
     import torch
 
-    from dqn_decision.env import BionicDogEnv, EnvConfig
-    from dqn_decision.train import episode_seed
+    from dog_learning.env import BionicDogEnv, EnvConfig
+    from dog_learning.train import episode_seed
 
     torch.set_flush_denormal(True)
     env = BionicDogEnv(EnvConfig(observation="extended"))
@@ -122,8 +122,8 @@ def sb3(decisions: int, episodes: int, num_envs: int) -> dict:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from dqn_decision.agent import preset
-    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dog_learning.agent import preset
+    from dog_learning.env import BionicDogEnv, EnvConfig
 
     torch.set_num_threads(1)
     torch.set_flush_denormal(True)  # as in dog-train: the same CPU float mode for both

@@ -3,7 +3,7 @@
 <package format="3">
   <name>dqn_decision</name>
   <version>0.1.0</version>
-  <description>Decision: DQN gait policy for the Bionic Dog; trainer, evaluator, report; publishes joint targets.</description>
+  <description>Decision: the runtime of a Bionic Dog policy (gait generators, action sets, observations, policy loading); publishes joint targets.</description>
   <maintainer email="maintainers@bionic-dog.invalid">Bionic Dog maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,6 +12,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>dog_common</exec_depend>
   <exec_depend>sim_bridge</exec_depend>
   <exec_depend>joint_executor</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

@@ -16,16 +16,11 @@ setup(
     zip_safe=False,
     maintainer="Bionic Dog maintainers",
     maintainer_email="maintainers@bionic-dog.invalid",
-    description="Decision: DQN gait policy for the Bionic Dog; trainer, evaluator, report; publishes joint targets.",
+    description="Decision: the runtime of a Bionic Dog policy (gait generators, action sets, observations, policy loading); publishes joint targets.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
             "dqn_decision = dqn_decision.node:main",
-            "dog-train = dqn_decision.train:main",
-            "dog-eval = dqn_decision.evaluate:main",
-            "dog-report = dqn_decision.report:main",
-            "dog-video = dqn_decision.video:main",
-            "dog-export = dqn_decision.export:main",
             "dog-patrol = dqn_decision.patrol_node:main",
         ]
     },

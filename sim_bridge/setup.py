@@ -10,7 +10,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    package_data={package_name: ["models/*.xml", "dds/*.xml"]},
+    package_data={},
     include_package_data=True,
     install_requires=["setuptools"],
     zip_safe=False,
@@ -18,7 +18,5 @@ setup(
     maintainer_email="maintainers@bionic-dog.invalid",
     description="Perception: MuJoCo simulation of the Bionic Dog; publishes joint states, IMU, odometry, reward and clock; applies joint efforts.",
     license="Apache-2.0",
-    entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main", "dog-urdf = sim_bridge.urdf:main",
-                                     "dog-record = sim_bridge.record_node:main", "dog-play = sim_bridge.play_node:main",
-                                     "dog-view = sim_bridge.viewer_node:main"]},
+    entry_points={"console_scripts": ["sim_bridge = sim_bridge.node:main", "dog-urdf = sim_bridge.urdf:main"]},
 )

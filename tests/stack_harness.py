@@ -97,7 +97,7 @@ class Watcher:
         from rclpy.node import Node
         from std_msgs.msg import Float64MultiArray
 
-        from sim_bridge.ros_common import COMMAND_QOS, DIAGNOSTICS_QOS, EVENT_QOS, STATE_QOS
+        from dog_common.ros_common import COMMAND_QOS, DIAGNOSTICS_QOS, EVENT_QOS, STATE_QOS
 
         self.rclpy = rclpy
         self.namespace = namespace

@@ -6,7 +6,7 @@ import pytest
 from dqn_decision.actions import ActionSetConfig, PaperPoseActions, PhaseStrideActions, make_action_set
 from dqn_decision.gait import TrotConfig, foot_offset, trot_targets
 from dqn_decision.observation import build_observation, observation_size
-from sim_bridge import robot
+from dog_common import robot
 
 TROT = TrotConfig()
 

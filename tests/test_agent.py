@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from dqn_decision.agent import PRESETS, DQNAgent, DQNConfig, QNetwork, ReplayBatch, ReplayBuffer, preset
+from dog_learning.agent import PRESETS, DQNAgent, DQNConfig, QNetwork, ReplayBatch, ReplayBuffer, preset
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
 

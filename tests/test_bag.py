@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim_bridge import robot
-from sim_bridge.bag import BagError, BagReader, BagWriter, decoded, message_definition, read_metadata
+from dog_common import robot
+from dog_tools.bag import BagError, BagReader, BagWriter, decoded, message_definition, read_metadata
 from test_ros_harness import isolated_env, unique_namespace
 
 N_STATES = 300
@@ -33,7 +33,7 @@ class Peer:
         from nav_msgs.msg import Odometry
         from std_msgs.msg import Float32, String
 
-        from sim_bridge.ros_common import DESCRIPTION_QOS
+        from dog_common.ros_common import DESCRIPTION_QOS
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
@@ -92,7 +92,7 @@ class Peer:
 
 
 def _recorder(bag: Path, namespace: str, env: dict, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "sim_bridge.record_node", "--output", str(bag), "--namespace",
+    return subprocess.Popen([sys.executable, "-m", "dog_tools.record_node", "--output", str(bag), "--namespace",
                              namespace, "--discovery-period-s", "0.1", "--progress-period-s", "0.3", *extra],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -171,7 +171,7 @@ def test_sigkill_leaves_the_bag_readable_up_to_the_last_flush_and_repairable(tmp
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
-    from sim_bridge.record_node import main as record_main
+    from dog_tools.record_node import main as record_main
 
     env = isolated_env()
     ns = "/" + unique_namespace()
@@ -218,8 +218,8 @@ def test_duration_limit_and_bad_input(tmp_path):
         list(BagReader(tmp_path / "junk").messages())
     with pytest.raises(BagError, match="not a message type"):
         message_definition("sensor_msgs/JointState")
-    from sim_bridge.play_node import main as play_main
-    from sim_bridge.record_node import main as record_main
+    from dog_tools.play_node import main as play_main
+    from dog_tools.record_node import main as record_main
 
     assert record_main(["--compression", "rar"]) == 2
     assert record_main(["--topics", "joint_states"]) == 2
@@ -248,8 +248,8 @@ def test_replay_keeps_order_spacing_and_rate(recorded):
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Float32, String
 
-    from sim_bridge.play_node import PlayConfig, PlayerNode
-    from sim_bridge.ros_common import DESCRIPTION_QOS
+    from dog_tools.play_node import PlayConfig, PlayerNode
+    from dog_common.ros_common import DESCRIPTION_QOS
 
     bag, ns = recorded["bag"], recorded["ns"]
     recorded_ns = [m.log_time_ns for m in BagReader(bag).messages([f"{ns}/reward"])]

@@ -6,17 +6,17 @@ import json
 import numpy as np
 import pytest
 
-from dqn_decision.bag_report import episodes_from_bag, recording
-from dqn_decision.report import main as report_main
-from sim_bridge.bag import BagWriter
-from sim_bridge.ros_params import step_to_stamp
+from dog_learning.bag_report import episodes_from_bag, recording
+from dog_learning.report import main as report_main
+from dog_tools.bag import BagWriter
+from dog_common.params import step_to_stamp
 
 NS = "/dog"
 
 
 def _env_episode(seconds: float, seed: int):
     """An open-loop trot episode of the env: its gait recording and the qpos of every physics step."""
-    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dog_learning.env import BionicDogEnv, EnvConfig
     from dqn_decision.policies import OpenLoopTrot
 
     env = BionicDogEnv(EnvConfig(episode_s=seconds), record=True)
@@ -39,7 +39,7 @@ def _write_bag(folder, episodes):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from sim_bridge import robot
+    from dog_common import robot
 
     bag = BagWriter(folder)
     for topic, kind in (("odom", "nav_msgs/msg/Odometry"), ("joint_states", "sensor_msgs/msg/JointState"),

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.agent import PRESETS, DQNAgent, DQNConfig, FlatAdam
-from dqn_decision.env import EnvConfig
+from dog_learning import checkpoint as ckpt
+from dog_learning.agent import PRESETS, DQNAgent, DQNConfig, FlatAdam
+from dog_learning.env import EnvConfig
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
 

@@ -11,9 +11,9 @@ import pytest
 from dqn_decision.actions import SteeringActions, SteeringConfig
 from dqn_decision.command import (FIXED_SCHEDULE, CommandSampler, CommandSampling, HeadingReference, Segment, command_at,
                                   random_schedule, schedule_duration_s)
-from dqn_decision.command_eval import TRACE_FIELDS, schedule_metrics, segment_metrics
+from dog_learning.command_eval import TRACE_FIELDS, schedule_metrics, segment_metrics
 from dqn_decision.gait import TrotConfig, steering_targets
-from sim_bridge.command import STOP, CommandInput, CommandLimits, InvalidCommand, VelocityCommand, validate_command
+from dog_common.command import STOP, CommandInput, CommandLimits, InvalidCommand, VelocityCommand, validate_command
 from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, body_velocity, compute_command_reward,
                                step_term)
 
@@ -21,7 +21,7 @@ LIMITS = CommandLimits()
 
 
 def command_env(**overrides):
-    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dog_learning.env import BionicDogEnv, EnvConfig
 
     return BionicDogEnv(EnvConfig(task="command", action_set="steering", observation="command", **overrides))
 
@@ -168,7 +168,7 @@ def test_steering_map_turns_with_the_stride_difference_and_stops_with_the_feet_d
     for _ in range(20):
         final = acts.targets(0)
     assert acts.stride_m == 0.0 and acts.stride_difference_m == 0.0 and acts.swing_scale == 0.0
-    from sim_bridge import robot
+    from dog_common import robot
 
     stance = np.array([robot.leg_ik(TrotConfig().foot_x_offset_m, -TrotConfig().stance_height_m)] * 4).ravel()
     np.testing.assert_allclose(final, stance, atol=1e-12)
@@ -253,13 +253,13 @@ def test_a_stop_damps_the_stand_with_the_measured_joint_velocities_and_walking_i
 
 
 def _leg_heights(targets):
-    from sim_bridge import robot
+    from dog_common import robot
 
     return np.array([robot.leg_fk(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
 
 
 def test_the_roll_reflex_lengthens_the_low_sides_legs_while_trotting_only():
-    from sim_bridge import robot
+    from dog_common import robot
 
     config = SteeringConfig(turn_gait="bound")
     rolled, level = SteeringActions(TrotConfig(), config, 0.05), SteeringActions(TrotConfig(), config, 0.05)
@@ -297,7 +297,7 @@ def test_the_roll_reflex_lengthens_the_low_sides_legs_while_trotting_only():
 
 def test_a_positive_roll_puts_the_right_feet_lower():
     """The sign the roll reflex relies on: roll about the body's forward axis, right side down when positive."""
-    from sim_bridge import robot
+    from dog_common import robot
 
     env = command_env(episode_s=1.0)
     env.reset(seed=0)
@@ -345,9 +345,9 @@ def test_the_bounds_heading_loop_turns_harder_when_the_dog_lags_the_command_and_
 def test_a_policy_trained_before_the_maps_feedback_keeps_it_off():
     import dataclasses
 
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
     from dqn_decision.actions import LEGACY_STEERING
-    from dqn_decision.env import EnvConfig
+    from dog_learning.env import EnvConfig
 
     fresh = ckpt.policy_contract(EnvConfig(task="command", action_set="steering", observation="command",
                                            steering=SteeringConfig(turn_gait="bound")))
@@ -360,7 +360,7 @@ def test_a_policy_trained_before_the_maps_feedback_keeps_it_off():
 
 @pytest.mark.parametrize("policy, gait", [("steering", "trot"), ("steering_bound", "bound")])
 def test_the_decision_node_runs_either_open_loop_steering_map(policy, gait):
-    from dqn_decision.env import EnvConfig
+    from dog_learning.env import EnvConfig
     from dqn_decision.node import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
 
@@ -412,7 +412,7 @@ def test_command_env_follows_a_schedule_and_reports_every_term():
 
 
 def test_the_forward_task_is_unchanged_by_the_command_fields():
-    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dog_learning.env import BionicDogEnv, EnvConfig
 
     with pytest.raises(ValueError, match="command task"):
         EnvConfig(task="command")
@@ -460,7 +460,7 @@ def test_tracking_metrics_on_a_synthetic_trace():
 
 
 def test_the_command_figure_is_drawn_from_traces(tmp_path):
-    from dqn_decision.report import command_figure
+    from dog_learning.report import command_figure
 
     trace = synthetic_trace(FIXED_SCHEDULE[:2])
     path = command_figure(trace, trace[:50], tmp_path)

@@ -9,8 +9,8 @@ import pytest
 
 from joint_executor.node_config import GAIN_RANGES, ExecutorNodeConfig, check_gain_ranges
 from joint_executor.pd import InvalidCommand, PDController, PDGains
-from sim_bridge import robot
-from sim_bridge.ros_params import dataclass_from_values, specs_from_dataclass
+from dog_common import robot
+from dog_common.params import dataclass_from_values, specs_from_dataclass
 
 LOWER, UPPER, HOME = robot.joint_limits_and_home()
 

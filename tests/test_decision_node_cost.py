@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim_bridge import robot
-from sim_bridge.ros_params import step_to_stamp
+from dog_common import robot
+from dog_common.params import step_to_stamp
 from test_ros_harness import InProcessDog, next_domain_id, unique_namespace
 
 
@@ -41,7 +41,7 @@ def test_the_readers_take_what_deserialization_gives(frame_id):
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import Imu, JointState
 
-    from sim_bridge.ros_common import JointStateReader, read_imu
+    from dog_common.ros_common import JointStateReader, read_imu
 
     rng = np.random.default_rng(len(frame_id))
     reader = JointStateReader(robot.JOINT_NAMES)

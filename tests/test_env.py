@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from dqn_decision.env import BionicDogEnv, EnvConfig, episode_seeds
-from dqn_decision.metrics import gait_metrics
+from dog_learning.env import BionicDogEnv, EnvConfig, episode_seeds
+from dog_learning.metrics import gait_metrics
 from dqn_decision.policies import OpenLoopTrot, RandomPolicy
 from sim_bridge.reward import RewardConfig
 

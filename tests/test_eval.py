@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import torch
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.agent import PRESETS, DQNAgent
-from dqn_decision.env import EnvConfig
-from dqn_decision.evaluate import EvalConfig, evaluate, main, summarize
+from dog_learning import checkpoint as ckpt
+from dog_learning.agent import PRESETS, DQNAgent
+from dog_learning.env import EnvConfig
+from dog_learning.evaluate import EvalConfig, evaluate, main, summarize
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
 

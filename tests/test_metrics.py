@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dqn_decision.metrics import gait_metrics
-from sim_bridge import robot
+from dog_learning.metrics import gait_metrics
+from dog_common import robot
 
 DT = 0.002
 HIPS = robot.HIP_OFFSETS_M
@@ -187,7 +187,7 @@ def test_metrics_of_one_and_two_samples_and_of_standing_still():
 
 
 def test_contact_debounce():
-    from dqn_decision.metrics import _debounce
+    from dog_learning.metrics import _debounce
 
     T, F = True, False
     cases = [
@@ -204,7 +204,7 @@ def test_contact_debounce():
 
 
 def test_recorder_arrays_have_one_row_per_step():
-    from dqn_decision.metrics import GaitRecorder
+    from dog_learning.metrics import GaitRecorder
     from sim_bridge.physics import DogPhysics
 
     physics, recorder = DogPhysics(), GaitRecorder()

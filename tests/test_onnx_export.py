@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.agent import PRESETS, DQNAgent
-from dqn_decision.env import EnvConfig
-from dqn_decision.export import ExportConfig, export
+from dog_learning import checkpoint as ckpt
+from dog_learning.agent import PRESETS, DQNAgent
+from dog_learning.env import EnvConfig
+from dog_learning.export import ExportConfig, export
 from dqn_decision.onnx_policy import OnnxPolicy, contract_path, observation_layout
 from dqn_decision.observation import build_observation, observation_size
 
@@ -110,7 +110,7 @@ def test_bad_onnx_files_are_refused(exported, tmp_path):
 
 
 def test_dog_export_refuses_bad_arguments_clearly(tmp_path, capsys):
-    from dqn_decision.export import main
+    from dog_learning.export import main
 
     assert main(["--policy", str(tmp_path / "no.safetensors"), "--out", str(tmp_path / "p.onnx")]) == 2
     err = capsys.readouterr().err
@@ -121,7 +121,7 @@ def test_dog_export_refuses_bad_arguments_clearly(tmp_path, capsys):
 
 
 def test_decision_node_acts_with_an_onnx_policy_as_with_the_tensors_file(exported):
-    from dqn_decision.env import BionicDogEnv
+    from dog_learning.env import BionicDogEnv
     from test_ros_harness import InProcessDog
 
     _, onnx_path = exported["shipped"]

@@ -55,7 +55,7 @@ def test_pure_core_imports_without_ros():
     import sys
 
     code = ("import sys; import sim_bridge.physics, sim_bridge.reward, sim_bridge.realtime, joint_executor.pd, "
-            "joint_executor.node_config, dqn_decision.env, dqn_decision.actions, dqn_decision.metrics, "
+            "joint_executor.node_config, dog_learning.env, dqn_decision.actions, dog_learning.metrics, "
             "dqn_decision.node_config; assert 'rclpy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 

@@ -82,7 +82,7 @@ def test_patrol_node_turns_towards_the_route_and_stops_at_its_end():
     from rclpy.parameter import Parameter
 
     from dqn_decision.patrol_node import PatrolNode
-    from sim_bridge.ros_common import COMMAND_QOS, STATE_QOS, make_executor
+    from dog_common.ros_common import COMMAND_QOS, STATE_QOS, make_executor
     from test_ros_harness import next_domain_id, unique_namespace
 
     ns = unique_namespace()
@@ -135,7 +135,7 @@ def test_patrol_node_turns_towards_the_route_and_stops_at_its_end():
 @pytest.mark.parametrize("turn_gait, finishes", [("bound", True), ("trot", False)])
 def test_the_simulated_dog_walks_the_square_with_the_bound_map(turn_gait, finishes):
     from dqn_decision.actions import SteeringConfig
-    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dog_learning.env import BionicDogEnv, EnvConfig
     from dqn_decision.patrol import patrol_in_env
 
     env = BionicDogEnv(EnvConfig(task="command", action_set="steering", observation="command", episode_s=150.0,

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from joint_executor.pd import PDController, PDGains
-from sim_bridge import robot
-from sim_bridge.physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged, quat_to_rpy
+from dog_common import robot
+from sim_bridge.physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
+from dog_common.attitude import quat_to_rpy
 
 
 def hold_home(physics, seconds):

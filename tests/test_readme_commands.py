@@ -115,7 +115,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-train --task command --turn-gait bound --seed 2 --episodes 1600 --out runs/C3":
         Run(f"{{bin}}/dog-train --task command --turn-gait bound --episodes 2 --seed 2 --out {{tmp}}/C3 {TRAIN_SHORT}",
             "train_command_bound"),
-    "python -m dqn_decision.ship runs/C3 --command --seed 1 --episodes 10": Skip(
+    "python -m dog_learning.ship runs/C3 --command --seed 1 --episodes 10": Skip(
         "minutes of evaluation; tests/test_ship.py runs --command's selection rule on a run folder"),
     ".venv/bin/python bench/probes/probe_patrol.py --policy command --runs 5": Skip(
         "a realtime probe of about 2 minutes a run; its figures (5 runs) are in bench/results/patrol_command.json"),
@@ -134,7 +134,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-video --terrain steps --out steps.gif": Skip("renders offscreen as the dog-video command above, which runs here"),
     "ros_ws/run_dog.sh --terrain bumps:0.5 --policy robust": Skip("runs until Ctrl-C; the sim on rough ground over DDS is the bumps "
                                                   "case of the lockstep parity test (tests/test_ros_nodes.py)"),
-    "python -m dqn_decision.ship runs/robust_s0 --robust --seed 1 --episodes 5": Skip(
+    "python -m dog_learning.ship runs/robust_s0 --robust --seed 1 --episodes 5": Skip(
         "validates every snapshot of an 800-episode run (about 3 min); the rule is tests/test_ship.py"),
     "dog-train --gait walk --terrain mixed --randomize all --curriculum --num-envs 2 --episodes 800 --seed 0 --checkpoint-every 100 --out runs/robust_s0":
         Run(f"{{bin}}/dog-train --gait walk --terrain mixed --randomize all --curriculum --episodes 2 --seed 0 "
@@ -142,7 +142,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-train --gait walk --phase-rates 0.75 1.0 1.5 --roll-reflex-m-per-rad 0.3 --terrain mixed --randomize all --curriculum --num-envs 2 --episodes 800 --seed 0 --checkpoint-every 100 --out runs/robust_slow":
         Run(f"{{bin}}/dog-train --gait walk --phase-rates 0.75 1.0 1.5 --roll-reflex-m-per-rad 0.3 --terrain mixed "
             f"--randomize all --curriculum --episodes 2 --seed 0 --out {{tmp}}/SLOW {TRAIN_SHORT}", "train_careful"),
-    "python -m dqn_decision.ship runs/robust_slow --robust --min-speed-mps 0.35 --seed 1 --episodes 5 --dest careful": Skip(
+    "python -m dog_learning.ship runs/robust_slow --robust --min-speed-mps 0.35 --seed 1 --episodes 5 --dest careful": Skip(
         "validates every snapshot of an 800-episode run (about 4 min); the rule and --dest careful are tests/test_ship.py"),
     "ros_ws/run_dog.sh --terrain steps --policy careful": Skip(
         "runs until Ctrl-C; the phase_stride roll reflex over DDS is tests/test_ros_nodes.py, careful's resolution "
@@ -205,7 +205,7 @@ def check_activate(result, tmp):
 
 
 def check_train(result, tmp):
-    from dqn_decision.train import read_metrics
+    from dog_learning.train import read_metrics
 
     _ok(result)
     run = tmp / "NAME"
@@ -217,8 +217,8 @@ def check_train(result, tmp):
 
 
 def check_resume(result, tmp):
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.train import read_metrics
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.train import read_metrics
 
     _ok(result)
     run = tmp / "NAME"
@@ -240,7 +240,7 @@ def check_eval_json(result, tmp):
 
 
 def check_train_command(result, tmp):
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
 
     _ok(result)
     contract = ckpt.load_policy(tmp / "CMD" / "policy.safetensors").contract
@@ -249,7 +249,7 @@ def check_train_command(result, tmp):
 
 
 def check_train_command_bound(result, tmp):
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
 
     _ok(result)
     contract = ckpt.load_policy(tmp / "C3" / "policy.safetensors").contract
@@ -257,7 +257,7 @@ def check_train_command_bound(result, tmp):
 
 
 def test_shipped_command_policy():
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
 
     from dqn_decision.actions import LEGACY_STEERING, SteeringConfig
 
@@ -357,8 +357,8 @@ def test_readme_gymnasium_block_runs():
 
 def test_readme_api_block_runs(tmp_path):
     """The API block with its placeholders bound to small real values."""
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.env import EnvConfig
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.env import EnvConfig
 
     assert COMMANDS["python: from dqn_decision import checkpoint as ckpt"].check == "api_block"
     env_config = EnvConfig(observation="extended")

@@ -19,8 +19,8 @@ class Responder:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray
 
-        from sim_bridge.ros_common import COMMAND_QOS, DIAGNOSTICS_QOS, STATE_QOS
-        from sim_bridge.ros_params import stamp_to_step
+        from dog_common.ros_common import COMMAND_QOS, DIAGNOSTICS_QOS, STATE_QOS
+        from dog_common.params import stamp_to_step
 
         self._stamp_to_step = stamp_to_step
         self._msg_type = Float64MultiArray

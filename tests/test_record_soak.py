@@ -17,7 +17,7 @@ PERIOD_STEPS = 25
 
 
 def test_a_60_s_realtime_recording_drops_no_reward_period(tmp_path):
-    from sim_bridge.bag import BagReader, decoded
+    from dog_tools.bag import BagReader, decoded
 
     env = stack_env()
     ns = unique_namespace()
@@ -26,7 +26,7 @@ def test_a_60_s_realtime_recording_drops_no_reward_period(tmp_path):
     recorder = None
     try:
         time.sleep(5.0)  # the nodes start and the dog walks
-        recorder = start([sys.executable, "-m", "sim_bridge.record_node", "--output", str(bag), "--namespace", f"/{ns}",
+        recorder = start([sys.executable, "-m", "dog_tools.record_node", "--output", str(bag), "--namespace", f"/{ns}",
                           "--progress-period-s", "10"], env, tmp_path / "record.log")
         time.sleep(RECORD_S + 2.0)
         recorder.send_signal(signal.SIGINT)

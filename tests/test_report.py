@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from dqn_decision.agent import preset
-from dqn_decision.report import ReportConfig, plateau_episode, report, settle_episode
-from dqn_decision.train import TrainConfig, train
+from dog_learning.agent import preset
+from dog_learning.report import ReportConfig, plateau_episode, report, settle_episode
+from dog_learning.train import TrainConfig, train
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
 
@@ -51,10 +51,10 @@ def test_report_numbers_are_those_of_the_run(tiny_run, tmp_path):
     import json
     import shutil
 
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.evaluate import run_episodes, summarize
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.evaluate import run_episodes, summarize
     from dqn_decision.policies import OpenLoopTrot
-    from dqn_decision.train import METRIC_FIELDS, read_metrics
+    from dog_learning.train import METRIC_FIELDS, read_metrics
 
     run = tmp_path / "run"
     shutil.copytree(tiny_run, run)
@@ -114,7 +114,7 @@ def test_settle_and_plateau_detection():
 
 def test_video_gif(tmp_path):
     pytest.importorskip("PIL")
-    from dqn_decision.video import VideoConfig, render_frames, write_video
+    from dog_learning.video import VideoConfig, render_frames, write_video
 
     try:
         frames, fps = render_frames(VideoConfig(policy="trot", seconds=0.3, width=64, height=48, every=1))

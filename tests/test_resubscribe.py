@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from sim_bridge import robot
+from dog_common import robot
 from test_ros_harness import next_domain_id, unique_namespace
 
 
@@ -21,7 +21,7 @@ def decision_and_publishers(after_s: float, publishers: bool = True):
     from sensor_msgs.msg import Imu, JointState
 
     from dqn_decision.node import DecisionNode
-    from sim_bridge.ros_common import STATE_QOS, make_executor
+    from dog_common.ros_common import STATE_QOS, make_executor
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=next_domain_id())
@@ -55,7 +55,7 @@ def decision_and_publishers(after_s: float, publishers: bool = True):
 def _publish_state(pubs, step: int) -> None:
     from sensor_msgs.msg import Imu, JointState
 
-    from sim_bridge.ros_params import step_to_stamp
+    from dog_common.params import step_to_stamp
 
     _, _, home = robot.joint_limits_and_home()
     joints = JointState(name=list(robot.JOINT_NAMES), position=[float(v) for v in home], velocity=[0.0] * 12)

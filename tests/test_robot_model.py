@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim_bridge import robot
+from dog_common import robot
 from sim_bridge.physics import DogPhysics
 
 

@@ -10,9 +10,9 @@ from test_ros_harness import InProcessDog
 
 
 def _policy_file(tmp_path, observation: str = "paper"):
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.agent import DQNAgent, DQNConfig
-    from dqn_decision.env import EnvConfig
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.agent import DQNAgent, DQNConfig
+    from dog_learning.env import EnvConfig
     from dqn_decision.observation import observation_size
 
     env_config = EnvConfig(observation=observation)
@@ -25,14 +25,14 @@ def _decision(policy, **params):
 
 
 def test_missing_checkpoint_is_refused(tmp_path):
-    from dqn_decision.checkpoint import CheckpointError
+    from dog_learning.checkpoint import CheckpointError
 
     with pytest.raises(CheckpointError, match="nothing.safetensors|nothing"):
         _decision(tmp_path / "nothing.safetensors")
 
 
 def test_truncated_checkpoint_is_refused(tmp_path):
-    from dqn_decision.checkpoint import CheckpointError
+    from dog_learning.checkpoint import CheckpointError
 
     path = _policy_file(tmp_path)
     data = path.read_bytes()
@@ -56,7 +56,7 @@ def test_hostile_pickle_is_refused_and_runs_no_code(tmp_path, how):
 
     import torch
 
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
 
     marker = tmp_path / "code_ran"
     path = _policy_file(tmp_path)  # a good policy, then its tensors replaced by the hostile file
@@ -76,7 +76,7 @@ def test_hostile_pickle_is_refused_and_runs_no_code(tmp_path, how):
 
 
 def test_contract_mismatch_is_refused(tmp_path):
-    from dqn_decision.checkpoint import PolicyContractError
+    from dog_learning.checkpoint import PolicyContractError
 
     path = _policy_file(tmp_path, observation="extended")
     with pytest.raises(PolicyContractError, match="observation"):

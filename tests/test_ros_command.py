@@ -16,10 +16,10 @@ COMMAND_ENV = dict(task="command", action_set="steering", observation="command")
 
 def command_policy(tmp_path, turn_gait: str = "trot"):
     """An untrained command-task DQN (its decisions depend on every observation entry)."""
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
     from dqn_decision.actions import SteeringConfig
-    from dqn_decision.agent import DQNAgent, DQNConfig
-    from dqn_decision.env import EnvConfig
+    from dog_learning.agent import DQNAgent, DQNConfig
+    from dog_learning.env import EnvConfig
     from dqn_decision.observation import observation_size
 
     agent = DQNAgent(observation_size("command"), 9, DQNConfig(hidden_sizes=(16,)), seed=3)
@@ -65,8 +65,8 @@ def test_a_turn_command_on_cmd_vel_turns_the_dog():
     """
     from nav_msgs.msg import Odometry
 
-    from sim_bridge.physics import quat_to_rpy
-    from sim_bridge.ros_common import STATE_QOS
+    from dog_common.attitude import quat_to_rpy
+    from dog_common.ros_common import STATE_QOS
 
     with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0, "task": "command"},
                       decision={"policy": "steering"}) as dog:
@@ -102,8 +102,8 @@ def test_lockstep_command_task_equals_the_env(tmp_path, turn_gait):
     from std_srvs.srv import Trigger
 
     from dqn_decision.command import Segment
-    from dqn_decision.env import BionicDogEnv
-    from sim_bridge.command import VelocityCommand
+    from dog_learning.env import BionicDogEnv
+    from dog_common.command import VelocityCommand
 
     seed, command = 4, VelocityCommand(0.6, 0.2)
     path = command_policy(tmp_path, turn_gait=turn_gait)

@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from sim_bridge import robot
-from sim_bridge.ros_params import dataclass_from_values, specs_from_dataclass, stamp_to_step, step_to_stamp
+from dog_common import robot
+from dog_common.params import dataclass_from_values, specs_from_dataclass, stamp_to_step, step_to_stamp
 
 _counter = itertools.count()
 
@@ -201,7 +201,7 @@ def test_parameters_come_from_dataclasses_with_descriptions():
 
 
 def test_node_defaults_match_the_env_config():
-    from dqn_decision.env import EnvConfig
+    from dog_learning.env import EnvConfig
     from joint_executor.node_config import ExecutorNodeConfig
     from sim_bridge.node_config import EpisodeConfig
 
@@ -224,7 +224,7 @@ def test_bad_parameter_values_are_refused_with_the_name():
 
 
 def test_sim_episode_seeds_are_the_envs():
-    from dqn_decision.env import episode_seeds
+    from dog_learning.env import episode_seeds
     from sim_bridge.node_config import draw_episode_seeds, episode_rng
 
     for seed in (0, 1, 7, 12345):
@@ -232,7 +232,7 @@ def test_sim_episode_seeds_are_the_envs():
 
 
 def test_specs_skip_nested_dataclasses():
-    from dqn_decision.env import EnvConfig
+    from dog_learning.env import EnvConfig
 
     names = {s.name for s in specs_from_dataclass(EnvConfig)}
     assert "pd" not in names and "reward" not in names and "decision_period_s" in names
@@ -245,7 +245,7 @@ def test_readme_parameter_tables_are_the_nodes_parameters():
     from dqn_decision.patrol_node import parameter_specs as patrol_specs
     from joint_executor.node import parameter_specs as executor_specs
     from sim_bridge.node import parameter_specs as sim_specs
-    from sim_bridge.ros_params import markdown_table
+    from dog_common.params import markdown_table
 
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     for name, specs in (("sim_bridge", sim_specs), ("joint_executor", executor_specs), ("dqn_decision", decision_specs),

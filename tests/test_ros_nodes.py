@@ -39,13 +39,13 @@ def test_walks_under_the_default_policy_for_10_sim_seconds():
         assert len({t.tobytes() for _, t in probe.targets}) > 10, "the targets never changed"
         assert [tag for tag, _ in probe.targets[:3]] == [0, 25, 50]
         assert dog.executor.rejected_targets == 0 and sim.rejected_efforts == 0
-        assert probe.joint_names == tuple(__import__("sim_bridge.robot", fromlist=["x"]).JOINT_NAMES)
+        assert probe.joint_names == tuple(__import__("dog_common.robot", fromlist=["x"]).JOINT_NAMES)
         assert probe.imu_frame == "imu_link" and probe.clock_s > 0
 
 
 @pytest.mark.parametrize("seed, terrain", [(3, {}), (4, {"terrain": "bumps", "terrain_difficulty": 0.5})])
 def test_lockstep_trajectory_equals_the_gymnasium_env(seed, terrain):
-    from dqn_decision.env import BionicDogEnv
+    from dog_learning.env import BionicDogEnv
     from dqn_decision.policies import OpenLoopTrot
 
     with InProcessDog(sim={**SIM_10S, "seed": seed, **terrain}) as dog:
@@ -80,10 +80,10 @@ def test_lockstep_trajectory_equals_the_gymnasium_env(seed, terrain):
 
 def test_lockstep_roll_reflex_of_the_phase_stride_actions_equals_the_env(tmp_path):
     """An untrained policy whose action set has the roll reflex, on bumps: the node feeds it the roll the env does."""
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
     from dqn_decision.actions import ActionSetConfig
-    from dqn_decision.agent import DQNAgent, DQNConfig
-    from dqn_decision.env import BionicDogEnv, EnvConfig
+    from dog_learning.agent import DQNAgent, DQNConfig
+    from dog_learning.env import BionicDogEnv, EnvConfig
     from dqn_decision.observation import observation_size
 
     seed, ground = 5, {"terrain": "bumps", "terrain_difficulty": 1.0}

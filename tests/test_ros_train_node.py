@@ -34,7 +34,7 @@ def n_step_returns(rewards, gamma: float, n: int) -> list[float]:
 
 
 def test_online_training_episodes_reset_the_sim_and_write_checkpoints(tmp_path):
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
 
     out = tmp_path / "run"
     decision = {"mode": "train", "train_episodes": 3, "train_checkpoint_every": 2, "train_output_dir": str(out),
@@ -80,7 +80,7 @@ def test_online_training_learns_from_the_sims_reward(monkeypatch, tmp_path):
     hundred decisions are enough. The learner that gets the reward must then step much further than the one that
     gets it negated. Lockstep runs are deterministic, so the margin is the same on every run.
     """
-    from dqn_decision import agent as agent_module
+    from dog_learning import agent as agent_module
 
     monkeypatch.setitem(agent_module.PRESETS, "bandit", agent_module.DQNConfig(
         observation="extended", gamma=0.0, n_step=1, learning_starts=32, train_freq=1, learning_rate=3e-3,

@@ -1,4 +1,4 @@
-"""dqn_decision.ship: the snapshot of a run that is shipped, by the README's rule, on validation episodes only."""
+"""dog_learning.ship: the snapshot of a run that is shipped, by the README's rule, on validation episodes only."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision import ship
-from dqn_decision.agent import DQNAgent, DQNConfig
-from dqn_decision.env import EnvConfig
+from dog_learning import checkpoint as ckpt
+from dog_learning import ship
+from dog_learning.agent import DQNAgent, DQNConfig
+from dog_learning.env import EnvConfig
 
 TROT_SPEED = 0.9
 
@@ -101,7 +101,7 @@ def test_angle_limit_is_the_readmes():
 
 
 def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fastest(tmp_path, monkeypatch):
-    from dqn_decision import matrix
+    from dog_learning import matrix
 
     # Per snapshot episode: falls in each of the four cells, and the speed of every cell.
     results = {10: ((0, 1, 2, 3), 0.9), 20: ((0, 0, 1, 2), 0.6), 30: ((0, 1, 0, 2), 0.7), 40: ((1, 1, 1, 1), 1.0),
@@ -122,7 +122,7 @@ def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fa
     assert seen[0][0] == ["flat randomized + 50 N pushes", "bumps ×1 randomized", "slope ×1 randomized",
                           "steps ×1 randomized"]
     assert all(s[1] == 3 and not s[3] for s in seen) and len(seen) == len(results)
-    assert seen[0][2] == __import__("dqn_decision.evaluate", fromlist=["x"]).eval_seed(1, 0), "validation seed 1"
+    assert seen[0][2] == __import__("dog_learning.evaluate", fromlist=["x"]).eval_seed(1, 0), "validation seed 1"
     assert "fewest falls" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
     # A lower speed floor lets the snapshot that falls least but walks slowly win; --dest may name a shipped policy.
     monkeypatch.setattr(ckpt, "default_policy_path", lambda: tmp_path / "pkg2" / ckpt.POLICY_FILE)
@@ -147,7 +147,7 @@ def _segments(speed_errors, yaw_errors):
 
 
 def test_command_ships_the_smallest_worst_segment_error_among_the_snapshots_that_never_fall(tmp_path, monkeypatch):
-    from dqn_decision import evaluate as evaluation
+    from dog_learning import evaluate as evaluation
 
     # Per snapshot episode: fixed falls, random falls, straight speed errors, turn yaw-rate errors, fast straight
     # (falls, worst roll p95).

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_bridge import strict_json
+from dog_common import strict_json
 
 
 def strict_loads(text: str):
@@ -31,10 +31,10 @@ def test_non_finite_numbers_become_null_at_any_depth():
 
 
 def test_dog_eval_json_is_strict_and_an_undefined_fall_time_is_null(tmp_path, capsys):
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.agent import PRESETS, DQNAgent
-    from dqn_decision.env import EnvConfig
-    from dqn_decision.evaluate import main
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.agent import PRESETS, DQNAgent
+    from dog_learning.env import EnvConfig
+    from dog_learning.evaluate import main
 
     agent = DQNAgent(56, 12, PRESETS["tuned"], seed=0)
     path = ckpt.save_policy(agent, tmp_path / "policy.safetensors", ckpt.policy_contract(EnvConfig(observation="extended"), "tuned"))

@@ -8,8 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from dqn_decision.env import BionicDogEnv, EnvConfig
-from sim_bridge.physics import DogPhysics, PhysicsConfig, has_fallen
+from dog_learning.env import BionicDogEnv, EnvConfig
+from sim_bridge.physics import DogPhysics, PhysicsConfig
+from dog_common.attitude import has_fallen
 from sim_bridge.randomization import (COMPONENTS, EpisodeDynamics, LatencyBuffer, RandomizationRanges, check_components,
                                       draw_dynamics)
 from sim_bridge.terrain import (CELL_M, TAPER_M, TERRAINS, X_MAX_M, Terrain, TerrainConfig, generate_heights, grid_axes,
@@ -151,7 +152,7 @@ def test_terrain_object_outside_grid_and_flat():
 
 
 def test_uphill_speed_counts_only_the_rising_ground():
-    from dqn_decision.matrix import cells, uphill_speed_mps
+    from dog_learning.matrix import cells, uphill_speed_mps
 
     config = TerrainConfig(kind="slope")
     terrain = Terrain.generate(config, 0)
@@ -168,7 +169,7 @@ def test_uphill_speed_counts_only_the_rising_ground():
 
 
 def test_walk_gait_keeps_three_feet_down_and_old_contracts_read_as_trot():
-    from dqn_decision.checkpoint import default_policy_path, load_policy
+    from dog_learning.checkpoint import default_policy_path, load_policy
     from dqn_decision.gait import GAIT_PHASE_OFFSETS, TrotConfig, foot_offset, trot_targets
 
     walk = TrotConfig(gait="walk", duty_factor=0.75)
@@ -182,10 +183,10 @@ def test_walk_gait_keeps_three_feet_down_and_old_contracts_read_as_trot():
 
 
 def test_training_flags_set_the_walks_phase_rates_and_roll_reflex_and_the_contract_keeps_them():
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.agent import preset
-    from dqn_decision.env import BionicDogEnv
-    from dqn_decision.train import TrainConfig, WALK_ACTIONS, env_config_for_training
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.agent import preset
+    from dog_learning.env import BionicDogEnv
+    from dog_learning.train import TrainConfig, WALK_ACTIONS, env_config_for_training
 
     dqn = preset("tuned")
     plain = env_config_for_training(TrainConfig(gait="walk"), dqn)
@@ -202,8 +203,8 @@ def test_training_flags_set_the_walks_phase_rates_and_roll_reflex_and_the_contra
 
 
 def test_stride_band_flag_sets_the_rewarded_toe_travel_and_defaults_to_the_papers():
-    from dqn_decision.agent import preset
-    from dqn_decision.train import TrainConfig, build_parser, env_config_for_training
+    from dog_learning.agent import preset
+    from dog_learning.train import TrainConfig, build_parser, env_config_for_training
     from sim_bridge.reward import RewardConfig, step_term
 
     dqn = preset("tuned")
@@ -220,7 +221,7 @@ def test_stride_band_flag_sets_the_rewarded_toe_travel_and_defaults_to_the_paper
 
 
 def test_curriculum_climbs_on_good_episodes_and_drops_on_falls():
-    from dqn_decision.curriculum import CurriculumConfig, TerrainCurriculum
+    from dog_learning.curriculum import CurriculumConfig, TerrainCurriculum
 
     c = TerrainCurriculum(CurriculumConfig(levels=4), max_difficulty=1.0)
     assert c.difficulty == 0.0
@@ -243,7 +244,7 @@ def test_curriculum_climbs_on_good_episodes_and_drops_on_falls():
 
 
 def test_env_pool_passes_the_terrain_difficulty_to_its_workers():
-    from dqn_decision.vector import EnvPool
+    from dog_learning.vector import EnvPool
 
     config = EnvConfig(terrain="steps", terrain_difficulty=1.0, episode_s=5.0, observation="extended")
     trajectories = []
@@ -262,9 +263,9 @@ def test_env_pool_passes_the_terrain_difficulty_to_its_workers():
 
 
 def test_short_curriculum_run_moves_levels_by_the_rule_and_resumes_exactly(tmp_path):
-    from dqn_decision.agent import preset
-    from dqn_decision.curriculum import CurriculumConfig, TerrainCurriculum
-    from dqn_decision.train import TrainConfig, read_metrics, train
+    from dog_learning.agent import preset
+    from dog_learning.curriculum import CurriculumConfig, TerrainCurriculum
+    from dog_learning.train import TrainConfig, read_metrics, train
 
     dqn = preset("tuned", episodes=6, learning_starts=20, buffer_size=500)
     run = dict(terrain="bumps", curriculum=True, randomize=("latency",), gait="walk", episode_s=1.5, checkpoint_every=3,
@@ -284,7 +285,7 @@ def test_short_curriculum_run_moves_levels_by_the_rule_and_resumes_exactly(tmp_p
 
 
 def test_the_robust_policy_is_shipped_and_the_decision_node_drives_its_walk():
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
     from dqn_decision.node import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
 
@@ -298,7 +299,7 @@ def test_the_robust_policy_is_shipped_and_the_decision_node_drives_its_walk():
 
 
 def test_the_careful_policy_is_shipped_with_its_slower_walk_and_roll_reflex():
-    from dqn_decision import checkpoint as ckpt
+    from dog_learning import checkpoint as ckpt
     from dqn_decision.node import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
 

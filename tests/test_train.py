@@ -14,9 +14,9 @@ import pytest
 import torch
 from safetensors.numpy import load_file
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.agent import DQNConfig, preset
-from dqn_decision.train import METRIC_FIELDS, TrainConfig, build_parser, read_metrics, train
+from dog_learning import checkpoint as ckpt
+from dog_learning.agent import DQNConfig, preset
+from dog_learning.train import METRIC_FIELDS, TrainConfig, build_parser, read_metrics, train
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
 
@@ -44,7 +44,7 @@ def test_short_run_writes_metrics_checkpoints_and_policy(tmp_path):
     assert len(list((tmp_path / "a" / "policies").glob("*.safetensors"))) == 3
     assert len(ckpt.list_checkpoints(tmp_path / "a" / "checkpoints")) == 2  # keep_checkpoints
     ckpt.load_policy(tmp_path / "a" / "policy.safetensors", expected=ckpt.policy_contract(
-        __import__("dqn_decision.env", fromlist=["EnvConfig"]).EnvConfig(observation="extended", episode_s=1.0)))
+        __import__("dog_learning.env", fromlist=["EnvConfig"]).EnvConfig(observation="extended", episode_s=1.0)))
 
 
 def test_out_may_be_a_path(tmp_path):
@@ -81,7 +81,7 @@ def test_sigkilled_subprocess_resumes_to_the_same_weights(tmp_path):
     args = ["--episode-s", "1.0", "--checkpoint-every", "1", "--no-progress", "--no-tensorboard", "--episodes", "12",
             "--learning-starts", "20", "--buffer-size", "500", "--hidden-sizes", "32", "32"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    cmd = [sys.executable, "-m", "dqn_decision.train", *args]
+    cmd = [sys.executable, "-m", "dog_learning.train", *args]
     subprocess.run(cmd + ["--out", str(tmp_path / "full")], check=True, capture_output=True, env=env, timeout=120)
     proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "kill")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     deadline = time.time() + 60
@@ -123,7 +123,7 @@ def test_console_entry_points_declared():
 
 
 def test_pure_core_imports_no_rclpy():
-    code = ("import sys, dqn_decision.agent, dqn_decision.checkpoint, dqn_decision.train, dqn_decision.evaluate;"
+    code = ("import sys, dog_learning.agent, dog_learning.checkpoint, dog_learning.train, dog_learning.evaluate;"
             "assert 'rclpy' not in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
 

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 import yourdfpy
 
-from sim_bridge import robot
+from dog_common import robot
 from sim_bridge.urdf import UrdfConfig, UrdfError, quat_to_rpy, robot_description, urdf_from_model
 
 TOE_LINKS = tuple(f"{leg}_toe" for leg in robot.LEGS)
@@ -125,7 +125,7 @@ def test_sim_node_latches_the_robot_description():
     from rclpy.node import Node
     from std_msgs.msg import String
 
-    from sim_bridge.ros_common import DESCRIPTION_QOS
+    from dog_common.ros_common import DESCRIPTION_QOS
     from test_ros_harness import InProcessDog
 
     with InProcessDog(nodes=("sim",), probe=False) as dog:

@@ -13,12 +13,12 @@ import pytest
 import torch
 from safetensors.numpy import load_file
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision import vector
-from dqn_decision.agent import PRESETS, DQNAgent, preset
-from dqn_decision.env import BionicDogEnv, EnvConfig
-from dqn_decision.train import TrainConfig, episode_seed, read_metrics, train
-from dqn_decision.vector import EnvPool, default_processes
+from dog_learning import checkpoint as ckpt
+from dog_learning import vector
+from dog_learning.agent import PRESETS, DQNAgent, preset
+from dog_learning.env import BionicDogEnv, EnvConfig
+from dog_learning.train import TrainConfig, episode_seed, read_metrics, train
+from dog_learning.vector import EnvPool, default_processes
 
 torch.set_num_threads(1)  # one thread is fastest for this small network, and the machine is shared
 
@@ -174,7 +174,7 @@ def test_sigkilled_vector_run_resumes_exactly_and_its_workers_exit(tmp_path):
     args = ["--episode-s", "1.0", "--checkpoint-every", "2", "--no-progress", "--no-tensorboard", "--episodes", "8",
             "--learning-starts", "40", "--buffer-size", "100", "--hidden-sizes", "32", "32", "--num-envs", "2"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    cmd = [sys.executable, "-m", "dqn_decision.train", *args]
+    cmd = [sys.executable, "-m", "dog_learning.train", *args]
     proc = subprocess.Popen(cmd + ["--out", str(tmp_path / "kill")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     config = TrainConfig(out=str(tmp_path / "full"), episode_s=1.0, checkpoint_every=2, progress=False, tensorboard=False,
                          num_envs=2)
@@ -226,7 +226,7 @@ def test_one_env_run_overlaps_the_learner_with_the_worker(tmp_path, monkeypatch)
     (_store_later): most gradient steps start from a prepared half, not from learn(), and most decisions skip
     _store_and_learn. (Small minibatches: a large one from a small replay buffer often holds a row the coming
     steps overwrite.)"""
-    from dqn_decision import train as train_module
+    from dog_learning import train as train_module
 
     learned, stored = [], []
     learn, store = DQNAgent.learn, train_module._store_and_learn
@@ -245,7 +245,7 @@ def _step(obs, reward=0.0, terminated=False, truncated=False, episode=None):
 
 
 def test_store_later_only_when_the_transition_goes_where_store_and_learn_puts_it():
-    from dqn_decision.train import _Lookahead, _store_later
+    from dog_learning.train import _Lookahead, _store_later
 
     cfg = dataclasses.replace(PRESETS["tuned"], learning_starts=0, batch_size=4, buffer_size=10, n_step=1,
                               train_freq=2, hidden_sizes=(8,))

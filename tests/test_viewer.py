@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from sim_bridge import robot
+from dog_common import robot
 
 
 def _protobuf_class(schema_b64: str, name: str):
@@ -25,7 +25,7 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
     from mcap.records import Schema
     from mcap_ros2.decoder import DecoderFactory
 
-    from sim_bridge.viewer_node import ViewConfig, ViewerNode
+    from dog_tools.viewer_node import ViewConfig, ViewerNode
     from test_ros_harness import InProcessDog
 
     with InProcessDog(nodes=("sim",), probe=False) as dog:  # lockstep with no executor: the sim holds its home pose
@@ -121,7 +121,7 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
 
 
 def test_bad_viewer_settings_are_refused():
-    from sim_bridge.viewer_node import ViewConfig, main
+    from dog_tools.viewer_node import ViewConfig, main
 
     with pytest.raises(ValueError, match="port"):
         ViewConfig(port=70000)
@@ -143,6 +143,6 @@ def test_the_layout_file_shows_the_viewers_channels():
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels), "every panel is placed once"
-    from sim_bridge.viewer_node import ATTITUDE_SCHEMA
+    from dog_tools.viewer_node import ATTITUDE_SCHEMA
 
     assert {p.split(".", 1)[1] for p in paths if p.startswith("/dog/attitude.")} <= set(ATTITUDE_SCHEMA["properties"])

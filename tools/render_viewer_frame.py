@@ -22,9 +22,9 @@ def main(argv=None) -> int:
     import numpy as np
     from matplotlib import image as mpimg
 
-    from dqn_decision import checkpoint as ckpt
-    from dqn_decision.env import BionicDogEnv
-    from sim_bridge.scene import DogScene
+    from dog_learning import checkpoint as ckpt
+    from dog_learning.env import BionicDogEnv
+    from dog_tools.scene import DogScene
 
     policy = ckpt.load_policy()
     env = BionicDogEnv(ckpt.env_config_for(policy.contract, episode_s=args.walk_s + 1.0))

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Create .venv (if missing) with the pinned dependencies and the three packages installed editable.
+# Create .venv (if missing) with the pinned dependencies and the six packages installed editable.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=.venv
 STAMP=$VENV/.installed
-inputs=(requirements.txt tools/setup_venv.sh sim_bridge/setup.py joint_executor/setup.py dqn_decision/setup.py
+inputs=(requirements.txt tools/setup_venv.sh dog_common/setup.py sim_bridge/setup.py joint_executor/setup.py dqn_decision/setup.py
+        dog_tools/setup.py dog_learning/setup.py
         tools/ros2cli_shim/ros2 tools/ros2cli_shim/ros2_shim.py)
 if [ -f "$STAMP" ]; then
   fresh=1
@@ -27,7 +28,7 @@ fi
 echo "setup: installing pinned dependencies into $VENV"
 "$VENV/bin/python" -m pip install -q --upgrade pip 2>&1 | { grep -v "is ignored: it is neither" || true; }
 "$VENV/bin/python" -m pip install -q -r requirements.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }
-PYTHONWARNINGS=ignore "$VENV/bin/python" -m pip install -q --no-deps --no-build-isolation --config-settings editable_mode=compat -e sim_bridge -e joint_executor -e dqn_decision 2>&1 \
+PYTHONWARNINGS=ignore "$VENV/bin/python" -m pip install -q --no-deps --no-build-isolation --config-settings editable_mode=compat -e dog_common -e sim_bridge -e joint_executor -e dqn_decision -e dog_tools -e dog_learning 2>&1 \
   | { grep -v "is ignored: it is neither" || true; }
 if [ -f tools/ros2cli_shim/ros2 ]; then
   install -m 755 tools/ros2cli_shim/ros2 "$VENV/bin/ros2"

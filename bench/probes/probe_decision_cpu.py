@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from stack_harness import cpu_hogs, kill_all, stack_env, start, unique_namespace  # noqa: E402
 
-from sim_bridge.ros_common import dds_environment  # noqa: E402
+from dog_common.ros_common import dds_environment  # noqa: E402
 
 PACKAGES = ("sim_bridge", "joint_executor", "dqn_decision")
 TICK = os.sysconf("SC_CLK_TCK")
@@ -74,8 +74,8 @@ def callback_cost(steps: int) -> dict:
     from sensor_msgs.msg import Imu, JointState
 
     from dqn_decision.node import DecisionNode
-    from sim_bridge import robot
-    from sim_bridge.ros_params import step_to_stamp
+    from dog_common import robot
+    from dog_common.params import step_to_stamp
 
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
@@ -129,8 +129,8 @@ class Watcher:
         from std_msgs.msg import Float64MultiArray
 
         from joint_executor.node_config import ExecutorNodeConfig
-        from sim_bridge.ros_common import COMMAND_QOS, EVENT_QOS, STATE_QOS
-        from sim_bridge.ros_params import decision_steps
+        from dog_common.ros_common import COMMAND_QOS, EVENT_QOS, STATE_QOS
+        from dog_common.params import decision_steps
 
         self.rclpy = rclpy
         self.context = rclpy.Context()

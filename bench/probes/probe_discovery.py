@@ -13,7 +13,7 @@ import sys, time
 import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from sim_bridge.ros_common import STATE_QOS
+from dog_common.ros_common import STATE_QOS
 rclpy.init()
 node = Node("discovery_probe", namespace=sys.argv[1])
 got = []

@@ -8,9 +8,9 @@ physics steps late. Episodes of 10 s from seeds of eval_seed(300, i). Run:
 """
 import sys
 import numpy as np
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.env import BionicDogEnv
-from dqn_decision.evaluate import eval_seed
+from dog_learning import checkpoint as ckpt
+from dog_learning.env import BionicDogEnv
+from dog_learning.evaluate import eval_seed
 args = sys.argv[1:] or ["shipped", "20", "1,0", "0.25,0", "0.5,0", "0,3"]
 policy = ckpt.load_policy(ckpt.named_policy_path(args[0]))
 env = BionicDogEnv(ckpt.env_config_for(policy.contract, episode_s=10.0))

@@ -6,8 +6,8 @@ Run: .venv/bin/python bench/probes/probe_gain_ranges.py
 
 import dataclasses
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.env import BionicDogEnv, EnvConfig
+from dog_learning import checkpoint as ckpt
+from dog_learning.env import BionicDogEnv, EnvConfig
 from joint_executor.pd import PDGains
 
 SETTINGS = ([(kp, 8.0, 80.0) for kp in (50, 100, 150, 200, 250, 400, 600, 700, 800, 1000, 1500)]

@@ -3,10 +3,10 @@
 change between 1 and 2 s into the hold. Run: .venv/bin/python bench/probes/probe_hold_creep.py
 """
 import numpy as np
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.env import BionicDogEnv, EnvConfig
+from dog_learning import checkpoint as ckpt
+from dog_learning.env import BionicDogEnv, EnvConfig
 from joint_executor.hold import hold_targets
-from sim_bridge import robot
+from dog_common import robot
 
 policy = ckpt.load_policy(ckpt.named_policy_path("shipped"))
 env = BionicDogEnv(config=EnvConfig(observation="extended", episode_s=60.0))

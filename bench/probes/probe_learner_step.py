@@ -22,13 +22,13 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from dqn_decision.agent import DQNAgent, preset
+from dog_learning.agent import DQNAgent, preset
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 
 CONSTRUCT = """
 import time, torch
-from dqn_decision.agent import FlatAdam
+from dog_learning.agent import FlatAdam
 p = torch.nn.Parameter(torch.zeros(25356))
 t0 = time.perf_counter()
 {make}

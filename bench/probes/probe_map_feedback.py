@@ -19,9 +19,9 @@ import numpy as np
 
 from dqn_decision.actions import LEGACY_STEERING, SteeringConfig
 from dqn_decision.command import FIXED_SCHEDULE, Segment, random_schedule, schedule_duration_s
-from dqn_decision.command_eval import SETTLE_S, schedule_metrics, trace_row
-from dqn_decision.env import BionicDogEnv, EnvConfig
-from sim_bridge.command import VelocityCommand
+from dog_learning.command_eval import SETTLE_S, schedule_metrics, trace_row
+from dog_learning.env import BionicDogEnv, EnvConfig
+from dog_common.command import VelocityCommand
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 FLIP_ROLL = "flip_roll"

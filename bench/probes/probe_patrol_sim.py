@@ -13,7 +13,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from dqn_decision.env import BionicDogEnv, EnvConfig
+from dog_learning.env import BionicDogEnv, EnvConfig
 from dqn_decision.node import resolve_policy
 from dqn_decision.node_config import DecisionNodeConfig
 from dqn_decision.patrol import PatrolConfig, patrol_in_env

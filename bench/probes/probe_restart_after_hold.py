@@ -13,11 +13,11 @@ import argparse
 
 import numpy as np
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.env import BionicDogEnv, EnvConfig
+from dog_learning import checkpoint as ckpt
+from dog_learning.env import BionicDogEnv, EnvConfig
 from dqn_decision.node_config import DecisionNodeConfig
 from joint_executor.hold import hold_targets
-from sim_bridge import robot
+from dog_common import robot
 
 STALE_STEPS = 50
 SETTLE_S = 0.2

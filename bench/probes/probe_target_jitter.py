@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-import dqn_decision.env as dog_env
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.evaluate import run_episodes, summarize
+import dog_learning.env as dog_env
+from dog_learning import checkpoint as ckpt
+from dog_learning.evaluate import run_episodes, summarize
 from sim_bridge.randomization import LatencyBuffer, RandomizationRanges
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "target_jitter.json"

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from dqn_decision.actions import SteeringConfig
-from dqn_decision.env import BionicDogEnv, EnvConfig
+from dog_learning.env import BionicDogEnv, EnvConfig
 from dqn_decision.gait import TrotConfig, foot_offset
-from sim_bridge import robot
+from dog_common import robot
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 GAITS = {

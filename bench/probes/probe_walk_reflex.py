@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.env import BionicDogEnv
-from dqn_decision.evaluate import eval_seed
+from dog_learning import checkpoint as ckpt
+from dog_learning.env import BionicDogEnv
+from dog_learning.evaluate import eval_seed
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 

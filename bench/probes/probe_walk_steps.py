@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dqn_decision import actions, checkpoint as ckpt, gait
-from dqn_decision.env import BionicDogEnv
-from dqn_decision.evaluate import eval_seed
+from dqn_decision import actions, gait
+from dog_learning import checkpoint as ckpt
+from dog_learning.env import BionicDogEnv
+from dog_learning.evaluate import eval_seed
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 DIAGONAL_WALK = (0.0, 0.5, 0.75, 0.25)

@@ -19,9 +19,9 @@ import numpy as np
 
 import dqn_decision.actions as actions
 import dqn_decision.gait as gait
-from dqn_decision import checkpoint as ckpt
-from dqn_decision.evaluate import eval_seed
-from dqn_decision.matrix import run_cell
+from dog_learning import checkpoint as ckpt
+from dog_learning.evaluate import eval_seed
+from dog_learning.matrix import run_cell
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 VARIANTS = ["1.0,0.2,0,0", "1.0,0.3,0,0", "1.25,0.3,0,0", "1.5,0.2,0,0", "1.5,0.3,0,0", "1.5,0.3,0.3,0",

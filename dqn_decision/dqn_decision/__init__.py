@@ -1,5 +1,1 @@
-"""Decision: gait action sets, the Gymnasium env, the DQN agent and trainer, and the dqn_decision ROS 2 node."""
-
-from gymnasium.envs.registration import register
-
-register(id="BionicDog-v0", entry_point="dqn_decision.env:BionicDogEnv")
+"""Decision runtime: gait generators, action sets, observations, policy loading (safetensors and ONNX), the dqn_decision and dog-patrol ROS 2 nodes."""

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.command import STOP, VelocityCommand
+from dog_common.command import STOP, VelocityCommand
 
 from .gait import TrotConfig, steering_targets, trot_targets
 

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim_bridge.command import STOP, CommandLimits, VelocityCommand
+from dog_common.command import STOP, CommandLimits, VelocityCommand
 from sim_bridge.reward import HeadingReference  # noqa: F401  (re-exported: the env and the node hold one)
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge import robot
+from dog_common import robot
 
 GAIT_PHASE_OFFSETS = {
     "trot": (0.0, 0.5, 0.5, 0.0),

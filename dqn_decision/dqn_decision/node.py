@@ -19,16 +19,16 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
 from joint_executor.pd import PDController
-from sim_bridge import robot
-from sim_bridge.command import CommandInput, CommandLimits
-from sim_bridge.physics import quat_to_rpy
-from sim_bridge.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
+from dog_common import robot
+from dog_common.command import CommandInput, CommandLimits
+from dog_common.attitude import quat_to_rpy
+from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
                                    ResubscribingSubscription, declare_parameters, read_imu, run_node, take_cmd_vel)
-from sim_bridge.ros_params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
+from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
-from . import checkpoint as ckpt
+from dog_learning import checkpoint as ckpt
 from .actions import SteeringConfig, make_action_set
-from .env import EnvConfig
+from dog_learning.env import EnvConfig
 from .node_config import AUTO, DecisionNodeConfig
 from .command import HeadingReference
 from .observation import SENSOR_SLICES, build_observation, command_features
@@ -336,9 +336,9 @@ class OnlineTrainer:
     """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
 
     def __init__(self, node: DecisionNode) -> None:
-        from sim_bridge.node import REWARD_TERM_LABELS
+        from sim_bridge.reward import REWARD_TERM_LABELS
 
-        from .agent import DQNAgent, preset
+        from dog_learning.agent import DQNAgent, preset
         from .observation import observation_size
 
         self.term_index = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}

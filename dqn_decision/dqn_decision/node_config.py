@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from joint_executor.node_config import ExecutorNodeConfig
-from sim_bridge.ros_params import EXECUTORS, check_choice
+from dog_common.params import EXECUTORS, check_choice
 
 from .actions import ACTION_SETS
 from .observation import OBSERVATIONS
@@ -30,7 +30,7 @@ class DecisionNodeConfig:
     executor: str = "events"
     """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""
     train_preset: str = "tuned"
-    """train: DQN hyperparameter preset (dqn_decision.agent.PRESETS)."""
+    """train: DQN hyperparameter preset (dog_learning.agent.PRESETS)."""
     train_episodes: int = 400
     """train: episodes to learn for (the ε schedule spans them); afterwards the node acts greedily."""
     train_seed: int = 0

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sim_bridge.physics import quat_to_rpy
+from dog_common.attitude import quat_to_rpy
 
 OBSERVATIONS = ("paper", "extended", "command")
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import checkpoint as ckpt
+from dog_learning import checkpoint as ckpt
 
 FORMAT = "bionic-dog-dqn-onnx"
 VERSION = 1

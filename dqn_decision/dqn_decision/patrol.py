@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.command import STOP, VelocityCommand
+from dog_common.command import STOP, VelocityCommand
 
 
 @dataclass(frozen=True)
@@ -115,7 +115,7 @@ def patrol_in_env(env, act, seed: int, config: PatrolConfig) -> dict:
 
     Returns whether the laps finished, a fall, the sim time, the progress and the distance from the start at the end.
     """
-    from dqn_decision.command import Segment
+    from .command import Segment
 
     obs, info = env.reset(seed=seed, options={"schedule": [Segment("patrol", 1e9, STOP)]})
     start = (info["x_m"], info["y_m"])

@@ -11,9 +11,9 @@ from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from sim_bridge.physics import quat_to_rpy
-from sim_bridge.ros_common import COMMAND_QOS, STATE_QOS, declare_parameters, run_node
-from sim_bridge.ros_params import EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values, specs_from_dataclass
+from dog_common.attitude import quat_to_rpy
+from dog_common.ros_common import COMMAND_QOS, STATE_QOS, declare_parameters, run_node
+from dog_common.params import EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values, specs_from_dataclass
 
 from .patrol import PatrolConfig, PurePursuit, square_route
 

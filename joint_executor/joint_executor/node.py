@@ -13,9 +13,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from sim_bridge import robot
-from sim_bridge.ros_common import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, parameter_values, run_node
-from sim_bridge.ros_params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
+from dog_common import robot
+from dog_common.ros_common import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, parameter_values, run_node
+from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                                   stamp_to_step, write_stats)
 
 from .hold import hold_targets

@@ -7,9 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.node_config import EpisodeConfig
-from sim_bridge.robot import PHYSICS_DT_S
-from sim_bridge.ros_params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+from dog_common.robot import DECISION_PERIOD_S, PHYSICS_DT_S
+from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 
 
 @dataclass(frozen=True)
@@ -28,7 +27,7 @@ class ExecutorNodeConfig:
     """joint_targets with a value outside its joint's range by more than this are rejected whole (within it they are clamped)."""
     hold_settle_s: float = 0.2
     """While holding, move from the latched measured pose to the home stance over this long (sim seconds; 0 = keep the measured pose)."""
-    decision_period_s: float = EpisodeConfig().decision_period_s
+    decision_period_s: float = DECISION_PERIOD_S
     """Period of the decision node's targets (lockstep: where new targets are due)."""
     executor: str = "events"
     """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""

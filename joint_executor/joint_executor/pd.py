@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.robot import NUM_JOINTS, TORQUE_LIMIT_NM
+from dog_common.robot import NUM_JOINTS, TORQUE_LIMIT_NM
 
 
 class InvalidCommand(ValueError):

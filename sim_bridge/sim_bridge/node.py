@@ -17,29 +17,24 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
-from . import robot
+from dog_common import robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
-from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged, has_fallen
-from .command import CommandInput, CommandLimits
-from .reward import (COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, HeadingReference, RewardConfig,
+from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
+from dog_common.attitude import has_fallen
+from dog_common.command import CommandInput, CommandLimits
+from .reward import (COMMAND_TERM_LABELS, REWARD_TERM_LABELS, COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, HeadingReference, RewardConfig,
                      compute_command_reward, compute_reward, sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
-from .ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
+from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
                          as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
                          parameter_values, run_node, take_cmd_vel)
-from .ros_params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
+from dog_common.params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 from .urdf import UrdfConfig, urdf_from_model
 
 DAMPING_FALL_STEPS = round(2.0 / robot.PHYSICS_DT_S)
 """A fall within this many steps (2 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
 while no executor drove it, and a returning executor cannot stand it up at once (after 0.2–0.4 s of damping at walking
 speed, about 1 in 12 dogs tipped over 1.2–1.3 s after the drives came back, while the hold stood them up)."""
-REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
-"""Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
-COMMAND_TERM_LABELS = COMMAND_TERM_NAMES[:5] + ("fell", "truncated") + COMMAND_TERM_NAMES[5:]
-"""reward_terms of the command task: the same places (r_track_forward first, r_total fifth, the flags), then r_track_yaw."""
-
-
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
     return (specs_from_dataclass(SimNodeConfig, live=("realtime_factor", "status_period_s"))

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from . import robot
+from dog_common import robot
+from dog_common.attitude import quat_to_rpy
 from .terrain import GEOM_NAME, HFIELD_NAME, Terrain, TerrainConfig, model_xml, normalized_heights
 
 
@@ -38,20 +39,6 @@ class PhysicsConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-
-
-def quat_to_rpy(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
-    """Roll, pitch, yaw (rad, intrinsic Z-Y-X) of a unit quaternion."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-def has_fallen(height_above_ground_m: float, roll_rad: float, pitch_rad: float, fall_height_m: float,
-               fall_angle_rad: float) -> bool:
-    """The fall rule of the env and the sim node: torso below fall_height_m above the local ground, or tipped over."""
-    return height_above_ground_m < fall_height_m or abs(roll_rad) > fall_angle_rad or abs(pitch_rad) > fall_angle_rad
 
 
 class DogPhysics:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import robot
+from dog_common import robot
 
 COMPONENTS = ("friction", "payload", "motor_strength", "gains", "sensor_noise", "latency")
 """What can be randomized; each is switched on by naming it."""

@@ -239,3 +239,9 @@ def compute_command_reward(start: RewardSample, end: RewardSample, forward_cmd_m
     total = (config.k_track_forward * r_forward + config.k_track_yaw * r_yaw
              + paper.k_stability * (r_roll + r_pitch) + paper.k_step * r_step)
     return CommandRewardTerms(r_forward, r_roll, r_pitch, r_step, total, r_yaw, forward, yaw_rate, droll, dpitch, stride)
+
+
+REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
+"""Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
+COMMAND_TERM_LABELS = COMMAND_TERM_NAMES[:5] + ("fell", "truncated") + COMMAND_TERM_NAMES[5:]
+"""reward_terms of the command task: the same places (r_track_forward first, r_total fifth, the flags), then r_track_yaw."""

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import robot
-from .flags import add_dataclass_flags
+from dog_common import robot
+from dog_common.flags import add_dataclass_flags
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,166 @@
+"""dog-play: publish a recorded rosbag2 MCAP bag back onto DDS with its original timing (what `ros2 bag play` does)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from .bag import BagError, BagReader, read_metadata
+from dog_common.flags import add_dataclass_flags
+from .record_node import message_class
+from dog_common.ros_common import CLOCK_QOS, run_node
+from dog_common.params import check_choice
+
+
+@dataclass(frozen=True)
+class PlayConfig:
+    """What dog-play publishes and how fast."""
+
+    bag: str = ""
+    """Bag folder (or .mcap file) to play."""
+    rate: float = 1.0
+    """Playback speed: 2 plays twice as fast as recorded."""
+    loop: bool = False
+    """Start again from the beginning at the end of the bag."""
+    topics: tuple[str, ...] = ()
+    """Play only these topics (empty = all)."""
+    clock_hz: float = 0.0
+    """Publish /clock from the bag's time at this rate (0 = no; the bag's own /clock, if recorded, is played as is)."""
+    delay_s: float = 0.0
+    """Wait this long (wall s) after creating the publishers, so subscribers match before the first message."""
+    queue_depth: int = 100
+    """History depth of each publisher."""
+    executor: str = "events"
+    """rclpy executor: events or single."""
+
+    def __post_init__(self) -> None:
+        if not self.bag:
+            raise ValueError("give the bag to play")
+        if not self.rate > 0:
+            raise ValueError("rate must be > 0")
+        if self.clock_hz < 0 or self.delay_s < 0 or self.queue_depth < 1:
+            raise ValueError("clock_hz and delay_s must be >= 0, queue_depth >= 1")
+        check_choice("executor", self.executor, ("events", "single"))
+
+
+def recorded_qos(offered_yaml: str, depth: int) -> QoSProfile:
+    """The QoS to replay a topic with: reliable and transient-local when every recorded publisher offered it."""
+    import yaml
+
+    profiles = yaml.safe_load(offered_yaml) if offered_yaml else []
+    reliable = bool(profiles) and all(int(p.get("reliability", 0)) == int(ReliabilityPolicy.RELIABLE) for p in profiles)
+    latched = bool(profiles) and all(int(p.get("durability", 0)) == int(DurabilityPolicy.TRANSIENT_LOCAL) for p in profiles)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable or not profiles else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class PlayerNode(Node):
+    """Publishes each message of the bag (raw CDR) when its recorded time, scaled by the rate, comes."""
+
+    def __init__(self, config: PlayConfig, **kwargs) -> None:
+        super().__init__("dog_play", **kwargs)
+        self.config = config
+        info = read_metadata(config.bag) if not str(config.bag).endswith(".mcap") else {"topics_with_message_count": []}
+        offered = {t["topic_metadata"]["name"]: t["topic_metadata"].get("offered_qos_profiles", "")
+                   for t in info.get("topics_with_message_count", [])}
+        self._topics = self._scan(config)
+        if not self._topics:
+            raise BagError(f"{config.bag}: no messages to play" + (f" on {list(config.topics)}" if config.topics else ""))
+        self._outputs = {}
+        for topic, (type_name, _) in self._topics.items():
+            try:
+                cls = message_class(type_name)
+            except (ImportError, AttributeError, ValueError):
+                raise BagError(f"{topic}: message type {type_name} is not installed here") from None
+            self._outputs[topic] = self.create_publisher(cls, topic, recorded_qos(offered.get(topic, ""), config.queue_depth))
+        self._clock = self.create_publisher(Clock, "/clock", CLOCK_QOS) if config.clock_hz else None
+        self.done = False
+        self.published = 0
+        self.loops = 0
+        self._messages = None
+        self._next = None
+        self._start_wall = time.monotonic() + config.delay_s
+        self._next_clock = self._start_wall
+        self._rewind()
+
+    @staticmethod
+    def _scan(config: PlayConfig) -> dict[str, tuple[str, int]]:
+        """topic → (type, first time) of what will be played; reads the bag once (the first time is the bag's start)."""
+        reader = BagReader(config.bag)
+        topics = {}
+        first = None
+        for message in reader.messages(config.topics or None):
+            first = message.log_time_ns if first is None else first
+            topics.setdefault(message.topic, (message.type_name, message.log_time_ns))
+        return topics
+
+    def _rewind(self) -> None:
+        self._messages = BagReader(self.config.bag).messages(self.config.topics or None)
+        self._next = next(self._messages, None)
+        self._bag_start_ns = self._next.log_time_ns if self._next is not None else 0
+
+    def bag_time_ns(self, now: float) -> int:
+        """The bag time that plays at monotonic time `now`."""
+        return self._bag_start_ns + int(max(now - self._start_wall, 0.0) * self.config.rate * 1e9)
+
+    def poll(self) -> float:
+        """Publish every message that is due; returns the seconds until the next one."""
+        now = time.monotonic()
+        if now < self._start_wall:
+            return self._start_wall - now
+        if self._clock is not None and now >= self._next_clock:
+            ns = self.bag_time_ns(now)
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+            self._clock.publish(msg)
+            self._next_clock = max(self._next_clock + 1.0 / self.config.clock_hz, now)
+        due_ns = self.bag_time_ns(now)
+        while self._next is not None and self._next.log_time_ns <= due_ns:
+            if not (self._clock is not None and self._next.topic == "/clock"):
+                self._outputs[self._next.topic].publish(self._next.data)
+                self.published += 1
+            self._next = next(self._messages, None)
+        if self._next is None:
+            self.loops += 1
+            if not self.config.loop:
+                self.done = True
+                return 0.0
+            self._start_wall = time.monotonic()
+            self._rewind()
+            return 0.0
+        wait = (self._next.log_time_ns - due_ns) / 1e9 / self.config.rate
+        if self._clock is not None:
+            wait = min(wait, self._next_clock - now)
+        return max(0.0, wait)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dog-play", description=__doc__)
+    parser.add_argument("bag", help="bag folder (or .mcap file) to play")
+    add_dataclass_flags(parser, PlayConfig, skip=("bag",))
+    args = parser.parse_args(argv)
+    try:
+        config = PlayConfig(**{f.name: tuple(getattr(args, f.name)) if f.name == "topics" else getattr(args, f.name)
+                               for f in dataclasses.fields(PlayConfig)})
+        BagReader(config.bag)  # a missing bag is refused before ROS starts
+    except (BagError, ValueError) as exc:
+        print(f"dog-play: {exc}", file=sys.stderr)
+        return 2
+
+    def finished(node) -> None:
+        print(f"dog-play: published {node.published} messages from {config.bag}"
+              + (f" ({node.loops} passes)" if config.loop else ""), file=sys.stderr)
+
+    return run_node("dog-play", lambda: PlayerNode(config), finished)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,268 @@
+"""dog-record: record topics over DDS into a rosbag2 folder with MCAP storage (what `ros2 bag record` writes)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import os
+import sys
+import time
+from dataclasses import dataclass
+from functools import partial
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .bag import COMPRESSIONS, BagError, BagWriter, repair
+from dog_common.flags import add_dataclass_flags
+from dog_common.ros_common import run_node
+from dog_common.params import check_choice
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """What dog-record records, where, and when it stops."""
+
+    output: str = ""
+    """Bag folder to create (must not exist or be empty); empty = dog_YYYYmmdd_HHMMSS in the working folder."""
+    topics: tuple[str, ...] = ()
+    """Topics to record (absolute names); empty = every topic under --namespace plus /clock."""
+    namespace: str = "/dog"
+    """With no --topics: record the topics under this namespace."""
+    compression: str = "lz4"
+    """Chunk compression: none, lz4 or zstd."""
+    chunk_size_kb: int = 512
+    """A chunk is closed and written when it holds this much (and at every flush)."""
+    flush_period_s: float = 1.0
+    """Close the open chunk, put it on disk and rewrite metadata.yaml this often (wall s): the most a SIGKILL loses."""
+    max_duration_s: float = 0.0
+    """Stop after this many wall seconds of recording (0 = no limit)."""
+    max_size_mb: float = 0.0
+    """Stop once the MCAP file is this large (0 = no limit)."""
+    queue_depth: int = 1000
+    """Subscription history per topic: how far the recorder can fall behind before the oldest message is lost."""
+    discovery_period_s: float = 0.5
+    """Look for new topics this often (wall s)."""
+    progress_period_s: float = 1.0
+    """Print the progress line this often (wall s; 0 = never)."""
+    scene_hz: float = 0.0
+    """Also record the dog as a MarkerArray on NAMESPACE/scene_markers this often (wall Hz, from the recorded odometry and joint states; 0 = no)."""
+    nice: int = 10
+    """Lower the recorder's CPU priority by this much (os.nice): on a busy machine the recorded nodes get the CPU first."""
+    executor: str = "events"
+    """rclpy executor: events or single."""
+
+    def __post_init__(self) -> None:
+        check_choice("compression", self.compression, COMPRESSIONS)
+        check_choice("executor", self.executor, ("events", "single"))
+        if self.chunk_size_kb < 1 or self.queue_depth < 1:
+            raise ValueError("chunk_size_kb and queue_depth must be >= 1")
+        if not 0 <= self.nice <= 19:
+            raise ValueError("nice must be in 0..19")
+        if not (self.flush_period_s > 0 and self.discovery_period_s > 0):
+            raise ValueError("flush_period_s and discovery_period_s must be > 0")
+        if min(self.max_duration_s, self.max_size_mb, self.progress_period_s, self.scene_hz) < 0:
+            raise ValueError("max_duration_s, max_size_mb, progress_period_s and scene_hz must be >= 0")
+        for topic in self.topics:
+            if not topic.startswith("/"):
+                raise ValueError(f"topic {topic!r}: give absolute names (/dog/joint_states)")
+
+
+def message_class(type_name: str):
+    """The rclpy message class of `pkg/msg/Type`."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _duration(d) -> dict:
+    ns = d.nanoseconds
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def offered_qos_yaml(endpoints) -> str:
+    """The publishers' QoS profiles as rosbag2 writes them into metadata.yaml."""
+    import yaml
+
+    profiles = [{"history": int(q.history), "depth": int(q.depth), "reliability": int(q.reliability),
+                 "durability": int(q.durability), "deadline": _duration(q.deadline), "lifespan": _duration(q.lifespan),
+                 "liveliness": int(q.liveliness), "liveliness_lease_duration": _duration(q.liveliness_lease_duration),
+                 "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
+                for q in (e.qos_profile for e in endpoints)]
+    return yaml.safe_dump(profiles, sort_keys=False)
+
+
+def subscription_qos(endpoints, depth: int) -> QoSProfile:
+    """A QoS that matches every publisher: reliable and transient-local only when all of them offer it."""
+    reliable = all(e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints)
+    latched = all(e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for e in endpoints)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+SCENE_TOPIC = "scene_markers"
+MARKER_TYPES = {"cube": 1, "sphere": 2, "cylinder": 3}
+"""visualization_msgs/Marker type of each scene primitive (CUBE, SPHERE, CYLINDER)."""
+
+
+def scene_markers(scene, stamp, frame_id: str = "odom"):
+    """The dog's scene (dog_tools.scene) as a MarkerArray: one marker per primitive, in `frame_id`."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    markers = []
+    for i, p in enumerate(scene.primitives()):
+        m = Marker(ns="dog", id=i, type=MARKER_TYPES[p.kind], action=Marker.ADD, frame_locked=False)
+        m.header.stamp, m.header.frame_id = stamp, frame_id
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = p.position_m
+        m.pose.orientation.w, m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z = p.orientation_wxyz
+        m.scale.x, m.scale.y, m.scale.z = p.size_m
+        m.color.r, m.color.g, m.color.b, m.color.a = p.rgba
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
+class RecorderNode(Node):
+    """Subscribes (raw CDR) to the chosen topics as they appear and appends every message to the bag."""
+
+    def __init__(self, config: RecordConfig, **kwargs) -> None:
+        super().__init__("dog_record", **kwargs)
+        self.config = config
+        folder = config.output or time.strftime("dog_%Y%m%d_%H%M%S")
+        self.bag = BagWriter(folder, config.compression, config.chunk_size_kb * 1024)
+        self.done = False
+        """A limit was reached: the spin loop ends and the bag is closed."""
+        self.stop_reason = ""
+        self._recorded = {}
+        now = time.monotonic()
+        self._start = now
+        self._next_discovery = now
+        self._next_flush = now + config.flush_period_s
+        self._next_progress = now + config.progress_period_s
+        self._progress_count = 0
+        self._progress_time = now
+        self._tty = sys.stderr.isatty()
+        ns = config.namespace.rstrip("/")
+        self._scene_inputs = (f"{ns}/odom", f"{ns}/joint_states")
+        self._scene_topic = f"{ns}/{SCENE_TOPIC}"
+        self._latest = {}
+        self._next_scene = now
+        self.scene = None
+        if config.scene_hz:
+            from .scene import DogScene
+
+            self.scene = DogScene()
+            self.scenes_written = 0
+
+    def wanted(self, topic: str) -> bool:
+        if self.config.topics:
+            return topic in self.config.topics
+        return topic == "/clock" or topic.startswith(self.config.namespace.rstrip("/") + "/")
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that has a publisher and no subscription yet."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or not self.wanted(topic) or len(types) != 1:
+                continue
+            endpoints = self.get_publishers_info_by_topic(topic)
+            if not endpoints:
+                continue  # only subscribers so far: its QoS is not known yet
+            try:
+                cls = message_class(types[0])
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warning(f"{topic}: type {types[0]} is not installed here; not recorded")
+                self._recorded[topic] = None
+                continue
+            self.bag.add_topic(topic, types[0], offered_qos_yaml(endpoints), str(endpoints[0].topic_type_hash))
+            self._recorded[topic] = self.create_subscription(
+                cls, topic, partial(self._on_message, topic), subscription_qos(endpoints, self.config.queue_depth), raw=True)
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        self.bag.write(topic, data, time.time_ns())
+        if self.scene is not None and topic in self._scene_inputs:
+            self._latest[topic] = data
+
+    def write_scene(self) -> None:
+        """One MarkerArray of the dog from the newest recorded odometry and joint states."""
+        from nav_msgs.msg import Odometry
+        from rclpy.serialization import deserialize_message, serialize_message
+        from sensor_msgs.msg import JointState
+
+        odom_topic, joints_topic = self._scene_inputs
+        if odom_topic not in self._latest or joints_topic not in self._latest:
+            return
+        odom = deserialize_message(self._latest[odom_topic], Odometry)
+        joints = deserialize_message(self._latest[joints_topic], JointState)
+        if len(joints.position) != len(self.scene.data.qpos) - 7:
+            return
+        p, q = odom.pose.pose.position, odom.pose.pose.orientation
+        self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
+        if self._scene_topic not in self.bag.topics:
+            self.bag.add_topic(self._scene_topic, "visualization_msgs/msg/MarkerArray")
+        markers = scene_markers(self.scene, odom.header.stamp, odom.header.frame_id or "odom")
+        self.bag.write(self._scene_topic, serialize_message(markers), time.time_ns())
+        self.scenes_written += 1
+
+    def poll(self) -> float:
+        """Discovery, flushing, progress and limits; returns the seconds until the next of them is due."""
+        cfg, now = self.config, time.monotonic()
+        if now >= self._next_discovery:
+            self.discover()
+            self._next_discovery = now + cfg.discovery_period_s
+        if now >= self._next_flush:
+            self.bag.flush()
+            self._next_flush = now + cfg.flush_period_s
+        if self.scene is not None and now >= self._next_scene:
+            self.write_scene()
+            self._next_scene = now + 1.0 / cfg.scene_hz
+        if cfg.progress_period_s and now >= self._next_progress:
+            self._print_progress(now)
+            self._next_progress = now + cfg.progress_period_s
+        if cfg.max_duration_s and now - self._start >= cfg.max_duration_s:
+            self.done, self.stop_reason = True, f"the duration limit of {cfg.max_duration_s:g} s"
+        if cfg.max_size_mb and self.bag.file_bytes >= cfg.max_size_mb * 1e6:
+            self.done, self.stop_reason = True, f"the size limit of {cfg.max_size_mb:g} MB"
+        due = ([self._next_discovery, self._next_flush] + ([self._next_progress] if cfg.progress_period_s else [])
+               + ([self._next_scene] if self.scene is not None else []))
+        return max(0.0, min(due) - time.monotonic())
+
+    def _print_progress(self, now: float) -> None:
+        st = self.bag.stats
+        rate = (st.messages - self._progress_count) / max(now - self._progress_time, 1e-9)
+        self._progress_count, self._progress_time = st.messages, now
+        line = (f"dog-record: {st.messages} messages, {st.bytes_in / 1e6:.2f} MB, {rate:.0f} msg/s, "
+                f"{len(self.bag.topics)} topics, {now - self._start:.0f} s")
+        print(("\r" + line) if self._tty else line, end="" if self._tty else "\n", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Finish the bag (on Ctrl-C, SIGTERM or a limit)."""
+        self.bag.close()
+        st = self.bag.stats
+        why = f" ({self.stop_reason})" if self.stop_reason else ""
+        print(("\n" if self._tty else "") + f"dog-record: wrote {self.bag.folder}: {st.messages} messages on "
+              f"{len(self.bag.topics)} topics, {self.bag.file_bytes / 1e6:.2f} MB{why}", file=sys.stderr, flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dog-record", description=__doc__)
+    add_dataclass_flags(parser, RecordConfig)
+    parser.add_argument("--repair", metavar="BAG", help="rewrite a bag whose recorder was killed (summary, footer, "
+                        "metadata.yaml) so that every reader opens it, then exit")
+    args = parser.parse_args(argv)
+    try:
+        if args.repair:
+            kept = repair(args.repair)
+            print(f"dog-record: repaired {args.repair}: {kept} messages", file=sys.stderr)
+            return 0
+        config = RecordConfig(**{f.name: getattr(args, f.name) if f.name != "topics" else tuple(args.topics)
+                                 for f in dataclasses.fields(RecordConfig)})
+    except (BagError, ValueError, OSError) as exc:
+        print(f"dog-record: {exc}", file=sys.stderr)
+        return 2
+    if config.nice:
+        os.nice(config.nice)
+    return run_node("dog-record", lambda: RecorderNode(config), lambda node: node.close())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""dog-view: a Foxglove WebSocket server (foxglove-sdk) with the dog's 3D scene, its topics for plots, and its attitude."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import time
+from dataclasses import dataclass
+from functools import partial
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float32, Float64MultiArray, String
+
+from dog_common import robot
+from .bag import message_definition
+from dog_common.flags import add_dataclass_flags
+from dog_common.attitude import quat_to_rpy
+from dog_common.ros_common import DESCRIPTION_QOS, run_node
+from dog_common.params import check_choice
+from .scene import DogScene
+
+FORWARDED = {"joint_states": JointState, "imu": Imu, "odom": Odometry, "reward": Float32, "reward_terms": Float64MultiArray,
+             "joint_targets": Float64MultiArray, "joint_efforts": Float64MultiArray}
+"""The dog's topics passed to the WebSocket as they are (CDR with their .msg schemas)."""
+ATTITUDE_SCHEMA = {"type": "object", "properties": {
+    "roll_rad": {"type": "number"}, "pitch_rad": {"type": "number"}, "yaw_rad": {"type": "number"},
+    "forward_speed_mps": {"type": "number"}, "height_m": {"type": "number"}, "sim_time_s": {"type": "number"}}}
+
+
+@dataclass(frozen=True)
+class ViewConfig:
+    """Where dog-view listens and what it shows."""
+
+    host: str = "127.0.0.1"
+    """Address the WebSocket server listens on (0.0.0.0 for other computers)."""
+    port: int = 8765
+    """WebSocket port (Foxglove's default; 0 = any free port)."""
+    namespace: str = "/dog"
+    """Namespace of the dog's topics."""
+    scene_hz: float = 30.0
+    """Scene and attitude updates per wall second."""
+    terrain_period_s: float = 2.0
+    """Send the terrain again this often, so a client that connects later gets it."""
+    executor: str = "events"
+    """rclpy executor: events or single."""
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.port <= 65535:
+            raise ValueError("port must be in 0..65535")
+        if not (self.scene_hz > 0 and self.terrain_period_s > 0):
+            raise ValueError("scene_hz and terrain_period_s must be > 0")
+        check_choice("executor", self.executor, ("events", "single"))
+
+
+class ViewerNode(Node):
+    """Forwards the dog's topics to a Foxglove WebSocket server and adds the 3D scene and an attitude channel."""
+
+    def __init__(self, config: ViewConfig, **kwargs) -> None:
+        import foxglove
+
+        super().__init__("dog_view", **kwargs)
+        self.config = config
+        self.done = False
+        ns = config.namespace.rstrip("/")
+        self.fox = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(name="bionic dog", host=config.host, port=config.port, context=self.fox)
+        except Exception as exc:  # the SDK raises its own error type when the address is taken or invalid
+            raise ValueError(f"cannot serve on {config.host}:{config.port} ({exc})") from None
+        self.scene = DogScene()
+        self.scene_channel = foxglove.channels.SceneUpdateChannel(f"{ns}/scene", context=self.fox)
+        self.attitude_channel = foxglove.Channel(f"{ns}/attitude", schema=ATTITUDE_SCHEMA, context=self.fox)
+        self.tf_channel = foxglove.channels.FrameTransformsChannel("/tf", context=self.fox)
+        self.channels = {}
+        stream_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                                durability=DurabilityPolicy.VOLATILE)
+        for name, cls in FORWARDED.items():
+            self._forward(f"{ns}/{name}", cls, stream_qos)
+        self._forward(f"{ns}/robot_description", String, DESCRIPTION_QOS)
+        self._latest = {}
+        self.scenes_sent = 0
+        self._next_scene = time.monotonic()
+        self._next_terrain = self._next_scene
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{config.host}:{self.server.port}")
+
+    def _forward(self, topic: str, cls, qos) -> None:
+        import foxglove
+
+        type_name = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+        schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
+        self.channels[topic] = foxglove.Channel(topic, message_encoding="cdr", schema=schema, context=self.fox)
+        self.create_subscription(cls, topic, partial(self._on_message, topic, cls), qos, raw=True)
+
+    def _on_message(self, topic: str, cls, data: bytes) -> None:
+        self.channels[topic].log(data, log_time=time.time_ns())
+        if cls in (Odometry, JointState):
+            self._latest[cls] = data
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def poll(self) -> float:
+        """Send the scene and the attitude when due; returns the seconds until the next update."""
+        now = time.monotonic()
+        if now >= self._next_scene:
+            self._next_scene = now + 1.0 / self.config.scene_hz
+            terrain = now >= self._next_terrain
+            if terrain:
+                self._next_terrain = now + self.config.terrain_period_s
+            self.send_scene(terrain)
+        return max(0.0, self._next_scene - time.monotonic())
+
+    def send_scene(self, terrain: bool) -> None:
+        """One scene update from the newest odometry and joint states (the home stance until they come)."""
+        stamp_ns = time.time_ns()
+        if Odometry in self._latest and JointState in self._latest:
+            odom = deserialize_message(self._latest[Odometry], Odometry)
+            joints = deserialize_message(self._latest[JointState], JointState)
+            if len(joints.position) == robot.NUM_JOINTS:
+                p, q = odom.pose.pose.position, odom.pose.pose.orientation
+                self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
+                roll, pitch, yaw = quat_to_rpy(q.w, q.x, q.y, q.z)
+                v = odom.twist.twist.linear
+                self.attitude_channel.log({
+                    "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw,
+                    "forward_speed_mps": v.x * math.cos(yaw) + v.y * math.sin(yaw), "height_m": p.z,
+                    "sim_time_s": odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9}, log_time=stamp_ns)
+        self.scene_channel.log(self.scene.update(stamp_ns, terrain=terrain), log_time=stamp_ns)
+        self.tf_channel.log(self.scene.frame_transforms(stamp_ns), log_time=stamp_ns)
+        self.scenes_sent += 1
+
+    def destroy_node(self) -> None:
+        self.server.stop()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="dog-view", description=__doc__)
+    add_dataclass_flags(parser, ViewConfig)
+    args = parser.parse_args(argv)
+    try:
+        config = ViewConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ViewConfig)})
+    except ValueError as exc:
+        print(f"dog-view: {exc}", file=sys.stderr)
+        return 2
+    return run_node("dog-view", lambda: ViewerNode(config))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
