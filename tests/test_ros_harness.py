@@ -132,6 +132,8 @@ class InProcessDog:
                 self.executor = JointExecutorNode(namespace=ns, context=self.context, parameter_overrides=params(executor))
                 self.nodes.append(self.executor)
             if "decision" in nodes:
+                if (decision or {}).get("mode") == "train":
+                    from dog_learning.train_node import TrainingDecisionNode as DecisionNode
                 self.decision = DecisionNode(namespace=ns, context=self.context, parameter_overrides=params(decision))
                 self.nodes.append(self.decision)
             if probe:

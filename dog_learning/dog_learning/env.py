@@ -10,7 +10,7 @@ import numpy as np
 
 from joint_executor.pd import PDController, PDGains
 from dog_common.command import STOP, CommandLimits
-from sim_bridge.node_config import TASKS, EpisodeConfig, draw_episode_seeds, episode_rng
+from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen, quat_to_rpy
 from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, compute_command_reward, compute_reward,
@@ -19,11 +19,12 @@ from sim_bridge.randomization import (DynamicsApplier, EpisodeDynamics, LatencyB
                                       check_components, draw_dynamics)
 from sim_bridge.terrain import TerrainConfig
 
-from dqn_decision.actions import ACTION_SETS, ActionSetConfig, SteeringConfig, make_action_set
+from dqn_decision.actions import ActionSetConfig, SteeringConfig, make_action_set
+from dqn_decision.controller import CONTROLLER_FIELDS, ControllerConfig
 from dqn_decision.command import CommandSampler, CommandSampling, HeadingReference, command_at
 from dqn_decision.gait import TrotConfig
 from .metrics import GaitRecorder
-from dqn_decision.observation import (JOINT_VELOCITY_SCALE, OBSERVATIONS, SENSOR_SLICES, build_observation, command_features,
+from dqn_decision.observation import (JOINT_VELOCITY_SCALE, SENSOR_SLICES, build_observation, command_features,
                           observation_size)
 
 
@@ -75,15 +76,8 @@ class EnvConfig:
     command_reward: CommandRewardConfig = field(default_factory=CommandRewardConfig)
 
     def __post_init__(self) -> None:
-        if self.task not in TASKS:
-            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
-        if (self.task == "command") != (self.action_set == "steering") or (self.task == "command") != (self.observation == "command"):
-            raise ValueError("the command task goes with action_set steering and observation command, and only it")
-        if self.action_set not in ACTION_SETS:
-            raise ValueError(f"action_set must be one of {ACTION_SETS}, got {self.action_set!r}")
-        if self.observation not in OBSERVATIONS:
-            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
-        for name in ("decision_period_s", "episode_s", "fall_height_m", "fall_angle_rad", "push_duration_s", "push_interval_s"):
+        self.controller
+        for name in ("episode_s", "fall_height_m", "fall_angle_rad", "push_duration_s", "push_interval_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
@@ -93,6 +87,11 @@ class EnvConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+    @property
+    def controller(self) -> ControllerConfig:
+        """The controller these settings run the policy with (ValueError if they are invalid)."""
+        return ControllerConfig(**{name: getattr(self, name) for name in CONTROLLER_FIELDS})
 
     def terrain_config(self) -> TerrainConfig:
         """The TerrainConfig of `terrain` and `terrain_difficulty`."""

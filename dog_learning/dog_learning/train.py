@@ -22,7 +22,9 @@ from sim_bridge.reward import RewardConfig
 from . import checkpoint as ckpt
 from dqn_decision.actions import ActionSetConfig, SteeringConfig
 from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, PreparedStep, preset
-from .env import TASKS, EnvConfig
+from sim_bridge.node_config import TASKS
+
+from .env import EnvConfig
 from .curriculum import CurriculumConfig, TerrainCurriculum
 from dog_common.flags import add_dataclass_flags, format_config, overrides_from_args
 from dqn_decision.gait import TrotConfig

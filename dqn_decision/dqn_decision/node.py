@@ -1,4 +1,4 @@
-"""dqn_decision node (Decision): the gait policy over DDS; joint targets once per decision period, online learning."""
+"""dqn_decision node (Decision): the gait policy over DDS; joint targets once per decision period."""
 
 from __future__ import annotations
 
@@ -16,7 +16,6 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-from std_srvs.srv import Trigger
 
 from joint_executor.pd import PDController
 from dog_common import robot
@@ -26,9 +25,10 @@ from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QO
                                    ResubscribingSubscription, declare_parameters, read_imu, run_node, take_cmd_vel)
 from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
-from dog_learning import checkpoint as ckpt
 from .actions import SteeringConfig, make_action_set
-from dog_learning.env import EnvConfig
+from .contract import PolicyContractError, controller_config_for, policy_contract
+from .controller import ControllerConfig
+from .policy import load_policy, named_policy_path
 from .node_config import AUTO, DecisionNodeConfig
 from .command import HeadingReference
 from .observation import SENSOR_SLICES, build_observation, command_features
@@ -39,13 +39,13 @@ OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(EnvConfig, fields=("decision_period_s",))
+    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(ControllerConfig, fields=("decision_period_s",))
             + specs_from_dataclass(CommandLimits))
 
 
-def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
-    """(greedy policy or None for the trot, EnvConfig it acts in); refuses a checkpoint whose contract differs."""
-    def env_for(observation: str, action_set: str) -> EnvConfig:
+def resolve_policy(config: DecisionNodeConfig, base: ControllerConfig):
+    """(greedy policy or None for the trot, ControllerConfig it acts in); refuses a checkpoint whose contract differs."""
+    def env_for(observation: str, action_set: str) -> ControllerConfig:
         return dataclasses.replace(base, observation=base.observation if observation == AUTO else observation,
                                    action_set=base.action_set if action_set == AUTO else action_set)
 
@@ -54,36 +54,37 @@ def resolve_policy(config: DecisionNodeConfig, base: EnvConfig):
     if config.policy in OPEN_LOOP_STEERING:
         return None, dataclasses.replace(base, task="command", observation="command", action_set="steering",
                                          steering=SteeringConfig(turn_gait=OPEN_LOOP_STEERING[config.policy]))
-    path = ckpt.named_policy_path(config.policy) or Path(config.policy)
-    policy = ckpt.load_policy(path)
+    path = named_policy_path(config.policy) or Path(config.policy)
+    policy = load_policy(path)
     have = policy.contract
     if have.task == "command":
-        env_config = ckpt.env_config_for(have)
+        env_config = controller_config_for(have)
         for name in ("observation", "action_set"):
             if getattr(config, name) not in (AUTO, getattr(have, name)):
-                raise ckpt.PolicyContractError(f"{path}: the policy's {name} is {getattr(have, name)!r}, "
+                raise PolicyContractError(f"{path}: the policy's {name} is {getattr(have, name)!r}, "
                                                f"not {getattr(config, name)!r}")
         return policy, env_config
     env_config = env_for(have.observation if config.observation == AUTO else config.observation,
                          have.action_set if config.action_set == AUTO else config.action_set)
     # The gait generator the policy drives is the policy's (the shipped robust policy walks instead of trotting).
-    from_contract = ckpt.env_config_for(have)
+    from_contract = controller_config_for(have)
     env_config = dataclasses.replace(env_config, trot=from_contract.trot, actions=from_contract.actions)
-    problems = have.mismatches(ckpt.policy_contract(env_config))
+    problems = have.mismatches(policy_contract(env_config))
     if problems:
-        raise ckpt.PolicyContractError(f"{path}: policy contract mismatch: " + "; ".join(problems))
+        raise PolicyContractError(f"{path}: policy contract mismatch: " + "; ".join(problems))
     return policy, env_config
 
 
 class DecisionNode(Node):
     """Decision: builds the policy's observation from joint states and IMU, publishes joint targets each period."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, trainer_factory=None, **kwargs) -> None:
+        """`trainer_factory(node)` makes the online trainer of mode:=train (dog_learning.train_node)."""
         kwargs.setdefault("namespace", "dog")
         super().__init__("dqn_decision", **kwargs)
         values = declare_parameters(self, parameter_specs())
         self.config = dataclass_from_values(DecisionNodeConfig, values)
-        base = dataclass_from_values(EnvConfig, {"decision_period_s": values["decision_period_s"]})
+        base = dataclass_from_values(ControllerConfig, {"decision_period_s": values["decision_period_s"]})
         self.policy, self.env_config = resolve_policy(self.config, base)
         cfg = self.env_config
         self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s, cfg.steering)
@@ -137,7 +138,10 @@ class DecisionNode(Node):
 
         self.trainer = None
         if self.config.mode == "train":
-            self.trainer = OnlineTrainer(self)
+            if trainer_factory is None:
+                raise ValueError("mode train learns online with the DQN trainer: run dqn_train (dog_learning.train_node), "
+                                 "which is this node with the trainer")
+            self.trainer = trainer_factory(self)
             self.create_subscription(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS)
         name = f"policy {self.config.policy}"
         if self.policy is None:
@@ -330,124 +334,6 @@ class DecisionNode(Node):
         for subscription in self.state_subscriptions:
             subscription.check(now_s)
         return 0.1
-
-
-class OnlineTrainer:
-    """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
-
-    def __init__(self, node: DecisionNode) -> None:
-        from sim_bridge.reward import REWARD_TERM_LABELS
-
-        from dog_learning.agent import DQNAgent, preset
-        from .observation import observation_size
-
-        self.term_index = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
-        """Positions in reward_terms."""
-
-        self.node = node
-        cfg = node.config
-        self.out = Path(cfg.train_output_dir)
-        self.dqn = preset(cfg.train_preset, episodes=cfg.train_episodes, observation=node.env_config.observation)
-        self.agent = DQNAgent(observation_size(node.env_config.observation), node.actions.n, self.dqn, seed=cfg.train_seed)
-        self.contract = ckpt.policy_contract(node.env_config, cfg.train_preset)
-        if cfg.train_resume:
-            latest = ckpt.latest_valid_checkpoint(self.out / "checkpoints")
-            if latest is not None:
-                self.agent.load(latest, self.contract)
-                node.get_logger().info(f"resumed training from {latest} (episode {self.agent.episodes})")
-        self.reset_client = node.create_client(Trigger, "reset")
-        self.started = False
-        """Training starts with a reset of the sim (whatever it did before this node came up)."""
-        self._start_future = None
-        self.open: dict[int, tuple[np.ndarray, int]] = {}
-        """Decisions waiting for their period's end: end step → (observation, action)."""
-        self.obs_at: dict[int, np.ndarray] = {}
-        self.reward_at: dict[int, tuple[float, bool, bool]] = {}
-        self.episode_return = 0.0
-        self.done = self.agent.episodes >= cfg.train_episodes
-        self.ended = False
-
-    def new_episode(self) -> None:
-        self.open.clear()
-        self.obs_at.clear()
-        self.reward_at.clear()
-        self.episode_return = 0.0
-        self.ended = False
-
-    def poll(self) -> None:
-        """Ask the sim for a fresh episode once its reset service is there; training begins with its first state."""
-        if self.started:
-            return
-        if self._start_future is None:
-            if self.reset_client.service_is_ready():
-                self._start_future = self.reset_client.call_async(Trigger.Request())
-            return
-        if self._start_future.done():
-            self.started = True
-            self.node.last_step = -1
-            self.node._new_episode()
-            self.node.get_logger().info("the sim started a fresh episode: training begins")
-
-    def act(self, step: int, obs: np.ndarray) -> int | None:
-        if not self.started:
-            return None
-        self.obs_at[step] = obs
-        self._complete(step)
-        action = self.agent.act(obs, epsilon=0.0 if self.done else None)
-        if not self.ended:
-            self.open[step + self.node.steps_per_decision] = (obs, action)
-        return action
-
-    def on_reward_terms(self, msg: Float64MultiArray) -> None:
-        if not self.started:
-            return
-        data = as_vector(msg.data)
-        if data.shape != (7,) or not np.all(np.isfinite(data)):
-            self.node.get_logger().warning("ignored malformed reward_terms", throttle_duration_sec=1.0)
-            return
-        step = int(msg.layout.data_offset)
-        index = self.term_index
-        self.reward_at[step] = (float(data[index["r_total"]]), bool(data[index["fell"]]), bool(data[index["truncated"]]))
-        self._complete(step)
-
-    def _complete(self, step: int) -> None:
-        if step not in self.open or step not in self.obs_at or step not in self.reward_at:
-            return
-        obs, action = self.open.pop(step)
-        next_obs = self.obs_at.pop(step)
-        reward, fell, truncated = self.reward_at.pop(step)
-        self.episode_return += reward
-        if not self.done:
-            self.agent.remember(obs, action, reward, next_obs, fell, truncated)
-            self.agent.update()
-        if fell or truncated:
-            self._end_episode(fell)
-
-    def _end_episode(self, fell: bool) -> None:
-        self.ended = True
-        agent, cfg, log = self.agent, self.node.config, self.node.get_logger()
-        if self.done:
-            log.info(f"greedy episode: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}")
-            self._reset_sim()
-            return
-        agent.end_episode()
-        log.info(f"train episode {agent.episodes}: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}, "
-                 f"epsilon {agent.epsilon:.2f}, {agent.steps} steps, {agent.updates} updates")
-        if agent.episodes % cfg.train_checkpoint_every == 0 or agent.episodes >= cfg.train_episodes:
-            agent.save(self.out / "checkpoints" / ckpt.checkpoint_name(agent.episodes), self.contract,
-                       {"episodes": agent.episodes, "source": "dqn_decision node"})
-            ckpt.save_policy(agent, self.out / ckpt.POLICY_FILE, self.contract, {"episodes": agent.episodes})
-            ckpt.prune_checkpoints(self.out / "checkpoints", cfg.train_keep_checkpoints)
-        if agent.episodes >= cfg.train_episodes:
-            self.done = True
-            log.info(f"trained {agent.episodes} episodes; acting greedily from now on")
-        self._reset_sim()
-
-    def _reset_sim(self) -> None:
-        if self.reset_client.service_is_ready():
-            self.reset_client.call_async(Trigger.Request())
-        else:
-            self.node.get_logger().warning("the sim's reset service is not available; waiting for the sim to reset by itself")
 
 
 def main(args=None) -> int:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dog_learning import checkpoint as ckpt
+from .contract import CheckpointError, PolicyContract, check_contract
 
 FORMAT = "bionic-dog-dqn-onnx"
 VERSION = 1
@@ -40,7 +40,7 @@ def observation_layout(kind: str) -> list[dict]:
     return out
 
 
-def action_table(contract: ckpt.PolicyContract) -> list[dict]:
+def action_table(contract: PolicyContract) -> list[dict]:
     """What each output index asks for, decoded by the contract's action set."""
     from .actions import ActionSetConfig, make_action_set
     from .gait import TrotConfig
@@ -53,7 +53,7 @@ def action_table(contract: ckpt.PolicyContract) -> list[dict]:
             for i in range(action_set.n)]
 
 
-def contract_document(contract: ckpt.PolicyContract, onnx_bytes: bytes, onnx_name: str, source: str) -> dict:
+def contract_document(contract: PolicyContract, onnx_bytes: bytes, onnx_name: str, source: str) -> dict:
     """The JSON contract of an exported policy."""
     return {
         "format": FORMAT, "version": VERSION, "onnx_file": onnx_name, "onnx_sha256": hashlib.sha256(onnx_bytes).hexdigest(),
@@ -70,23 +70,23 @@ def contract_document(contract: ckpt.PolicyContract, onnx_bytes: bytes, onnx_nam
 class OnnxPolicy:
     """The greedy action of an exported Q-network, run by onnxruntime: callable obs → action index."""
 
-    def __init__(self, path, expected: ckpt.PolicyContract | None = None) -> None:
+    def __init__(self, path, expected: PolicyContract | None = None) -> None:
         path = Path(path)
         side = contract_path(path)
         if not path.is_file():
-            raise ckpt.CheckpointError(f"{path}: no such ONNX policy file")
+            raise CheckpointError(f"{path}: no such ONNX policy file")
         if not side.is_file():
-            raise ckpt.CheckpointError(f"{side}: the ONNX policy's contract is missing")
+            raise CheckpointError(f"{side}: the ONNX policy's contract is missing")
         try:
             meta = json.loads(side.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ckpt.CheckpointError(f"{side}: unreadable contract ({exc})") from None
+            raise CheckpointError(f"{side}: unreadable contract ({exc})") from None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT or meta.get("version") != VERSION:
-            raise ckpt.CheckpointError(f"{side}: not a {FORMAT} v{VERSION} contract")
+            raise CheckpointError(f"{side}: not a {FORMAT} v{VERSION} contract")
         blob = path.read_bytes()
         if hashlib.sha256(blob).hexdigest() != meta.get("onnx_sha256"):
-            raise ckpt.CheckpointError(f"{path}: contents do not match the contract's SHA-256 (truncated or another file)")
-        self.contract = ckpt._check_contract(meta, expected, path)
+            raise CheckpointError(f"{path}: contents do not match the contract's SHA-256 (truncated or another file)")
+        self.contract = check_contract(meta, expected, path)
         import onnxruntime
 
         options = onnxruntime.SessionOptions()
@@ -94,12 +94,12 @@ class OnnxPolicy:
         try:
             self.session = onnxruntime.InferenceSession(blob, options, providers=["CPUExecutionProvider"])
         except Exception as exc:  # onnxruntime raises its own error types for a malformed model
-            raise ckpt.CheckpointError(f"{path}: not a loadable ONNX model ({exc})") from None
+            raise CheckpointError(f"{path}: not a loadable ONNX model ({exc})") from None
         inputs, outputs = self.session.get_inputs(), self.session.get_outputs()
         if [i.name for i in inputs] != [INPUT_NAME] or OUTPUT_NAME not in [o.name for o in outputs]:
-            raise ckpt.CheckpointError(f"{path}: the model must take {INPUT_NAME!r} and give {OUTPUT_NAME!r}")
+            raise CheckpointError(f"{path}: the model must take {INPUT_NAME!r} and give {OUTPUT_NAME!r}")
         if inputs[0].shape[-1] != self.contract.observation_size or outputs[0].shape[-1] != self.contract.n_actions:
-            raise ckpt.CheckpointError(f"{path}: network {inputs[0].shape}→{outputs[0].shape} does not fit the contract "
+            raise CheckpointError(f"{path}: network {inputs[0].shape}→{outputs[0].shape} does not fit the contract "
                                        f"{self.contract.observation_size}→{self.contract.n_actions}")
         self.meta = meta
         self.name = "DQN (ONNX)"

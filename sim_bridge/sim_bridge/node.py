@@ -22,7 +22,7 @@ from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episo
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen
 from dog_common.command import CommandInput, CommandLimits
-from .reward import (COMMAND_TERM_LABELS, REWARD_TERM_LABELS, COMMAND_TERM_NAMES, TERM_NAMES, CommandRewardConfig, HeadingReference, RewardConfig,
+from .reward import (COMMAND_TERM_LABELS, REWARD_TERM_LABELS, CommandRewardConfig, HeadingReference, RewardConfig,
                      compute_command_reward, compute_reward, sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
 from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401

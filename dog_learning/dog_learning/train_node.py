@@ -1,0 +1,146 @@
+"""dqn_train node: the dqn_decision node in mode:=train, learning online over DDS with the DQN agent."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from dog_common.ros_common import as_vector, run_node
+from dqn_decision.node import DecisionNode
+from dqn_decision.observation import observation_size
+from sim_bridge.reward import REWARD_TERM_LABELS
+
+from . import checkpoint as ckpt
+from .agent import DQNAgent, preset
+
+
+class OnlineTrainer:
+    """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
+
+    def __init__(self, node: DecisionNode) -> None:
+        self.term_index = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
+        """Positions in reward_terms."""
+
+        self.node = node
+        cfg = node.config
+        self.out = Path(cfg.train_output_dir)
+        self.dqn = preset(cfg.train_preset, episodes=cfg.train_episodes, observation=node.env_config.observation)
+        self.agent = DQNAgent(observation_size(node.env_config.observation), node.actions.n, self.dqn, seed=cfg.train_seed)
+        self.contract = ckpt.policy_contract(node.env_config, cfg.train_preset)
+        if cfg.train_resume:
+            latest = ckpt.latest_valid_checkpoint(self.out / "checkpoints")
+            if latest is not None:
+                self.agent.load(latest, self.contract)
+                node.get_logger().info(f"resumed training from {latest} (episode {self.agent.episodes})")
+        self.reset_client = node.create_client(Trigger, "reset")
+        self.started = False
+        """Training starts with a reset of the sim (whatever it did before this node came up)."""
+        self._start_future = None
+        self.open: dict[int, tuple[np.ndarray, int]] = {}
+        """Decisions waiting for their period's end: end step → (observation, action)."""
+        self.obs_at: dict[int, np.ndarray] = {}
+        self.reward_at: dict[int, tuple[float, bool, bool]] = {}
+        self.episode_return = 0.0
+        self.done = self.agent.episodes >= cfg.train_episodes
+        self.ended = False
+
+    def new_episode(self) -> None:
+        self.open.clear()
+        self.obs_at.clear()
+        self.reward_at.clear()
+        self.episode_return = 0.0
+        self.ended = False
+
+    def poll(self) -> None:
+        """Ask the sim for a fresh episode once its reset service is there; training begins with its first state."""
+        if self.started:
+            return
+        if self._start_future is None:
+            if self.reset_client.service_is_ready():
+                self._start_future = self.reset_client.call_async(Trigger.Request())
+            return
+        if self._start_future.done():
+            self.started = True
+            self.node.last_step = -1
+            self.node._new_episode()
+            self.node.get_logger().info("the sim started a fresh episode: training begins")
+
+    def act(self, step: int, obs: np.ndarray) -> int | None:
+        if not self.started:
+            return None
+        self.obs_at[step] = obs
+        self._complete(step)
+        action = self.agent.act(obs, epsilon=0.0 if self.done else None)
+        if not self.ended:
+            self.open[step + self.node.steps_per_decision] = (obs, action)
+        return action
+
+    def on_reward_terms(self, msg: Float64MultiArray) -> None:
+        if not self.started:
+            return
+        data = as_vector(msg.data)
+        if data.shape != (7,) or not np.all(np.isfinite(data)):
+            self.node.get_logger().warning("ignored malformed reward_terms", throttle_duration_sec=1.0)
+            return
+        step = int(msg.layout.data_offset)
+        index = self.term_index
+        self.reward_at[step] = (float(data[index["r_total"]]), bool(data[index["fell"]]), bool(data[index["truncated"]]))
+        self._complete(step)
+
+    def _complete(self, step: int) -> None:
+        if step not in self.open or step not in self.obs_at or step not in self.reward_at:
+            return
+        obs, action = self.open.pop(step)
+        next_obs = self.obs_at.pop(step)
+        reward, fell, truncated = self.reward_at.pop(step)
+        self.episode_return += reward
+        if not self.done:
+            self.agent.remember(obs, action, reward, next_obs, fell, truncated)
+            self.agent.update()
+        if fell or truncated:
+            self._end_episode(fell)
+
+    def _end_episode(self, fell: bool) -> None:
+        self.ended = True
+        agent, cfg, log = self.agent, self.node.config, self.node.get_logger()
+        if self.done:
+            log.info(f"greedy episode: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}")
+            self._reset_sim()
+            return
+        agent.end_episode()
+        log.info(f"train episode {agent.episodes}: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}, "
+                 f"epsilon {agent.epsilon:.2f}, {agent.steps} steps, {agent.updates} updates")
+        if agent.episodes % cfg.train_checkpoint_every == 0 or agent.episodes >= cfg.train_episodes:
+            agent.save(self.out / "checkpoints" / ckpt.checkpoint_name(agent.episodes), self.contract,
+                       {"episodes": agent.episodes, "source": "dqn_decision node"})
+            ckpt.save_policy(agent, self.out / ckpt.POLICY_FILE, self.contract, {"episodes": agent.episodes})
+            ckpt.prune_checkpoints(self.out / "checkpoints", cfg.train_keep_checkpoints)
+        if agent.episodes >= cfg.train_episodes:
+            self.done = True
+            log.info(f"trained {agent.episodes} episodes; acting greedily from now on")
+        self._reset_sim()
+
+    def _reset_sim(self) -> None:
+        if self.reset_client.service_is_ready():
+            self.reset_client.call_async(Trigger.Request())
+        else:
+            self.node.get_logger().warning("the sim's reset service is not available; waiting for the sim to reset by itself")
+
+
+class TrainingDecisionNode(DecisionNode):
+    """The decision node with the online trainer (mode:=train); acts like dqn_decision in mode:=policy."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(trainer_factory=OnlineTrainer, **kwargs)
+
+
+def main(args=None) -> int:
+    return run_node("dqn_decision", TrainingDecisionNode, args=args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
