@@ -41,7 +41,8 @@ def run_dog(env: dict, namespace: str, log: Path, *args: str) -> subprocess.Pope
 
 
 def node(package: str, env: dict, namespace: str, *params: str, log: Path | None = None) -> subprocess.Popen:
-    args = [sys.executable, "-m", f"{package}.node", "--ros-args", "-r", f"__ns:=/{namespace}"]
+    module = "dog_learning.train_node" if package == "dqn_decision" and "mode:=train" in params else f"{package}.node"
+    args = [sys.executable, "-m", module, "--ros-args", "-r", f"__ns:=/{namespace}"]
     for p in params:
         args += ["-p", p]
     return start(args, env, log)

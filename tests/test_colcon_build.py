@@ -8,7 +8,10 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("sim_bridge", "joint_executor", "dqn_decision")
+PACKAGES = ("dog_common", "sim_bridge", "joint_executor", "dog_tools", "dqn_decision", "dog_learning")
+SCRIPTS = {"sim_bridge": "sim_bridge", "joint_executor": "joint_executor", "dqn_decision": "dqn_decision",
+           "dog_tools": "dog-record", "dog_learning": "dog-train"}
+"""A console script of each package that has one."""
 
 
 def test_ros_ws_sources_are_the_packages():
@@ -26,10 +29,11 @@ def test_colcon_build_symlink_install(tmp_path):
                "--event-handlers", "console_direct-"]
     result = subprocess.run(command, cwd=ROOT / "ros_ws", capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "3 packages finished" in result.stdout
+    assert f"{len(PACKAGES)} packages finished" in result.stdout
     install = tmp_path / "install"
     assert (install / "setup.bash").is_file()
     for name in PACKAGES:
-        assert (install / name / "lib" / name / name).is_file(), f"console script of {name} missing"
+        if name in SCRIPTS:
+            assert (install / name / "lib" / name / SCRIPTS[name]).is_file(), f"console script of {name} missing"
         assert (install / name / "share" / name / "package.xml").is_file()
         assert (install / name / "share" / "ament_index" / "resource_index" / "packages" / name).is_file()

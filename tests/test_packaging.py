@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("sim_bridge", "dqn_decision", "joint_executor")
+PACKAGES = ("dog_common", "sim_bridge", "joint_executor", "dog_tools", "dqn_decision", "dog_learning")
 
 
 @pytest.mark.parametrize("pkg", PACKAGES)
@@ -34,9 +34,9 @@ def imported_modules(path):
             yield node.module
 
 
-ROS_MODULES = {"node.py", "ros_common.py", "record_node.py", "play_node.py", "viewer_node.py", "patrol_node.py"}
-"""Each package's node, sim_bridge's ROS helpers that every node shares, the recorder, player and viewer nodes, and
-the patrol node."""
+ROS_MODULES = {"node.py", "ros_common.py", "record_node.py", "play_node.py", "viewer_node.py", "patrol_node.py", "train_node.py"}
+"""Each package's node, dog_common's ROS helpers that every node shares, the recorder, player and viewer nodes, the
+patrol node and the online trainer's node."""
 
 
 def test_rclpy_only_in_node_modules():

@@ -97,9 +97,9 @@ def test_lockstep_command_task_equals_the_env(tmp_path, turn_gait):
 
     The trot's roll reflex (from the observed roll) and the bound's heading loop (from the IMU's yaw) act over DDS
     as in the env."""
-    import dataclasses
-
     from std_srvs.srv import Trigger
+
+    from dog_learning.env import EnvConfig
 
     from dqn_decision.command import Segment
     from dog_learning.env import BionicDogEnv
@@ -125,7 +125,7 @@ def test_lockstep_command_task_equals_the_env(tmp_path, turn_gait):
                               and dog.probe.reward_terms[-1][1][6] == 1.0, 10.0)
         ros_terms = [v for tag, v, _ in dog.probe.reward_terms[start:]][-100:]
         ros_xyz, ros_q = dog.sim.physics.torso_position_m, dog.sim.physics.joint_positions_rad
-        env = BionicDogEnv(dataclasses.replace(dog.decision.env_config, episode_s=5.0))
+        env = BionicDogEnv(EnvConfig.from_controller(dog.decision.env_config, episode_s=5.0))
         policy = dog.decision.policy
     env.reset(seed=seed)
     obs, _ = env.reset(options={"schedule": (Segment("constant", 5.0, command),)})

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -45,7 +44,7 @@ def test_walks_under_the_default_policy_for_10_sim_seconds():
 
 @pytest.mark.parametrize("seed, terrain", [(3, {}), (4, {"terrain": "bumps", "terrain_difficulty": 0.5})])
 def test_lockstep_trajectory_equals_the_gymnasium_env(seed, terrain):
-    from dog_learning.env import BionicDogEnv
+    from dog_learning.env import BionicDogEnv, EnvConfig
     from dqn_decision.policies import OpenLoopTrot
 
     with InProcessDog(sim={**SIM_10S, "seed": seed, **terrain}) as dog:
@@ -56,7 +55,7 @@ def test_lockstep_trajectory_equals_the_gymnasium_env(seed, terrain):
         ros_terms = list(dog.probe.reward_terms)
         ros_rewards = list(dog.probe.rewards)
         decision = dog.decision
-        env = BionicDogEnv(config=dataclasses.replace(decision.env_config, episode_s=10.0, **terrain))
+        env = BionicDogEnv(config=EnvConfig.from_controller(decision.env_config, episode_s=10.0, **terrain))
         policy = OpenLoopTrot(env) if decision.policy is None else decision.policy
     obs, _ = env.reset(seed=seed)
     done = False
@@ -96,7 +95,7 @@ def test_lockstep_roll_reflex_of_the_phase_stride_actions_equals_the_env(tmp_pat
         assert dog.spin_until(lambda: dog.probe.reward_terms and max(dog.probe.reward_terms[-1][1][5:7]) == 1.0, 10.0)
         ros_xyz, ros_q = dog.sim.physics.torso_position_m, dog.sim.physics.joint_positions_rad
         ros_terms = [v for _, v, _ in dog.probe.reward_terms]
-        env = BionicDogEnv(dataclasses.replace(dog.decision.env_config, episode_s=3.0, **ground))
+        env = BionicDogEnv(EnvConfig.from_controller(dog.decision.env_config, episode_s=3.0, **ground))
         policy = dog.decision.policy
     assert env.config.actions.roll_gain_m_per_rad == 0.3
     obs, _ = env.reset(seed=seed)

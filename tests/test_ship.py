@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from dog_learning import checkpoint as ckpt
+from dqn_decision import policy as policy_files
 from dog_learning import ship
 from dog_learning.agent import DQNAgent, DQNConfig
 from dog_learning.env import EnvConfig
@@ -125,7 +126,7 @@ def test_robust_ships_the_fewest_falls_on_the_randomized_rough_cells_then_the_fa
     assert seen[0][2] == __import__("dog_learning.evaluate", fromlist=["x"]).eval_seed(1, 0), "validation seed 1"
     assert "fewest falls" in json.loads(ckpt.sidecar_path(dest).read_text())["extra"]["selection"]["rule"]
     # A lower speed floor lets the snapshot that falls least but walks slowly win; --dest may name a shipped policy.
-    monkeypatch.setattr(ckpt, "default_policy_path", lambda: tmp_path / "pkg2" / ckpt.POLICY_FILE)
+    monkeypatch.setattr(policy_files, "default_policy_path", lambda: tmp_path / "pkg2" / ckpt.POLICY_FILE)
     assert ship.main([str(run), "--robust", "--min-speed-mps", "0.45", "--dest", "careful", "--episodes", "3"]) == 0
     careful = tmp_path / "pkg2" / "policy_careful.safetensors"
     table = json.loads(careful.with_name("policy_careful_selection.json").read_text())

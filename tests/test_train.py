@@ -116,10 +116,12 @@ def test_every_field_has_a_flag_with_help():
 
 
 def test_console_entry_points_declared():
-    setup = (Path(__file__).parents[1] / "dqn_decision" / "setup.py").read_text()
-    for name, module in (("dog-train", "train"), ("dog-eval", "evaluate"), ("dog-report", "report"), ("dog-video", "video")):
-        assert f"{name} = dqn_decision.{module}:main" in setup
-    assert "dqn_decision = dqn_decision.node:main" in setup
+    root = Path(__file__).parents[1]
+    learning, decision = (root / "dog_learning" / "setup.py").read_text(), (root / "dqn_decision" / "setup.py").read_text()
+    for name, module in (("dog-train", "train"), ("dog-eval", "evaluate"), ("dog-report", "report"), ("dog-video", "video"),
+                         ("dog-export", "export"), ("dqn_train", "train_node")):
+        assert f"{name} = dog_learning.{module}:main" in learning
+    assert "dqn_decision = dqn_decision.node:main" in decision
 
 
 def test_pure_core_imports_no_rclpy():
@@ -132,7 +134,7 @@ def test_pure_core_imports_no_rclpy():
 def test_the_tuned_run_reproduces_the_shipped_policy_bit_for_bit(tmp_path):
     """`dog-train --preset tuned --seed 0 --checkpoint-every 25` gives the shipped training metrics and, at episode
     250, the shipped policy's weights, to the bit (what the trainer's overlapping and hand-written gradient keep)."""
-    data = Path(ckpt.__file__).parent / "data"
+    data = ckpt.default_policy_path().parent
     train(TrainConfig(out=str(tmp_path), seed=0, checkpoint_every=25, progress=False, tensorboard=False), preset("tuned"),
           log=lambda *a: None)
     assert (tmp_path / "metrics.csv").read_text() == (data / "training_metrics.csv").read_text()

@@ -27,7 +27,7 @@ from .env import EnvConfig
 def env_config_for(contract: PolicyContract, **overrides) -> EnvConfig:
     """An EnvConfig that satisfies `contract` (episode length, pushes etc. from `overrides`)."""
     controller = controller_config_for(contract, **{k: v for k, v in overrides.items() if k in CONTROLLER_FIELDS})
-    return EnvConfig(**controller.fields(), **{k: v for k, v in overrides.items() if k not in CONTROLLER_FIELDS})
+    return EnvConfig.from_controller(controller, **{k: v for k, v in overrides.items() if k not in CONTROLLER_FIELDS})
 
 
 def save_policy(agent, path, contract: PolicyContract, extra: dict | None = None) -> Path:

@@ -88,6 +88,11 @@ class EnvConfig:
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
+    @classmethod
+    def from_controller(cls, controller: ControllerConfig, **overrides) -> "EnvConfig":
+        """The env around `controller`; the other settings (episode, terrain, reward, ...) from `overrides`."""
+        return cls(**{**controller.fields(), **overrides})
+
     @property
     def controller(self) -> ControllerConfig:
         """The controller these settings run the policy with (ValueError if they are invalid)."""
