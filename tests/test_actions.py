@@ -6,7 +6,7 @@ import pytest
 from dqn_decision.actions import ActionSetConfig, PaperPoseActions, PhaseStrideActions, make_action_set
 from dqn_decision.gait import TrotConfig, foot_offset, trot_targets
 from dqn_decision.observation import build_observation, observation_size
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 TROT = TrotConfig()
 
@@ -132,7 +132,7 @@ def test_trot_targets_within_joint_ranges():
         for stride in (0.0, 0.3):
             t = trot_targets(phase, stride, TrotConfig(stride_m=0.3))
             assert np.all(t >= physics.joint_lower_rad) and np.all(t <= physics.joint_upper_rad)
-    assert len(robot.JOINT_NAMES) == 12
+    assert len(robot.joint_names) == 12
 
 
 def test_action_set_config_errors():
@@ -173,7 +173,7 @@ def test_trot_config_ranges_include_their_ends():
           {"foot_x_offset_m": -0.2}]
     for kwargs in ok:
         TrotConfig(**kwargs)
-    reach = robot.THIGH_LENGTH_M + robot.SHANK_LENGTH_M + robot.FOOT_LENGTH_M
+    reach = robot.kinematics.thigh_m + robot.kinematics.shank_m + robot.kinematics.foot_m
     bad = [{"frequency_hz": 0.0}, {"stride_m": 0.51}, {"stride_m": -0.01}, {"swing_height_m": 0.21},
            {"duty_factor": 0.19}, {"duty_factor": 0.81}, {"stance_height_m": 0.29}, {"stance_height_m": reach},
            {"foot_x_offset_m": 0.21}, {"frequency_hz": float("nan")}]
@@ -204,9 +204,9 @@ def test_swing_path_with_another_duty_factor():
 
 def test_phase_stride_roll_reflex_lengthens_the_low_sides_legs_and_is_off_by_default():
     def heights(targets):
-        return np.array([robot.leg_fk(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
+        return np.array([robot.kinematics.fk_planar(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
 
-    right = np.array([leg[1] == "r" for leg in robot.LEGS])
+    right = np.array([leg[1] == "r" for leg in robot.leg_names])
     config = ActionSetConfig(roll_gain_m_per_rad=0.2)
     reflex, plain, default = (PhaseStrideActions(TrotConfig(), c, 0.05) for c in (config, ActionSetConfig(), ActionSetConfig()))
     for _ in range(5):

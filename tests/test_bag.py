@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_tools.bag import BagError, BagReader, BagWriter, decoded, message_definition, read_metadata
 from test_ros_harness import isolated_env, unique_namespace
 
@@ -65,7 +65,7 @@ class Peer:
     def joint_state(self, i: int):
         msg = self.types["joint_states"]()
         msg.header.stamp.sec, msg.header.frame_id = i, "base_link"
-        msg.name = list(robot.JOINT_NAMES)
+        msg.name = list(robot.joint_names)
         msg.position = [i * 0.001 + j for j in range(12)]
         msg.velocity = [-float(i)] * 12
         return msg
@@ -155,7 +155,7 @@ def test_ctrl_c_closes_the_bag_and_rosbags_reads_it_back_exactly(recorded):
     assert rewards == [float(i) for i in range(0, N_STATES, 5)], "every reward, in order"
     assert [s.header.stamp.sec for s in states] == list(range(N_STATES))
     s = states[123]
-    assert list(s.name) == list(robot.JOINT_NAMES) and s.header.frame_id == "base_link"
+    assert list(s.name) == list(robot.joint_names) and s.header.frame_id == "base_link"
     np.testing.assert_array_equal(s.position, [0.123 + j for j in range(12)])
     np.testing.assert_array_equal(s.velocity, [-123.0] * 12)
     info = read_metadata(bag)
@@ -164,7 +164,7 @@ def test_ctrl_c_closes_the_bag_and_rosbags_reads_it_back_exactly(recorded):
     assert qos[f"{ns}/joint_states"]["type_description_hash"].startswith("RIHS01_")
     # mcap_ros2 decodes the same messages from the schemas written into the file.
     first = next(m for t, _, m in decoded(bag, [f"{ns}/joint_states"]))
-    assert list(first.name) == list(robot.JOINT_NAMES) and list(first.position) == [float(j) for j in range(12)]
+    assert list(first.name) == list(robot.joint_names) and list(first.position) == [float(j) for j in range(12)]
 
 
 def test_sigkill_leaves_the_bag_readable_up_to_the_last_flush_and_repairable(tmp_path):

@@ -39,7 +39,7 @@ def _write_bag(folder, episodes):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from dog_common import robot
+    from dog_common.robots import BIONIC_DOG as robot
 
     bag = BagWriter(folder)
     for topic, kind in (("odom", "nav_msgs/msg/Odometry"), ("joint_states", "sensor_msgs/msg/JointState"),
@@ -50,7 +50,7 @@ def _write_bag(folder, episodes):
         for step, q in enumerate(qpos):
             t_ns += 2_000_000
             sec, nanosec = step_to_stamp(step)
-            joints = JointState(name=list(robot.JOINT_NAMES), position=[float(v) for v in q[7:]])
+            joints = JointState(name=list(robot.joint_names), position=[float(v) for v in q[7:]])
             odom = Odometry()
             for msg in (joints, odom):
                 msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec

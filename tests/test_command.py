@@ -168,9 +168,9 @@ def test_steering_map_turns_with_the_stride_difference_and_stops_with_the_feet_d
     for _ in range(20):
         final = acts.targets(0)
     assert acts.stride_m == 0.0 and acts.stride_difference_m == 0.0 and acts.swing_scale == 0.0
-    from dog_common import robot
+    from dog_common.robots import BIONIC_DOG as robot
 
-    stance = np.array([robot.leg_ik(TrotConfig().foot_x_offset_m, -TrotConfig().stance_height_m)] * 4).ravel()
+    stance = np.array([robot.kinematics.ik_planar(TrotConfig().foot_x_offset_m, -TrotConfig().stance_height_m)] * 4).ravel()
     np.testing.assert_allclose(final, stance, atol=1e-12)
     assert acts.trot_action(0) == 4 and acts.decode(4) == (0, 0)
 
@@ -253,17 +253,17 @@ def test_a_stop_damps_the_stand_with_the_measured_joint_velocities_and_walking_i
 
 
 def _leg_heights(targets):
-    from dog_common import robot
+    from dog_common.robots import BIONIC_DOG as robot
 
-    return np.array([robot.leg_fk(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
+    return np.array([robot.kinematics.fk_planar(*targets[3 * i:3 * i + 3])[1] for i in range(4)])
 
 
 def test_the_roll_reflex_lengthens_the_low_sides_legs_while_trotting_only():
-    from dog_common import robot
+    from dog_common.robots import BIONIC_DOG as robot
 
     config = SteeringConfig(turn_gait="bound")
     rolled, level = SteeringActions(TrotConfig(), config, 0.05), SteeringActions(TrotConfig(), config, 0.05)
-    right = np.array([leg[1] == "r" for leg in robot.LEGS])
+    right = np.array([leg[1] == "r" for leg in robot.leg_names])
 
     def step(command, roll_rad):
         rolled.set_command(command)
@@ -297,7 +297,7 @@ def test_the_roll_reflex_lengthens_the_low_sides_legs_while_trotting_only():
 
 def test_a_positive_roll_puts_the_right_feet_lower():
     """The sign the roll reflex relies on: roll about the body's forward axis, right side down when positive."""
-    from dog_common import robot
+    from dog_common.robots import BIONIC_DOG as robot
 
     env = command_env(episode_s=1.0)
     env.reset(seed=0)
@@ -307,7 +307,7 @@ def test_a_positive_roll_puts_the_right_feet_lower():
 
     mujoco.mj_forward(p.model, p.data)
     z = p.foot_positions_world_m[:, 2]
-    right = np.array([leg[1] == "r" for leg in robot.LEGS])
+    right = np.array([leg[1] == "r" for leg in robot.leg_names])
     assert p.rpy_rad[0] == pytest.approx(0.1) and z[right].max() < z[~right].min()
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from joint_executor.node_config import GAIN_RANGES, ExecutorNodeConfig, check_gain_ranges
 from joint_executor.pd import InvalidCommand, PDController, PDGains
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.params import dataclass_from_values, specs_from_dataclass
 
 LOWER, UPPER, HOME = robot.joint_limits_and_home()

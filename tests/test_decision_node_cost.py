@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.params import step_to_stamp
 from test_ros_harness import InProcessDog, next_domain_id, unique_namespace
 
 
-def _joint_state(step: int, q, qd, names=robot.JOINT_NAMES, frame_id: str = "") -> bytes:
+def _joint_state(step: int, q, qd, names=robot.joint_names, frame_id: str = "") -> bytes:
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
 
@@ -44,7 +44,7 @@ def test_the_readers_take_what_deserialization_gives(frame_id):
     from dog_common.ros_common import JointStateReader, read_imu
 
     rng = np.random.default_rng(len(frame_id))
-    reader = JointStateReader(robot.JOINT_NAMES)
+    reader = JointStateReader(robot.joint_names)
     data = _joint_state(1234567, rng.normal(size=12), rng.normal(size=12), frame_id=frame_id)
     msg = deserialize_message(data, JointState)
     sec, nanosec, q, qd = reader.read(data)
@@ -57,9 +57,9 @@ def test_the_readers_take_what_deserialization_gives(frame_id):
     assert (sec, nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
     assert np.array_equal(values, [o.w, o.x, o.y, o.z, w.x, w.y, w.z])
     # What the readers do not take exactly as expected is left to deserialization.
-    swapped = robot.JOINT_NAMES[1:2] + robot.JOINT_NAMES[:1] + robot.JOINT_NAMES[2:]
+    swapped = robot.joint_names[1:2] + robot.joint_names[:1] + robot.joint_names[2:]
     assert reader.read(_joint_state(5, np.zeros(12), np.zeros(12), names=swapped, frame_id=frame_id)) is None
-    assert reader.read(_joint_state(5, np.zeros(11), np.zeros(11), names=robot.JOINT_NAMES[:11])) is None
+    assert reader.read(_joint_state(5, np.zeros(11), np.zeros(11), names=robot.joint_names[:11])) is None
     assert reader.read(_joint_state(5, np.zeros(12), np.zeros(13))) is None
     good = _joint_state(5, np.zeros(12), np.zeros(12), frame_id=frame_id)
     assert reader.read(b"\x00\x07" + good[2:]) is None and reader.read(good[:-120]) is None
@@ -78,7 +78,7 @@ def _script(home: np.ndarray, hold_after_steps: int) -> list[tuple[str, bytes]]:
     rng = np.random.default_rng(7)
     out = []
 
-    def state(step, still=False, q=None, qd=None, names=robot.JOINT_NAMES, imu_first=True, gyro=None):
+    def state(step, still=False, q=None, qd=None, names=robot.joint_names, imu_first=True, gyro=None):
         spread = 0.001 if still else 1.0
         q = home + rng.normal(0, 0.05, 12) if q is None else q
         qd = rng.normal(0, spread, 12) if qd is None else qd
@@ -92,9 +92,9 @@ def _script(home: np.ndarray, hold_after_steps: int) -> list[tuple[str, bytes]]:
         if step == 40:
             state(step, q=np.where(np.arange(12) == 3, np.nan, home))       # non-finite: rejected
         elif step == 41:
-            state(step, names=robot.JOINT_NAMES[::-1])                         # another joint order: rejected
+            state(step, names=robot.joint_names[::-1])                         # another joint order: rejected
         elif step == 42:
-            state(step, q=home[:11], qd=np.zeros(11), names=robot.JOINT_NAMES[:11])  # 11 joints: rejected
+            state(step, q=home[:11], qd=np.zeros(11), names=robot.joint_names[:11])  # 11 joints: rejected
         elif step == 50:
             state(step, imu_first=False)                                      # imu after the joint state
         elif step == 75:

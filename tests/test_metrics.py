@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from dog_learning.metrics import gait_metrics
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 DT = 0.002
-HIPS = robot.HIP_OFFSETS_M
+HIPS = robot.geometry.hip_offsets_m
 
 
 def trace(seconds, torso_x, feet_x, feet_z, contacts, roll=None):
@@ -46,7 +46,7 @@ def walking(seconds=4.0, speed=1.0, period=0.5):
 
     def feet_z(t, leg):
         p = phase(t, leg)
-        return np.where(p < 0.5, robot.TOE_RADIUS_M, robot.TOE_RADIUS_M + 0.05 * np.sin(np.pi * (p - 0.5) * 2.0))
+        return np.where(p < 0.5, robot.geometry.foot_radius_m, robot.geometry.foot_radius_m + 0.05 * np.sin(np.pi * (p - 0.5) * 2.0))
 
     return trace(seconds, lambda t: speed * t, feet_x, feet_z, contacts)
 
@@ -56,7 +56,7 @@ def chattering(seconds=4.0, speed=1.0):
         return np.ones_like(t, dtype=bool)
 
     return trace(seconds, lambda t: speed * t, lambda t, leg: HIPS[leg, 0] + speed * t + 0.003 * np.sin(60 * t),
-                 lambda t, leg: np.full_like(t, robot.TOE_RADIUS_M), contacts)
+                 lambda t, leg: np.full_like(t, robot.geometry.foot_radius_m), contacts)
 
 
 def test_real_walk():
@@ -96,7 +96,7 @@ def _hand_made_trace():
     hips = torso[:, None, :] + HIPS[None, :, :]
     feet = np.zeros((n, 4, 3))
     feet[:, :, 1] = hips[:, :, 1] + 0.02
-    feet[:, :, 2] = robot.TOE_RADIUS_M
+    feet[:, :, 2] = robot.geometry.foot_radius_m
     contact = np.ones((n, 4), dtype=bool)
     i = np.arange(n)
     # leg 0: swing 100..199 (0.2 m forward, 0.06 m lift), stance after with a 3-sample blip at 250 (debounced away)

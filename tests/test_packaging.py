@@ -64,6 +64,6 @@ def test_joint_order_defined_once():
     hits = []
     for pkg in PACKAGES:
         for path in (ROOT / pkg / pkg).rglob("*.py"):
-            if "fl_hip" in path.read_text() and path.name != "robot.py":
+            if "fl_hip" in path.read_text() and path.parent.name != "bionic_dog":
                 hits.append(path.name)
     assert hits == []

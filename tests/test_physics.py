@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from joint_executor.pd import PDController, PDGains
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from sim_bridge.physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import quat_to_rpy
 
@@ -59,8 +59,8 @@ def test_nan_message_names_the_joint():
 def test_efforts_clamped_to_torque_limit():
     physics = DogPhysics()
     physics.set_efforts(np.r_[1e6, -1e6, np.zeros(10)])
-    assert physics.applied_efforts_nm[0] == robot.TORQUE_LIMIT_NM
-    assert physics.applied_efforts_nm[1] == -robot.TORQUE_LIMIT_NM
+    assert physics.applied_efforts_nm[0] == robot.torque_limit_nm
+    assert physics.applied_efforts_nm[1] == -robot.torque_limit_nm
 
 
 def test_divergence_is_reported_not_silently_reset():
@@ -167,13 +167,14 @@ def test_reset_noise_is_the_seeded_draw_within_the_joint_ranges():
 
 
 def test_effort_errors_name_the_joints_and_the_shape():
+    physics = DogPhysics()
     with pytest.raises(InvalidEfforts, match=r"^expected 12 efforts, got shape \(11,\)$"):
-        DogPhysics.validate_efforts(np.zeros(11))
+        physics.validate_efforts(np.zeros(11))
     efforts = np.zeros(12)
     efforts[[0, 11]] = [np.nan, -np.inf]
     with pytest.raises(InvalidEfforts, match=r"^non-finite efforts for fl_hip, hr_ankle$"):
-        DogPhysics.validate_efforts(efforts)
-    checked = DogPhysics.validate_efforts(list(range(12)))
+        physics.validate_efforts(efforts)
+    checked = physics.validate_efforts(list(range(12)))
     assert checked.dtype == np.float64 and np.array_equal(checked, np.arange(12.0))
     with pytest.raises(ValueError, match=r"^reset_joint_noise_rad must be a finite number >= 0, got -1.0$"):
         PhysicsConfig(reset_joint_noise_rad=-1.0)
@@ -196,13 +197,13 @@ def test_any_bad_state_warning_in_a_step_is_a_divergence(warnings):
 
 
 def test_a_model_whose_actuators_are_out_of_order_is_refused(tmp_path):
-    text = robot.model_path().read_text()
+    text = robot.model_file.read_text()
     swapped = text.replace('<motor name="fl_hip" joint="fl_hip"/>\n    <motor name="fl_knee" joint="fl_knee"/>',
                            '<motor name="fl_knee" joint="fl_knee"/>\n    <motor name="fl_hip" joint="fl_hip"/>')
     assert swapped != text
     path = tmp_path / "swapped.xml"
     path.write_text(swapped)
-    with pytest.raises(ValueError, match=r"^model actuators \('fl_knee', 'fl_hip', .*\) do not follow robot\.JOINT_NAMES$"):
+    with pytest.raises(ValueError, match=r"^model actuators \('fl_knee', 'fl_hip', .*\) do not follow the joint order of bionic_dog \(.*\)$"):
         DogPhysics(model_file=str(path))
 
 

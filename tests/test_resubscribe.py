@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from test_ros_harness import next_domain_id, unique_namespace
 
 
@@ -58,7 +58,7 @@ def _publish_state(pubs, step: int) -> None:
     from dog_common.params import step_to_stamp
 
     _, _, home = robot.joint_limits_and_home()
-    joints = JointState(name=list(robot.JOINT_NAMES), position=[float(v) for v in home], velocity=[0.0] * 12)
+    joints = JointState(name=list(robot.joint_names), position=[float(v) for v in home], velocity=[0.0] * 12)
     imu = Imu()
     imu.orientation.w = 1.0
     for msg in (joints, imu):

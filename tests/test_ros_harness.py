@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.params import dataclass_from_values, specs_from_dataclass, stamp_to_step, step_to_stamp
 
 _counter = itertools.count()
@@ -183,7 +183,7 @@ def test_stamps_carry_the_exact_step():
         sec, nanosec = step_to_stamp(step)
         assert 0 <= nanosec < 1_000_000_000
         assert stamp_to_step(sec, nanosec) == step
-        assert math.isclose(sec + nanosec * 1e-9, step * robot.PHYSICS_DT_S, abs_tol=1e-9)
+        assert math.isclose(sec + nanosec * 1e-9, step * robot.physics_dt_s, abs_tol=1e-9)
 
 
 def test_parameters_come_from_dataclasses_with_descriptions():

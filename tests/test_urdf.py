@@ -9,15 +9,15 @@ import pytest
 import trimesh
 import yourdfpy
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from sim_bridge.urdf import UrdfConfig, UrdfError, quat_to_rpy, robot_description, urdf_from_model
 
-TOE_LINKS = tuple(f"{leg}_toe" for leg in robot.LEGS)
+TOE_LINKS = tuple(f"{leg}_toe" for leg in robot.leg_names)
 
 
 @pytest.fixture(scope="module")
 def model():
-    return mujoco.MjModel.from_xml_path(str(robot.model_path()))
+    return mujoco.MjModel.from_xml_path(str(robot.model_file))
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +43,7 @@ def _pose_matrix(xyz, wxyz):
 def test_urdf_forward_kinematics_puts_the_toes_where_mujoco_does(model, urdf):
     data = mujoco.MjData(model)
     rng = np.random.default_rng(1)
-    site_ids = [model.site(s).id for s in robot.FOOT_SITES]
+    site_ids = [model.site(s).id for s in robot.foot_sites]
     worst_m = 0.0
     for q in _configurations(model):
         root_xyz = rng.uniform(-1.0, 1.0, 3)
@@ -51,26 +51,26 @@ def test_urdf_forward_kinematics_puts_the_toes_where_mujoco_does(model, urdf):
         root_quat /= np.linalg.norm(root_quat)
         data.qpos[:3], data.qpos[3:7], data.qpos[7:] = root_xyz, root_quat, q
         mujoco.mj_kinematics(model, data)
-        urdf.update_cfg(dict(zip(robot.JOINT_NAMES, q)))
+        urdf.update_cfg(dict(zip(robot.joint_names, q)))
         base = _pose_matrix(root_xyz, root_quat)  # base_link is the free body's frame (odometry child frame)
         for site, link in zip(site_ids, TOE_LINKS):
             toe = base @ urdf.get_transform(link, "base_link")
             worst_m = max(worst_m, float(np.linalg.norm(toe[:3, 3] - data.site_xpos[site])))
         imu = base @ urdf.get_transform("imu_link", "base_link")
-        assert np.linalg.norm(imu[:3, 3] - data.site_xpos[model.site(robot.IMU_SITE).id]) < 1e-6
+        assert np.linalg.norm(imu[:3, 3] - data.site_xpos[model.site(robot.imu_site).id]) < 1e-6
     assert worst_m < 1e-3, f"toes differ by up to {worst_m * 1000:.3f} mm"
     assert worst_m < 1e-9  # the same arithmetic, so in fact exactly
 
 
 def test_urdf_has_the_mjcf_joints_limits_masses_and_inertias(model, urdf):
-    assert tuple(urdf.actuated_joint_names) == robot.JOINT_NAMES
+    assert tuple(urdf.actuated_joint_names) == robot.joint_names
     lower, upper, _ = robot.joint_limits_and_home()
-    for i, name in enumerate(robot.JOINT_NAMES):
+    for i, name in enumerate(robot.joint_names):
         joint = urdf.joint_map[name]
         assert joint.type == "revolute"
         np.testing.assert_array_equal(joint.axis, model.joint(name).axis)
         assert (joint.limit.lower, joint.limit.upper) == pytest.approx((lower[i], upper[i]), abs=1e-9)
-        assert joint.limit.effort == robot.TORQUE_LIMIT_NM
+        assert joint.limit.effort == robot.torque_limit_nm
         assert float(joint.dynamics.damping) == pytest.approx(model.dof_damping[model.joint(name).dofadr[0]])
     total_kg = 0.0
     for b in range(1, model.nbody):
@@ -83,8 +83,8 @@ def test_urdf_has_the_mjcf_joints_limits_masses_and_inertias(model, urdf):
     torso = urdf.link_map["torso"]
     assert torso.visuals[0].geometry.box.size == pytest.approx([0.8, 0.3, 0.1])
     shank = urdf.link_map["fl_shank"].visuals[0]
-    assert shank.geometry.cylinder.length == pytest.approx(robot.SHANK_LENGTH_M)
-    assert shank.origin[2, 3] == pytest.approx(-robot.SHANK_LENGTH_M / 2)
+    assert shank.geometry.cylinder.length == pytest.approx(robot.kinematics.shank_m)
+    assert shank.origin[2, 3] == pytest.approx(-robot.kinematics.shank_m / 2)
     assert urdf.base_link == "base_link"
 
 
@@ -101,7 +101,7 @@ def test_quaternion_to_rpy_round_trips():
 
 
 def test_unsupported_joints_are_refused(tmp_path):
-    xml = robot.model_path().read_text().replace('<joint name="fl_knee" class="knee"/>',
+    xml = robot.model_file.read_text().replace('<joint name="fl_knee" class="knee"/>',
                                                   '<joint name="fl_knee" class="knee" type="slide"/>')
     path = tmp_path / "slide.xml"
     path.write_text(xml)

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 
 def _protobuf_class(schema_b64: str, name: str):
@@ -79,14 +79,14 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
         channel = channels[f"{ns}/{name}"]
         assert channel["encoding"] == encoding and (schema is None or channel["schemaName"] == schema), name
     js = got["joint_states"]
-    assert list(js.name) == list(robot.JOINT_NAMES)
+    assert list(js.name) == list(robot.joint_names)
     np.testing.assert_allclose(js.position, q_home, atol=1e-12)
     dog_entity = got["scene"]
     assert dog_entity.frame_id == "odom" and len(dog_entity.cubes) == 1 and len(dog_entity.cylinders) == 12
     cube = dog_entity.cubes[0]
     assert (cube.size.x, cube.size.y, cube.size.z) == pytest.approx((0.8, 0.3, 0.1))
     assert (cube.pose.position.x, cube.pose.position.y, cube.pose.position.z) == pytest.approx(tuple(torso), abs=1e-9)
-    radius_toe = robot.TOE_RADIUS_M
+    radius_toe = robot.geometry.foot_radius_m
     toe_spheres = np.array([[s.pose.position.x, s.pose.position.y, s.pose.position.z] for s in dog_entity.spheres
                             if s.size.x == pytest.approx(2 * radius_toe)])
     assert len(dog_entity.spheres) == 4 + 2 * 12, "a toe sphere per foot and two end caps per capsule"
@@ -116,7 +116,7 @@ def test_websocket_client_gets_the_channels_and_decodes_scene_joint_state_and_at
         mujoco.mju_mulQuat(combined, rotation, [t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z])
         return origin + offset, combined
 
-    chained = np.array([in_odom(f"{leg}_toe")[0] for leg in robot.LEGS])
+    chained = np.array([in_odom(f"{leg}_toe")[0] for leg in robot.leg_names])
     np.testing.assert_allclose(chained, toes, atol=1e-9)
 
 

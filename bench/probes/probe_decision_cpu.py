@@ -74,7 +74,7 @@ def callback_cost(steps: int) -> dict:
     from sensor_msgs.msg import Imu, JointState
 
     from dqn_decision.node import DecisionNode
-    from dog_common import robot
+    from dog_common.robots import BIONIC_DOG as robot
     from dog_common.params import step_to_stamp
 
     context = rclpy.Context()
@@ -82,16 +82,16 @@ def callback_cost(steps: int) -> dict:
     node = DecisionNode(context=context)
     raw = {sub.topic_name.rsplit("/", 1)[-1]: sub.raw for sub in node.subscriptions}
     rng = np.random.default_rng(0)
-    js, imu = JointState(name=list(robot.JOINT_NAMES)), Imu()
+    js, imu = JointState(name=list(robot.joint_names)), Imu()
     imu.header.frame_id = "imu"
     states = []
     for step in range(steps):
         sec, nanosec = step_to_stamp(step)
         js.header.stamp.sec = imu.header.stamp.sec = sec
         js.header.stamp.nanosec = imu.header.stamp.nanosec = nanosec
-        js.position = (robot.joint_limits_and_home()[2] + rng.normal(0, 0.05, robot.NUM_JOINTS)).tolist()
-        js.velocity = rng.normal(0, 1.0, robot.NUM_JOINTS).tolist()
-        js.effort = rng.normal(0, 10.0, robot.NUM_JOINTS).tolist()
+        js.position = (robot.joint_limits_and_home()[2] + rng.normal(0, 0.05, robot.num_joints)).tolist()
+        js.velocity = rng.normal(0, 1.0, robot.num_joints).tolist()
+        js.effort = rng.normal(0, 10.0, robot.num_joints).tolist()
         imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = 1.0, *rng.normal(0, 0.02, 3)
         imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = rng.normal(0, 0.3, 3)
         states.append((serialize_message(imu), serialize_message(js)))

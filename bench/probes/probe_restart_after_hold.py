@@ -17,7 +17,7 @@ from dog_learning import checkpoint as ckpt
 from dog_learning.env import BionicDogEnv, EnvConfig
 from dqn_decision.node_config import DecisionNodeConfig
 from joint_executor.hold import hold_targets
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 STALE_STEPS = 50
 SETTLE_S = 0.2
@@ -53,14 +53,14 @@ def trial(policy, seed: int, k: int, hold_s: float | None):
     latched, home = q.copy(), p.home_joint_positions_rad
     limit_s = STILL.restart_stand_s if hold_s is None else hold_s
     i = quiet = 0
-    while i * robot.PHYSICS_DT_S < limit_s - 1e-9:
-        pd.compute(hold_targets(latched, home, i * robot.PHYSICS_DT_S, SETTLE_S), q, qd, out=p.ctrl_view)
+    while i * robot.physics_dt_s < limit_s - 1e-9:
+        pd.compute(hold_targets(latched, home, i * robot.physics_dt_s, SETTLE_S), q, qd, out=p.ctrl_view)
         p.step()
         i += 1
         if fallen(p):
             return None
         quiet = quiet + 1 if still(p) else 0
-        if hold_s is None and quiet * robot.PHYSICS_DT_S >= STILL.restart_still_s - 1e-9:
+        if hold_s is None and quiet * robot.physics_dt_s >= STILL.restart_still_s - 1e-9:
             break
     env.actions.reset()
     env._targets, env._prev_targets = home.copy(), home.copy()
@@ -68,8 +68,8 @@ def trial(policy, seed: int, k: int, hold_s: float | None):
     for _ in range(150):
         obs, _, terminated, _, _ = env.step(policy(obs))
         if terminated:
-            return 1, i * robot.PHYSICS_DT_S
-    return 0, i * robot.PHYSICS_DT_S
+            return 1, i * robot.physics_dt_s
+    return 0, i * robot.physics_dt_s
 
 
 def main() -> None:

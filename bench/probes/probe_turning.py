@@ -20,7 +20,7 @@ import numpy as np
 from dqn_decision.actions import SteeringConfig
 from dog_learning.env import BionicDogEnv, EnvConfig
 from dqn_decision.gait import TrotConfig, foot_offset
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 GAITS = {
@@ -39,14 +39,14 @@ BOUND_CASE = (_S.bound_stride_m, round(0.3 / _S.bound_yaw_rate_per_difference_ra
 CASES = ((0.1, 0.0), (0.2, 0.0), (0.15, 0.01), (0.15, 0.02), (0.15, 0.03), (0.15, -0.03), (0.2, 0.04), (0.2, 0.05), (0.1, 0.06),
          (0.0, 0.06), (0.0, 0.1), (0.0, 0.15), (0.0, 0.2))
 """(stride m, half-difference m): the right legs stride stride + d, the left ones stride − d (d > 0 turns left)."""
-LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
+LEFT = tuple(leg[1] == "l" for leg in robot.leg_names)
 
 
 def targets(phase: float, left_m: float, right_m: float, offsets, trot: TrotConfig) -> np.ndarray:
-    out = np.empty(robot.NUM_JOINTS)
+    out = np.empty(robot.num_joints)
     for leg, offset in enumerate(offsets):
         stride = left_m if LEFT[leg] else right_m
-        out[3 * leg:3 * leg + 3] = robot.leg_ik(*foot_offset((phase + offset) % 1.0, stride, trot))
+        out[3 * leg:3 * leg + 3] = robot.kinematics.ik_planar(*foot_offset((phase + offset) % 1.0, stride, trot))
     return out
 
 

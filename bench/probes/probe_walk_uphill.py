@@ -33,11 +33,11 @@ pitch_reflex = {"gain_m_per_rad": 0.0, "pitch_rad": 0.0}
 def targets_with_pitch_reflex(phase, stride_m, config, right_extension_m=0.0):
     """gait.trot_targets with the probe's pitch reflex added to the roll reflex."""
     e = float(np.clip(pitch_reflex["gain_m_per_rad"] * pitch_reflex["pitch_rad"], -PITCH_LIMIT_M, PITCH_LIMIT_M))
-    targets = np.empty(gait.robot.NUM_JOINTS)
+    targets = np.empty(gait.robot.num_joints)
     for leg, offset in enumerate(gait.GAIT_PHASE_OFFSETS[config.gait]):
         x, z = gait.foot_offset((phase + offset) % 1.0, stride_m, config)
-        longer = gait._extension(leg, right_extension_m) + (e if gait.robot.LEGS[leg][0] == "f" else -e)
-        targets[3 * leg : 3 * leg + 3] = gait.robot.leg_ik(x, z - longer)
+        longer = gait._extension(leg, right_extension_m) + (e if gait.robot.leg_names[leg][0] == "f" else -e)
+        targets[3 * leg : 3 * leg + 3] = gait.robot.kinematics.ik_planar(x, z - longer)
     return targets
 
 

@@ -6,11 +6,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from . import robot
+from .robots import BIONIC_DOG
 from .fields import field_docs
 
-PHYSICS_DT_NS = round(robot.PHYSICS_DT_S * 1e9)
-"""The physics step in integer nanoseconds; message stamps are whole multiples of it."""
 
 EXECUTORS = ("events", "single")
 """rclpy executors a node can be driven by (each through a spin_once loop)."""
@@ -131,22 +129,22 @@ def check_positive(name: str, value: float, allow_zero: bool = False) -> None:
         raise ValueError(f"{name} must be a finite number {'>=' if allow_zero else '>'} 0, got {value!r}")
 
 
-def step_to_stamp(step: int) -> tuple[int, int]:
+def step_to_stamp(step: int, physics_dt_ns: int = BIONIC_DOG.physics_dt_ns) -> tuple[int, int]:
     """(sec, nanosec) of the header stamp of the state at physics step `step` of the episode."""
-    total_ns = step * PHYSICS_DT_NS
+    total_ns = step * physics_dt_ns
     return total_ns // 1_000_000_000, total_ns % 1_000_000_000
 
 
-def stamp_to_step(sec: int, nanosec: int) -> int:
+def stamp_to_step(sec: int, nanosec: int, physics_dt_ns: int = BIONIC_DOG.physics_dt_ns) -> int:
     """The episode's physics step of a header stamp written by step_to_stamp."""
-    return round((sec * 1_000_000_000 + nanosec) / PHYSICS_DT_NS)
+    return round((sec * 1_000_000_000 + nanosec) / physics_dt_ns)
 
 
-def decision_steps(decision_period_s: float) -> int:
+def decision_steps(decision_period_s: float, physics_dt_s: float = BIONIC_DOG.physics_dt_s) -> int:
     """Physics steps per decision period; the period must be a whole number of physics steps."""
-    n = round(decision_period_s / robot.PHYSICS_DT_S)
-    if n < 1 or abs(n * robot.PHYSICS_DT_S - decision_period_s) > 1e-9:
-        raise ValueError(f"decision_period_s={decision_period_s} is not a multiple of the physics step {robot.PHYSICS_DT_S}")
+    n = round(decision_period_s / physics_dt_s)
+    if n < 1 or abs(n * physics_dt_s - decision_period_s) > 1e-9:
+        raise ValueError(f"decision_period_s={decision_period_s} is not a multiple of the physics step {physics_dt_s}")
     return n
 
 

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from dog_common import robot, strict_json
+from dog_common import strict_json
+from dog_common.robots import BIONIC_DOG as robot
 from dog_tools.bag import BagError, decoded
 from dog_common.attitude import quat_to_rpy
 
@@ -77,7 +78,7 @@ def recording(episode: dict) -> dict[str, np.ndarray]:
     rows = {"time_s": [], "torso_m": [], "rpy_rad": [], "feet_m": [], "hips_m": [], "contacts": []}
     for stamp in episode["stamps_ns"]:
         pose, q = episode["poses"][stamp], episode["joints"][stamp]
-        if len(q) != robot.NUM_JOINTS:
+        if len(q) != robot.num_joints:
             continue
         physics.data.qpos[:7], physics.data.qpos[7:] = pose, q
         mujoco.mj_kinematics(physics.model, physics.data)
@@ -87,7 +88,7 @@ def recording(episode: dict) -> dict[str, np.ndarray]:
         rows["rpy_rad"].append(quat_to_rpy(*pose[3:]))
         rows["feet_m"].append(feet)
         rows["hips_m"].append(physics.hip_positions_world_m)
-        rows["contacts"].append(feet[:, 2] <= robot.TOE_RADIUS_M + CONTACT_MARGIN_M)
+        rows["contacts"].append(feet[:, 2] <= robot.geometry.foot_radius_m + CONTACT_MARGIN_M)
     return {"time_s": np.asarray(rows["time_s"]), "torso_m": np.asarray(rows["torso_m"]).reshape(-1, 3),
             "rpy_rad": np.asarray(rows["rpy_rad"]).reshape(-1, 3), "feet_m": np.asarray(rows["feet_m"]).reshape(-1, 4, 3),
             "hips_m": np.asarray(rows["hips_m"]).reshape(-1, 4, 3),
@@ -112,7 +113,7 @@ def bag_figures(rec: dict, out: Path, label: str) -> list[Path]:
         fig, ax = plt.subplots(figsize=(7, 3.5))
         ax.plot(t, values, label=label)
         if name == "height.png":
-            ax.axhline(robot.HOME_TORSO_HEIGHT_M, color="k", lw=0.6, ls=":", label="home height")
+            ax.axhline(robot.geometry.home_torso_height_m, color="k", lw=0.6, ls=":", label="home height")
         ax.set(xlabel="sim time (s)", ylabel=ylabel, title=title)
         ax.legend()
         paths.append(out / name)
@@ -120,7 +121,7 @@ def bag_figures(rec: dict, out: Path, label: str) -> list[Path]:
     fig, ax = plt.subplots(figsize=(7, 3.5))
     x, z = foot_relative(rec, LEG)
     ax.plot(x, z, lw=0.8, label=label)
-    ax.set(xlabel="toe x relative to hip (m)", ylabel="toe height (m)", title=f"Foot trajectory ({robot.LEGS[LEG]} leg, x–z)")
+    ax.set(xlabel="toe x relative to hip (m)", ylabel="toe height (m)", title=f"Foot trajectory ({robot.leg_names[LEG]} leg, x–z)")
     ax.legend()
     paths.append(out / "foot_trajectory.png")
     _figure(plt, paths[-1], fig)

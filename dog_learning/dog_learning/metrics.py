@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 
 class GaitRecorder:
@@ -109,7 +109,7 @@ def gait_metrics(rec: dict[str, np.ndarray], fell: bool, min_contact_steps: int 
                 break
             td = later[0]
             strides.append(float(feet[td, leg, 0] - feet[lo, leg, 0]))
-            clearances.append(float(feet[lo:td + 1, leg, 2].max() - robot.TOE_RADIUS_M))
+            clearances.append(float(feet[lo:td + 1, leg, 2].max() - robot.geometry.foot_radius_m))
 
     yaw = rpy[:, 2]
     rel = feet - hips

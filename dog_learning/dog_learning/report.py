@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dog_common import robot, strict_json
+from dog_common import strict_json
+from dog_common.robots import BIONIC_DOG as robot
 
 from . import checkpoint as ckpt
 from .evaluate import run_episodes, summarize
@@ -132,7 +133,7 @@ def gait_figures(dqn_rec: dict, trot_rec: dict, out: Path) -> list[Path]:
         ax.plot(t, get(dqn_rec), label="DQN (greedy)")
         ax.plot(tt, get(trot_rec), "--", lw=1, label="open-loop trot")
         if name == "height.png":
-            ax.axhline(robot.HOME_TORSO_HEIGHT_M, color="k", lw=0.6, ls=":", label="home height")
+            ax.axhline(robot.geometry.home_torso_height_m, color="k", lw=0.6, ls=":", label="home height")
         ax.set(xlabel="time (s)", ylabel=ylabel, title=title)
         ax.legend()
         paths.append(out / name)
@@ -143,7 +144,7 @@ def gait_figures(dqn_rec: dict, trot_rec: dict, out: Path) -> list[Path]:
         x, z = foot_relative(rec, LEG)
         ax.plot(x, z, style, lw=0.8, label=label)
     ax.set(xlabel="toe x relative to hip (m)", ylabel="toe height (m)",
-           title=f"Foot trajectory ({robot.LEGS[LEG]} leg, x–z)")
+           title=f"Foot trajectory ({robot.leg_names[LEG]} leg, x–z)")
     ax.legend()
     paths.append(out / "foot_trajectory.png")
     _figure(plt, paths[-1], fig)
@@ -165,7 +166,7 @@ def foot_relative(rec: dict, leg: int) -> tuple[np.ndarray, np.ndarray]:
     yaw = rec["rpy_rad"][:, 2]
     rel = rec["feet_m"][:, leg] - rec["hips_m"][:, leg]
     x = rel[:, 0] * np.cos(yaw) + rel[:, 1] * np.sin(yaw)
-    return x, rec["feet_m"][:, leg, 2] - robot.TOE_RADIUS_M
+    return x, rec["feet_m"][:, leg, 2] - robot.geometry.foot_radius_m
 
 
 def _fmt(value, digits: int = 3) -> str:
@@ -180,7 +181,7 @@ def summary_markdown(run: Path, metrics: dict, gait: dict, trot: dict, foot_x: t
     loss_settle = settle_episode(metrics["mean_loss"], window)
     plateau = plateau_episode(metrics["return"], window)
     falls_last = int(metrics["fell"][-50:].sum())
-    home = robot.HOME_TORSO_HEIGHT_M
+    home = robot.geometry.home_torso_height_m
     rows = [
         ("loss settles (episode)", _fmt(loss_settle), "~80", _verdict(loss_settle, 80, 40)),
         ("total reward plateaus (episode)", _fmt(plateau), "~100", _verdict(plateau, 100, 50)),

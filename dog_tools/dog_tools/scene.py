@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 DOG_ENTITY = "dog"
 TERRAIN_ENTITY = "terrain"
@@ -44,14 +44,14 @@ class DogScene:
     def __init__(self, model_file: str | None = None, frame_id: str = "odom") -> None:
         import mujoco
 
-        self.model = mujoco.MjModel.from_xml_path(str(model_file or robot.model_path()))
+        self.model = mujoco.MjModel.from_xml_path(str(model_file or robot.model_file))
         self.data = mujoco.MjData(self.model)
         self.frame_id = frame_id
         kinds = mujoco.mjtGeom
         self._body_geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] != 0]
         self._terrain_geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] == 0
                                and int(self.model.geom_type[g]) in (int(kinds.mjGEOM_PLANE), int(kinds.mjGEOM_BOX))]
-        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.keyframe(robot.HOME_KEYFRAME).id)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.keyframe(robot.home_keyframe).id)
         mujoco.mj_kinematics(self.model, self.data)
 
     def set_state(self, torso_xyz_m, torso_wxyz, joint_positions_rad) -> None:
@@ -107,7 +107,7 @@ class DogScene:
             out.append((m.body(parent).name, m.body(b).name, _floats(offset), _floats(rotation)))
         for site in range(m.nsite):
             name = m.site(site).name
-            child = imu_link if name == robot.IMU_SITE else name.removesuffix("_foot") + toe_suffix if name in robot.FOOT_SITES else None
+            child = imu_link if name == robot.imu_site else name.removesuffix("_foot") + toe_suffix if name in robot.foot_sites else None
             if child is not None:
                 out.append((m.body(m.site_bodyid[site]).name, child, _floats(m.site_pos[site]), _floats(m.site_quat[site])))
         return out

@@ -17,7 +17,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, String
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from .bag import message_definition
 from dog_common.flags import add_dataclass_flags
 from dog_common.attitude import quat_to_rpy
@@ -123,7 +123,7 @@ class ViewerNode(Node):
         if Odometry in self._latest and JointState in self._latest:
             odom = deserialize_message(self._latest[Odometry], Odometry)
             joints = deserialize_message(self._latest[JointState], JointState)
-            if len(joints.position) == robot.NUM_JOINTS:
+            if len(joints.position) == robot.num_joints:
                 p, q = odom.pose.pose.position, odom.pose.pose.orientation
                 self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
                 roll, pitch, yaw = quat_to_rpy(q.w, q.x, q.y, q.z)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from joint_executor.pd import PDGains
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig, make_action_set
 from .controller import ControllerConfig
@@ -111,7 +111,7 @@ def policy_contract(env_config, preset_name: str | None = None) -> PolicyContrac
         action_set=env_config.action_set,
         n_actions=make_action_set(env_config.action_set, env_config.trot, env_config.actions, env_config.decision_period_s,
                                   env_config.steering).n,
-        joint_names=tuple(robot.JOINT_NAMES),
+        joint_names=tuple(robot.joint_names),
         decision_period_s=float(env_config.decision_period_s),
         pd_kp_nm_per_rad=tuple(float(v) for v in pd.vector("kp_nm_per_rad")),
         pd_kd_nms_per_rad=tuple(float(v) for v in pd.vector("kd_nms_per_rad")),

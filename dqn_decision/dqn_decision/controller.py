@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 from joint_executor.pd import PDGains
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from sim_bridge.node_config import TASKS
 
 from .actions import ACTION_SETS, ActionSetConfig, SteeringConfig
@@ -27,7 +27,7 @@ class ControllerConfig:
     """Discrete action set: phase_stride (rates × strides over a trot generator), paper (12 poses) or steering (command task)."""
     observation: str = "paper"
     """Observation: paper ([a_t, a_{t−1}], 24-D), extended (adds IMU, joint states, gait phase) or command (adds the command)."""
-    decision_period_s: float = robot.DECISION_PERIOD_S
+    decision_period_s: float = robot.decision_period_s
     """Time between two decisions (targets are held in between)."""
     pd: PDGains = field(default_factory=PDGains)
     trot: TrotConfig = field(default_factory=TrotConfig)

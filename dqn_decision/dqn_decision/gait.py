@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 
 GAIT_PHASE_OFFSETS = {
     "trot": (0.0, 0.5, 0.5, 0.0),
@@ -30,7 +30,7 @@ class TrotConfig:
     """Peak toe lift during swing."""
     duty_factor: float = 0.5
     """Fraction of the cycle each foot is in stance."""
-    stance_height_m: float = robot.HOME_TORSO_HEIGHT_M - robot.TOE_RADIUS_M
+    stance_height_m: float = robot.geometry.home_torso_height_m - robot.geometry.foot_radius_m
     """Vertical hip-to-toe-centre distance in stance."""
     foot_x_offset_m: float = 0.0
     """Fore-aft offset of the stride centre from the hip."""
@@ -45,7 +45,7 @@ class TrotConfig:
             "stride_m": 0 <= self.stride_m <= 0.5,
             "swing_height_m": 0 <= self.swing_height_m <= 0.2,
             "duty_factor": 0.2 <= self.duty_factor <= 0.8,
-            "stance_height_m": 0.3 <= self.stance_height_m < robot.THIGH_LENGTH_M + robot.SHANK_LENGTH_M + robot.FOOT_LENGTH_M,
+            "stance_height_m": 0.3 <= self.stance_height_m < robot.kinematics.thigh_m + robot.kinematics.shank_m + robot.kinematics.foot_m,
             "foot_x_offset_m": abs(self.foot_x_offset_m) <= 0.2,
         }
         for name, ok in checks.items():
@@ -69,7 +69,7 @@ def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[
     return x + config.foot_x_offset_m, z - config.stance_height_m
 
 
-LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.LEGS)
+LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.leg_names)
 """fl and hl are on the left (+y), fr and hr on the right."""
 
 
@@ -79,19 +79,19 @@ def _extension(leg: int, right_extension_m: float) -> float:
 
 
 def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extension_m: float = 0.0) -> np.ndarray:
-    """The 12 joint targets (rad, robot.JOINT_NAMES order) of the trot at gait `phase` and `stride_m`.
+    """The 12 joint targets (rad, robot.joint_names order) of the trot at gait `phase` and `stride_m`.
 
     `right_extension_m` lengthens the right legs and shortens the left ones by that much (the roll reflex)."""
-    targets = np.empty(robot.NUM_JOINTS)
+    targets = np.empty(robot.num_joints)
     if right_extension_m != 0.0:
         for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
             x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
-            targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x, z - _extension(leg, right_extension_m))
+            targets[3 * leg : 3 * leg + 3] = robot.kinematics.ik_planar(x, z - _extension(leg, right_extension_m))
         return targets
     angles = {}
     for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
         if offset not in angles:  # legs of a diagonal pair share their phase, hence their angles
-            angles[offset] = robot.leg_ik(*foot_offset((phase + offset) % 1.0, stride_m, config))
+            angles[offset] = robot.kinematics.ik_planar(*foot_offset((phase + offset) % 1.0, stride_m, config))
         targets[3 * leg : 3 * leg + 3] = angles[offset]
     return targets
 
@@ -112,7 +112,7 @@ def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, 
     """
     duty = config.duty_factor + bound_mix * (bound_duty_factor - config.duty_factor)
     lift = (config.swing_height_m + bound_mix * (bound_swing_height_m - config.swing_height_m)) * swing_scale
-    targets = np.empty(robot.NUM_JOINTS)
+    targets = np.empty(robot.num_joints)
     for leg, base in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
         offset = base + bound_mix * (BOUND_PHASE_OFFSETS[leg] - base)
         stride = stride_left_m if LEG_IS_LEFT[leg] else stride_right_m
@@ -122,6 +122,6 @@ def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, 
         else:
             s = (leg_phase - duty) / (1.0 - duty)
             x, z = -half + stride * (0.5 - 0.5 * math.cos(math.pi * s)), lift * math.sin(math.pi * s)
-        targets[3 * leg : 3 * leg + 3] = robot.leg_ik(x + config.foot_x_offset_m,
+        targets[3 * leg : 3 * leg + 3] = robot.kinematics.ik_planar(x + config.foot_x_offset_m,
                                                       z - config.stance_height_m - _extension(leg, right_extension_m))
     return targets

@@ -18,7 +18,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from joint_executor.pd import PDController
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.command import CommandInput, CommandLimits
 from dog_common.attitude import quat_to_rpy
 from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
@@ -104,20 +104,20 @@ class DecisionNode(Node):
         self._pub = self.create_publisher(Float64MultiArray, "joint_targets", COMMAND_QOS)
         # Taken serialized: both come at the physics rate and a decision only every period, so building two messages
         # a step cost more than all the rest; the readers take the few values used (see _on_joint_states, _on_imu).
-        self._joint_reader = JointStateReader(robot.JOINT_NAMES)
+        self._joint_reader = JointStateReader(robot.joint_names)
         after_s = self.config.resubscribe_after_s
         self.state_subscriptions = (
             ResubscribingSubscription(self, JointState, "joint_states", self._on_joint_states, STATE_QOS, after_s, raw=True),
             ResubscribingSubscription(self, Imu, "imu", self._on_imu, STATE_QOS, after_s, raw=True))
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self._msg = Float64MultiArray()
-        self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
+        self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.num_joints, stride=robot.num_joints)]
         self._imu: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._imu_newest = -1
         self.state = None
         """Newest joint state: (step, q, qd)."""
         self.last_step = -1
-        self.last_q = np.full(robot.NUM_JOINTS, np.nan)
+        self.last_q = np.full(robot.num_joints, np.nan)
         self.decided_step = -1
         self.standing = False
         """True from a hold until the gait restarts (the dog is still, or restart_stand_s has passed)."""
@@ -129,9 +129,9 @@ class DecisionNode(Node):
         """Times the gait restarted from the stance after a gap (the executor held the dog) or untracked targets."""
         self.untracked_decisions = 0
         """Decisions in a row whose joint state was past restart_tracking_error_rad from the last targets."""
-        self.hold_after_steps = round(self.config.hold_after_s / robot.PHYSICS_DT_S)
-        self.stand_steps = round(self.config.restart_stand_s / robot.PHYSICS_DT_S)
-        self.still_steps_needed = max(1, round(self.config.restart_still_s / robot.PHYSICS_DT_S))
+        self.hold_after_steps = round(self.config.hold_after_s / robot.physics_dt_s)
+        self.stand_steps = round(self.config.restart_stand_s / robot.physics_dt_s)
+        self.still_steps_needed = max(1, round(self.config.restart_still_s / robot.physics_dt_s))
         self.still_steps = 0
         self.stand_from_step = 0
         self._new_episode()
@@ -172,7 +172,7 @@ class DecisionNode(Node):
             self.deserialized += 1
             msg = deserialize_message(data, JointState)
             q, qd = as_vector(msg.position), as_vector(msg.velocity)
-            named = tuple(msg.name) == robot.JOINT_NAMES and q.shape == (robot.NUM_JOINTS,) == qd.shape
+            named = tuple(msg.name) == robot.joint_names and q.shape == (robot.num_joints,) == qd.shape
             sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         else:
             sec, nanosec, q, qd = state
@@ -194,7 +194,7 @@ class DecisionNode(Node):
         elif self.last_step < 0 or step < self.last_step:
             self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
         elif self.decided_step >= 0 and step - self.decided_step > self.hold_after_steps:
-            self._stand_then_restart(step, f"{(step - self.decided_step) * robot.PHYSICS_DT_S:.2f} sim-s since the last "
+            self._stand_then_restart(step, f"{(step - self.decided_step) * robot.physics_dt_s:.2f} sim-s since the last "
                                            "decision: the executor held the dog")
         elif self.standing:
             self._watch_stillness(step, qd)
@@ -215,7 +215,7 @@ class DecisionNode(Node):
         elif self.still_steps >= self.still_steps_needed:
             self.standing = False
             self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
-            self.get_logger().info(f"the dog is still after {(step - self.stand_from_step) * robot.PHYSICS_DT_S:.2f} "
+            self.get_logger().info(f"the dog is still after {(step - self.stand_from_step) * robot.physics_dt_s:.2f} "
                                    "sim-s of standing: restarting the gait")
 
     def _stand_then_restart(self, step: int, why: str) -> None:

@@ -13,7 +13,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.ros_common import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, parameter_values, run_node
 from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                                   stamp_to_step, write_stats)
@@ -48,12 +48,12 @@ class JointExecutorNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
         self.create_subscription(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS)
         self._msg = Float64MultiArray()
-        self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.NUM_JOINTS, stride=robot.NUM_JOINTS)]
-        self._efforts = np.zeros(robot.NUM_JOINTS)
-        self._names: list[str] = list(robot.JOINT_NAMES)
+        self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.num_joints, stride=robot.num_joints)]
+        self._efforts = np.zeros(robot.num_joints)
+        self._names: list[str] = list(robot.joint_names)
         self._order: np.ndarray | None = None
 
-        self.targets_rad = np.zeros(robot.NUM_JOINTS)
+        self.targets_rad = np.zeros(robot.num_joints)
         self.targets_step = -1
         """Step tag of the targets in use; -1 before the first valid targets of the episode."""
         self.targets_arrival_step = -1
@@ -71,7 +71,7 @@ class JointExecutorNode(Node):
         self.max_target_age_used = 0
         """realtime: the oldest targets (physics steps since their state) that efforts were computed from."""
         self.last_step = -1
-        self.last_q = np.full(robot.NUM_JOINTS, np.nan)
+        self.last_q = np.full(robot.num_joints, np.nan)
         self.last_sent_step = -1
         self.rejected_targets = 0
         self.rejected_by_reason: Counter[str] = Counter()
@@ -110,13 +110,13 @@ class JointExecutorNode(Node):
         return self.targets_step < 0 or self.timed_out
 
     def _joint_vectors(self, msg: JointState):
-        """(q, qd) in robot.JOINT_NAMES order, or None (logged) when the message is unusable."""
+        """(q, qd) in robot.joint_names order, or None (logged) when the message is unusable."""
         if msg.name != self._names:
             try:
-                self._order = np.array([list(msg.name).index(n) for n in robot.JOINT_NAMES])
+                self._order = np.array([list(msg.name).index(n) for n in robot.joint_names])
                 self._names = list(msg.name)
             except ValueError:
-                return self._reject_state(f"joint names {list(msg.name)} lack some of {list(robot.JOINT_NAMES)}")
+                return self._reject_state(f"joint names {list(msg.name)} lack some of {list(robot.joint_names)}")
         q, qd = as_vector(msg.position), as_vector(msg.velocity)
         if q.shape != (len(self._names),) or qd.shape != (len(self._names),):
             return self._reject_state(f"{q.size} positions and {qd.size} velocities for {len(self._names)} names")
@@ -161,7 +161,7 @@ class JointExecutorNode(Node):
         if self.targets_step >= 0 and self.targets_arrival_step < 0:
             self.targets_arrival_step = step
         if (not self.lockstep and not self.timed_out and self.targets_step >= 0
-                and (step - self.targets_arrival_step) * robot.PHYSICS_DT_S > self.config.hold_after_s):
+                and (step - self.targets_arrival_step) * robot.physics_dt_s > self.config.hold_after_s):
             self._time_out(q, f"no valid joint_targets for {self.config.hold_after_s} sim-s")
         if self.lockstep and step % self.steps_per_decision == 0 and not self.timed_out:
             if self.targets_step != step:
@@ -186,7 +186,7 @@ class JointExecutorNode(Node):
 
     def _send(self, step: int, q: np.ndarray, qd: np.ndarray) -> None:
         if self.holding:
-            elapsed_s = (step - self.hold_start_step) * robot.PHYSICS_DT_S
+            elapsed_s = (step - self.hold_start_step) * robot.physics_dt_s
             targets = hold_targets(self.hold_pose_rad, self.stance_rad, elapsed_s, self.config.hold_settle_s)
         else:
             targets = self.targets_rad

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robot import DECISION_PERIOD_S, PHYSICS_DT_S
+from dog_common.robots import BIONIC_DOG
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 
 
@@ -27,7 +27,7 @@ class ExecutorNodeConfig:
     """joint_targets with a value outside its joint's range by more than this are rejected whole (within it they are clamped)."""
     hold_settle_s: float = 0.2
     """While holding, move from the latched measured pose to the home stance over this long (sim seconds; 0 = keep the measured pose)."""
-    decision_period_s: float = DECISION_PERIOD_S
+    decision_period_s: float = BIONIC_DOG.decision_period_s
     """Period of the decision node's targets (lockstep: where new targets are due)."""
     executor: str = "events"
     """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""
@@ -45,7 +45,7 @@ class ExecutorNodeConfig:
         if not (math.isfinite(self.hold_after_s) and self.hold_after_s > self.decision_period_s):
             raise ValueError(f"hold_after_s must be longer than one decision period ({self.decision_period_s} s), "
                              f"got {self.hold_after_s!r}")
-        period, hold = decision_steps(self.decision_period_s), self.hold_after_s / PHYSICS_DT_S
+        period, hold = decision_steps(self.decision_period_s), self.hold_after_s / BIONIC_DOG.physics_dt_s
         if self.max_target_age_steps != 0 and not period <= self.max_target_age_steps < hold:
             raise ValueError(f"max_target_age_steps must be 0 (off) or at least one decision period ({period} steps) "
                              f"and fewer than hold_after_s ({hold:g} steps), got {self.max_target_age_steps!r}")

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 from .terrain import TerrainConfig
 
@@ -25,7 +25,7 @@ def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
 class EpisodeConfig:
     """Task timing and termination as the sim runs them; dog_learning.env.EnvConfig takes its defaults from here."""
 
-    decision_period_s: float = robot.DECISION_PERIOD_S
+    decision_period_s: float = robot.decision_period_s
     """Length of one decision period: the reward is published once per period (whole physics steps)."""
     episode_s: float = 10.0
     """Episode length in sim seconds; reaching it ends the episode (truncation)."""

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from dog_common import robot
+from dog_common.robots import DEFAULT_ROBOT, RobotGeometry, RobotSpec, get_robot
 from dog_common.attitude import quat_to_rpy
 from .terrain import GEOM_NAME, HFIELD_NAME, Terrain, TerrainConfig, model_xml, normalized_heights
 
@@ -45,36 +45,37 @@ class DogPhysics:
     """The simulated dog: reset, apply efforts, step, and read named quantities."""
 
     def __init__(self, config: PhysicsConfig = PhysicsConfig(), model_file: str | None = None,
-                 terrain: TerrainConfig = TerrainConfig()) -> None:
+                 terrain: TerrainConfig = TerrainConfig(), robot: RobotSpec | str = DEFAULT_ROBOT) -> None:
+        """`robot` names the joints, sites and keyframe; `model_file` replaces its model (same names)."""
         self.config = config
         self.terrain_config = terrain
         """The terrain the model was built for; a reset may ask for a lower difficulty."""
         self.terrain = Terrain(terrain)
-        path = str(model_file or robot.model_path())
+        self.robot = get_robot(robot)
+        path = str(model_file or self.robot.model_file)
         if terrain.rough:
             with open(path, encoding="utf-8") as f:
                 self.model = mujoco.MjModel.from_xml_string(model_xml(f.read(), terrain))
         else:
             self.model = mujoco.MjModel.from_xml_path(path)
         self.data = mujoco.MjData(self.model)
-        names = tuple(self.model.actuator(i).name for i in range(self.model.nu))
-        if names != robot.JOINT_NAMES:
-            raise ValueError(f"model actuators {names} do not follow robot.JOINT_NAMES")
+        # The check makes qpos = [torso free joint (7), one angle per joint in joint order], hence the slices below.
+        self.geometry = RobotGeometry.from_model(self.robot, self.model)
         self.dt_s = float(self.model.opt.timestep)
-        self._key = self.model.keyframe(robot.HOME_KEYFRAME)
+        self._key = self.model.keyframe(self.robot.home_keyframe)
         self.home_joint_positions_rad = np.array(self._key.qpos[7:], dtype=np.float64)
         self.joint_lower_rad = np.array(self.model.jnt_range[1:, 0], dtype=np.float64)
         self.joint_upper_rad = np.array(self.model.jnt_range[1:, 1], dtype=np.float64)
         self.torque_limit_nm = np.array(self.model.actuator_ctrlrange[:, 1], dtype=np.float64)
-        self._foot_site_ids = np.array([self.model.site(s).id for s in robot.FOOT_SITES])
-        self._toe_geom_ids = {self.model.geom(f"{leg}_toe").id: i for i, leg in enumerate(robot.LEGS)}
-        self._floor_geom_id = self.model.geom("floor").id
+        self._foot_site_ids = np.array([self.model.site(s).id for s in self.robot.foot_sites])
+        self._toe_geom_ids = {self.model.geom(leg.foot_geom).id: i for i, leg in enumerate(self.robot.legs)}
+        self._floor_geom_id = self.model.geom(self.robot.floor_geom).id
         self._ground_geom_ids = {self._floor_geom_id}
         self._hfield_id = -1
         if terrain.rough:
             self._ground_geom_ids.add(self.model.geom(GEOM_NAME).id)
             self._hfield_id = self.model.hfield(HFIELD_NAME).id
-        self.torso_body_id = self.model.body(robot.TORSO_BODY).id
+        self.torso_body_id = self.model.body(self.robot.torso_body).id
         # Views into MuJoCo's own arrays; they stay valid for the life of self.data.
         self.joint_positions_view = self.data.qpos[7:]
         self.joint_velocities_view = self.data.qvel[6:]
@@ -111,7 +112,7 @@ class DogPhysics:
             adr = self.model.hfield_adr[self._hfield_id]
             self.model.hfield_data[adr:adr + self.terrain.heights_m.size] = normalized_heights(self.terrain, built.max_height_m)
         if self.config.reset_joint_noise_rad > 0.0:
-            noise = rng.uniform(-1.0, 1.0, robot.NUM_JOINTS) * self.config.reset_joint_noise_rad
+            noise = rng.uniform(-1.0, 1.0, self.robot.num_joints) * self.config.reset_joint_noise_rad
             self.data.qpos[7:] = np.clip(self.data.qpos[7:] + noise, self.joint_lower_rad, self.joint_upper_rad)
         if self.config.reset_height_noise_m > 0.0:
             self.data.qpos[2] += rng.uniform(-1.0, 1.0) * self.config.reset_height_noise_m
@@ -131,14 +132,13 @@ class DogPhysics:
         if damping_nms_per_rad > 0.0:
             self.data.ctrl[:] = 0.0
 
-    @staticmethod
-    def validate_efforts(efforts_nm) -> np.ndarray:
-        """`efforts_nm` as a float64 12-vector, or InvalidEfforts if it has the wrong size or a non-finite value."""
+    def validate_efforts(self, efforts_nm) -> np.ndarray:
+        """`efforts_nm` as a float64 vector, one per joint, or InvalidEfforts if it has the wrong size or a non-finite value."""
         efforts = np.asarray(efforts_nm, dtype=np.float64)
-        if efforts.shape != (robot.NUM_JOINTS,):
-            raise InvalidEfforts(f"expected {robot.NUM_JOINTS} efforts, got shape {efforts.shape}")
+        if efforts.shape != (self.robot.num_joints,):
+            raise InvalidEfforts(f"expected {self.robot.num_joints} efforts, got shape {efforts.shape}")
         if not math.isfinite(float(efforts.sum())):
-            bad = [robot.JOINT_NAMES[i] for i in np.flatnonzero(~np.isfinite(efforts))]
+            bad = [self.robot.joint_names[i] for i in np.flatnonzero(~np.isfinite(efforts))]
             raise InvalidEfforts(f"non-finite efforts for {', '.join(bad)}")
         return efforts
 
@@ -257,12 +257,12 @@ class DogPhysics:
     def hip_positions_world_m(self) -> np.ndarray:
         """Hip joint positions (4 × 3) in the world frame, in leg order."""
         rot = self.data.xmat[self.torso_body_id].reshape(3, 3)
-        return self.data.xpos[self.torso_body_id] + robot.HIP_OFFSETS_M @ rot.T
+        return self.data.xpos[self.torso_body_id] + self.geometry.hip_offsets_m @ rot.T
 
     @property
     def foot_contacts(self) -> np.ndarray:
         """Whether each toe touches the ground (floor or terrain), in leg order."""
-        touching = np.zeros(len(robot.LEGS), dtype=bool)
+        touching = np.zeros(len(self.robot.legs), dtype=bool)
         ground, toes = self._ground_geom_ids, self._toe_geom_ids
         for i in range(self.data.ncon):
             c = self.data.contact[i]

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dog_common import robot
+from dog_common.robots import BIONIC_DOG as robot
 from dog_common.flags import add_dataclass_flags
 
 
@@ -98,9 +98,9 @@ def urdf_from_model(model, config: UrdfConfig = UrdfConfig()) -> str:
         _body_joint(root, model, b, config)
     for s in range(model.nsite):
         site = model.site(s)
-        if site.name == robot.IMU_SITE:
+        if site.name == robot.imu_site:
             child = config.imu_link
-        elif site.name in robot.FOOT_SITES:
+        elif site.name in robot.foot_sites:
             child = site.name.removesuffix("_foot") + config.toe_suffix
         else:
             continue
@@ -170,7 +170,7 @@ def robot_description(config: UrdfConfig = UrdfConfig(), model_file: str | None 
     """URDF text of the shipped model (or of `model_file`)."""
     import mujoco
 
-    return urdf_from_model(mujoco.MjModel.from_xml_path(str(model_file or robot.model_path())), config)
+    return urdf_from_model(mujoco.MjModel.from_xml_path(str(model_file or robot.model_file)), config)
 
 
 def main(argv: list[str] | None = None) -> int:

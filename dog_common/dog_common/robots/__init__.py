@@ -15,6 +15,9 @@ ROBOTS: dict[str, RobotSpec] = {
 DEFAULT_ROBOT = bionic_dog.SPEC.name
 """The paper's dog."""
 
+BIONIC_DOG = bionic_dog.SPEC
+"""The default robot's spec."""
+
 
 def get_robot(name: str | RobotSpec = DEFAULT_ROBOT) -> RobotSpec:
     """The spec of a bundled robot by name, or of a spec file (YAML, beside its MJCF); ValueError otherwise."""

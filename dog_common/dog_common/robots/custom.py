@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .spec import LegSpec, RobotSpec
 
-_TUPLES = ("kp_range_nm_per_rad", "kd_range_nms_per_rad", "torque_range_nm", "stride_band_m", "payload_kg",
+_TUPLES = ("torque_limit_nm", "kp_range_nm_per_rad", "kd_range_nms_per_rad", "torque_range_nm", "stride_band_m", "payload_kg",
            "paper_joint_names")
 
 

@@ -50,6 +50,11 @@ class RobotSpec:
     home_keyframe: str = "home"
     """Keyframe of the standing pose every episode starts from."""
     floor_geom: str = "floor"
+    physics_dt_s: float = 0.002
+    """MuJoCo timestep of the model (checked against it); message stamps are whole multiples of it."""
+    torque_limit_nm: float | tuple[float, float, float] = 80.0
+    """Actuator limit of every joint, or of each joint of a leg from the torso outwards (checked against the model's
+    ctrlrange); the PD law's default effort clamp."""
     decision_period_s: float = 0.05
     """Default time between two decisions (whole physics steps)."""
     pd_kp_nm_per_rad: float = 300.0
@@ -118,8 +123,15 @@ class RobotSpec:
         return RobotGeometry.from_model(self)
 
     @property
-    def physics_dt_s(self) -> float:
-        return self.geometry.physics_dt_s
+    def torque_limits_nm(self) -> np.ndarray:
+        """The actuator limit of each joint, in joint order."""
+        per_leg = np.broadcast_to(np.asarray(self.torque_limit_nm, dtype=np.float64), (3,))
+        return np.tile(per_leg, len(self.legs))
+
+    @property
+    def physics_dt_ns(self) -> int:
+        """The physics step in integer nanoseconds."""
+        return round(self.physics_dt_s * 1e9)
 
     @cached_property
     def kinematics(self) -> "LegKinematics":
@@ -140,9 +152,8 @@ def _readonly(array) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class RobotGeometry:
-    """What the model says of the robot: step, hips, links, foot radius, limits, torques and the home pose."""
+    """What the model says of the robot: hips, links, foot radius, joint limits and the home pose."""
 
-    physics_dt_s: float
     hip_offsets_m: np.ndarray
     """Each leg's first joint in the torso frame (legs × 3)."""
     link_offsets_m: np.ndarray
@@ -151,16 +162,17 @@ class RobotGeometry:
     foot_radius_m: float
     joint_lower_rad: np.ndarray
     joint_upper_rad: np.ndarray
-    torque_limit_nm: np.ndarray
     home_joint_positions_rad: np.ndarray
     home_torso_height_m: float
     """Torso height of the home keyframe."""
 
     @staticmethod
-    def from_model(spec: RobotSpec) -> "RobotGeometry":
-        import mujoco
+    def from_model(spec: RobotSpec, model=None) -> "RobotGeometry":
+        """The geometry of `model` (default: the spec's model file), checked against the spec."""
+        if model is None:
+            import mujoco
 
-        model = mujoco.MjModel.from_xml_path(str(spec.model_file))
+            model = mujoco.MjModel.from_xml_path(str(spec.model_file))
         check_model(spec, model)
         joint_ids = [model.joint(name).id for name in spec.joint_names]
         hips, links = [], []
@@ -176,14 +188,11 @@ class RobotGeometry:
                           np.array(model.site_pos[site.id])])
         key = model.keyframe(spec.home_keyframe)
         qpos_adr = [int(model.jnt_qposadr[j]) for j in joint_ids]
-        actuators = [model.actuator(name).id for name in spec.joint_names]
         foot_geom = model.geom(spec.legs[0].foot_geom)
         return RobotGeometry(
-            physics_dt_s=float(model.opt.timestep),
             hip_offsets_m=_readonly(hips), link_offsets_m=_readonly(links),
             foot_radius_m=float(model.geom_size[foot_geom.id][0]),
             joint_lower_rad=_readonly(model.jnt_range[joint_ids, 0]), joint_upper_rad=_readonly(model.jnt_range[joint_ids, 1]),
-            torque_limit_nm=_readonly(model.actuator_ctrlrange[actuators, 1]),
             home_joint_positions_rad=_readonly(key.qpos[qpos_adr]), home_torso_height_m=float(key.qpos[2]),
         )
 
@@ -203,10 +212,12 @@ def check_model(spec: RobotSpec, model) -> None:
         raise ValueError(f"{spec.name}: the model's first joint must be the torso's free joint")
     actuators = tuple(model.actuator(i).name for i in range(model.nu))
     if actuators != spec.joint_names:
-        raise ValueError(f"{spec.name}: model actuators {actuators} do not follow the joint order {spec.joint_names}")
+        raise ValueError(f"model actuators {actuators} do not follow the joint order of {spec.name} {spec.joint_names}")
     joints = tuple(model.joint(i).name for i in range(1, model.njnt))
     if joints != spec.joint_names:
         raise ValueError(f"{spec.name}: model joints {joints} do not follow the joint order {spec.joint_names}")
+    if any(model.jnt_type[i] != mujoco.mjtJoint.mjJNT_HINGE for i in range(1, model.njnt)):
+        raise ValueError(f"{spec.name}: every joint but the torso's free joint must be a hinge")
     for leg in spec.legs:
         named("site", leg.foot_site)
         named("geom", leg.foot_geom)
@@ -216,6 +227,11 @@ def check_model(spec: RobotSpec, model) -> None:
     named("geom", spec.floor_geom)
     for sensor in ("imu_orientation", "imu_gyro", "imu_accel"):
         named("sensor", sensor)
+    if abs(float(model.opt.timestep) - spec.physics_dt_s) > 1e-12:
+        raise ValueError(f"{spec.name}: the model's timestep {model.opt.timestep} is not physics_dt_s {spec.physics_dt_s}")
+    ctrl = np.array(model.actuator_ctrlrange)
+    if not np.array_equal(ctrl[:, 1], spec.torque_limits_nm) or not np.array_equal(ctrl[:, 0], -spec.torque_limits_nm):
+        raise ValueError(f"{spec.name}: the model's actuator ranges {ctrl.tolist()} are not ±torque_limit_nm {spec.torque_limit_nm}")
 
 
 class LegKinematics:
