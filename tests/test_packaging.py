@@ -1,6 +1,5 @@
-"""Package layout: ament_python packages, pip-installable, rclpy only in node.py, no constant defined twice."""
+"""Package layout: ament_python packages, pip-installable, no constant defined twice (import rules: test_layout.py)."""
 
-import ast
 import configparser
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -23,31 +22,6 @@ def test_ament_python_layout(pkg):
     assert cfg["install"]["install_scripts"] == f"$base/lib/{pkg}"
     assert (base / pkg / "__init__.py").is_file()
     assert f'package_name = "{pkg}"' in (base / "setup.py").read_text()
-
-
-def imported_modules(path):
-    tree = ast.parse(path.read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            yield from (a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            yield node.module
-
-
-ROS_MODULES = {"node.py", "ros_common.py", "record_node.py", "play_node.py", "viewer_node.py", "patrol_node.py", "train_node.py"}
-"""Each package's node, dog_common's ROS helpers that every node shares, the recorder, player and viewer nodes, the
-patrol node and the online trainer's node."""
-
-
-def test_rclpy_only_in_node_modules():
-    offenders = []
-    for pkg in PACKAGES:
-        for path in (ROOT / pkg / pkg).rglob("*.py"):
-            if path.name in ROS_MODULES:
-                continue
-            if any(m == "rclpy" or m.startswith("rclpy.") for m in imported_modules(path)):
-                offenders.append(str(path.relative_to(ROOT)))
-    assert offenders == []
 
 
 def test_pure_core_imports_without_ros():
