@@ -1,17 +1,21 @@
-"""The README's code blocks, run: every command in them is either run here (long ones with shortened arguments,
-in a temporary folder) or listed as skipped with the reason, so that the README cannot drift from the code.
+"""The code blocks of README.md and docs/*.md, run: every command in them is either run here (long ones with
+shortened arguments, in a temporary folder) or listed as skipped with the reason, so that the docs cannot drift from
+the code.
 
-A command is a line of a ```bash block (its trailing comment dropped) or a whole ```python block. Adding a command
-to the README without mapping it here fails test_every_readme_command_is_run_or_skipped.
+A command is a line of a ```bash block (its trailing comment dropped) or a whole ```python block (keyed by its first
+line); a command shown in several files is mapped once. Adding a command to a doc without mapping it here fails
+test_every_doc_command_is_run_or_skipped.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import re
 import subprocess
 import sys
+from contextlib import redirect_stdout
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,9 +27,13 @@ BIN = Path(sys.executable).parent
 TRAIN_SHORT = "--episode-s 0.5 --no-progress --no-tensorboard"
 
 
-def readme_commands(text: str | None = None) -> list[str]:
-    """The commands of the README's bash and python code blocks, in order, whitespace normalised."""
-    text = (ROOT / "README.md").read_text() if text is None else text
+def doc_files() -> list[Path]:
+    """README.md and every docs/*.md, in that order."""
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def doc_commands(text: str) -> list[str]:
+    """The commands of one doc's bash and python code blocks, in order, whitespace normalised."""
     commands = []
     for lang, body in re.findall(r"```(\w*)\n(.*?)```", text, re.S):
         if lang in ("bash", "sh", "shell", "console"):
@@ -36,6 +44,15 @@ def readme_commands(text: str | None = None) -> list[str]:
         elif lang == "python":
             commands.append("python: " + body.strip().splitlines()[0])
     return commands
+
+
+def all_doc_commands() -> dict[str, list[str]]:
+    """Every command of the docs, in order of first appearance, with the docs (paths from the root) that show it."""
+    found: dict[str, list[str]] = {}
+    for path in doc_files():
+        for command in doc_commands(path.read_text()):
+            found.setdefault(command, []).append(str(path.relative_to(ROOT)))
+    return found
 
 
 @dataclass(frozen=True)
@@ -54,17 +71,21 @@ class Skip:
 
 COVERED_BY_MULTIPROCESS = "runs until Ctrl-C; run_dog.sh and its nodes are driven by tests/test_ros_multiprocess.py"
 NEEDS_A_RUNNING_DOG = "needs the demo running; the ros2 stand-in's echo and hz are tested in tests/test_ros2_cli.py"
+NEEDS_A_BAG = "needs a recorded bag; tests/test_bag.py records the running nodes and replays the bag"
+USERS_ROBOT = ("a user's robot (path/to/spec.yaml is a placeholder); the custom-robot test in tests/ gives a copy of the "
+               "bundled model through such a spec")
 
 COMMANDS: dict[str, Run | Skip] = {
-    # Quick start
+    # README.md: quick start
     "make demo": Skip("runs run_dog.sh --patrol 100 until Ctrl-C (tests/test_ros_multiprocess.py runs run_dog.sh and stops "
                       "it; bench/probes/probe_patrol.py runs --patrol)"),
     "make test": Skip("this suite is what it runs"),
     "source .venv/bin/activate": Run("bash -c 'source {root}/.venv/bin/activate && command -v ros2 dog-train'", "activate"),
     "ros2 topic echo /dog/reward": Skip(NEEDS_A_RUNNING_DOG),
     "ros2 topic hz /dog/joint_states": Skip(NEEDS_A_RUNNING_DOG),
+    # docs/walking_core.md
     'python: import gymnasium as gym': Run("python-block", "gym_block"),
-    # DQN commands, shortened: 2 episodes of 0.5 s, the first run stopped after one episode as if killed.
+    # docs/training.md: DQN commands, shortened: 2 episodes of 0.5 s, the first run stopped after one episode as if killed.
     "dog-train --preset tuned --episodes 400 --seed 0 --out runs/NAME":
         Run("{bin}/dog-train --preset tuned --episodes 2 --seed 0 --out {run} --checkpoint-every 1 "
             f"--stop-after-episodes 1 {TRAIN_SHORT}", "train"),
@@ -79,8 +100,8 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-video --policy runs/NAME/policy.safetensors --out gait.gif":
         Run("{bin}/dog-video --policy {run}/policy.safetensors --out {tmp}/gait.gif --seconds 0.3 --width 64 "
             "--height 48", "video"),
-    "python: from dqn_decision import checkpoint as ckpt": Run("python-block", "api_block"),
-    # ROS 2 node suite
+    "python: from dog_learning import checkpoint as ckpt": Run("python-block", "api_block"),
+    # docs/ros_nodes.md
     "ros_ws/run_dog.sh": Skip(COVERED_BY_MULTIPROCESS),
     "ros_ws/run_dog.sh --lockstep": Skip(COVERED_BY_MULTIPROCESS),
     "ros_ws/run_dog.sh --policy PATH": Skip(COVERED_BY_MULTIPROCESS),
@@ -93,7 +114,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "cd ros_ws && colcon build --symlink-install": Skip("tests/test_colcon_build.py runs it into a temporary folder"),
     "docker build -f docker/Dockerfile -t bionic-dog .": Skip("no Docker engine here; tests/test_docker_lint.py lints it"),
     "docker run --rm -it bionic-dog": Skip("no Docker engine here"),
-    # Velocity commands
+    # docs/velocity_commands.md
     "ros_ws/run_dog.sh --command": Skip("runs until Ctrl-C; tests/test_ros_multiprocess.py starts it, checks that it runs "
                                         "the shipped command DQN and stops it"),
     'ros2 topic pub -r 10 /dog/cmd_vel geometry_msgs/msg/Twist "{linear: {x: 0.6}, angular: {z: 0.0}}"':
@@ -125,7 +146,7 @@ COMMANDS: dict[str, Run | Skip] = {
         Run("{bin}/dog-eval --policy command --commands straight --episodes 1 --episode-s 3", "eval_commands_straight"),
     ".venv/bin/python bench/probes/probe_patrol_sim.py": Skip(
         "about 4 minutes; its figures are in bench/results/patrol_sim.json"),
-    # Off flat ground
+    # docs/terrain.md
     "dog-eval --terrain bumps --terrain-difficulty 0.5 --episodes 20": Skip(
         "the episodes of one --matrix cell, whose command runs here; terrain itself is tests/test_terrain.py"),
     "dog-eval --randomize --push --episodes 20": Skip("the flat randomized + pushes cell of the --matrix command below"),
@@ -147,22 +168,60 @@ COMMANDS: dict[str, Run | Skip] = {
     "ros_ws/run_dog.sh --terrain steps --policy careful": Skip(
         "runs until Ctrl-C; the phase_stride roll reflex over DDS is tests/test_ros_nodes.py, careful's resolution "
         "tests/test_terrain.py"),
+    # docs/recording_and_viewing.md
+    "dog-urdf -o bionic_dog.urdf": Run("{bin}/dog-urdf -o {tmp}/bionic_dog.urdf", "urdf"),
+    "dog-record --output runs/walk1": Skip(
+        "records until Ctrl-C; tests/test_bag.py records the running nodes, stops the recorder with Ctrl-C and reads "
+        "the bag back"),
+    "dog-record --output runs/walk2 --max-duration-s 60 --topics /dog/joint_states /dog/reward /clock": Skip(
+        "needs the demo running; tests/test_record_soak.py records 60 s of it (make soak), tests/test_bag.py the limits"),
+    "dog-play runs/walk1": Skip(NEEDS_A_BAG),
+    "dog-play runs/walk1 --rate 2 --loop": Skip(NEEDS_A_BAG + " at rate 2 in a loop"),
+    "dog-play runs/walk1 --clock-hz 100 --topics /dog/odom /dog/joint_states": Skip(NEEDS_A_BAG + " with --clock-hz"),
+    "dog-report --bag runs/walk1": Skip("needs a recorded bag; tests/test_bag_report.py writes one from an env episode "
+                                        "and reports it"),
+    "dog-report --bag runs/walk1 --episode 0 --out figs": Skip("as above: tests/test_bag_report.py, episode by episode"),
+    "dog-view": Skip("serves until Ctrl-C; tests/test_viewer.py connects a WebSocket client to it beside the nodes"),
+    "dog-export --out policy.onnx": Run("{bin}/dog-export --out {tmp}/policy.onnx", "export"),
+    "dog-eval --policy policy.onnx --episodes 20": Run("{bin}/dog-eval --policy {tmp}/policy.onnx --episodes 1 --episode-s 0.5",
+                                                       "eval_onnx"),
+    "dog-export --policy runs/NAME/policy.safetensors --out deploy/walk.onnx": Skip(
+        "the export above with a run's policy file; tests/test_onnx_export.py exports the shipped and a dueling network"),
+    "ros_ws/run_dog.sh --policy $PWD/policy.onnx": Skip(
+        "runs until Ctrl-C; tests/test_onnx_export.py drives the decision node with an ONNX file over DDS"),
+    "python: import numpy as np, onnxruntime": Run("python-block", "onnx_block"),
+    # docs/parameters.md
+    "python: from dog_common.params import markdown_table": Run("python-block", "parameters_block"),
+    # docs/adding_a_robot.md
+    "dog-urdf --robot path/to/spec.yaml -o my_robot.urdf": Skip(USERS_ROBOT),
+    "dog-train --robot path/to/spec.yaml --preset tuned --episodes 400 --seed 0 --out runs/MY_ROBOT": Skip(USERS_ROBOT),
+    "dog-eval --robot path/to/spec.yaml --policy runs/MY_ROBOT/policy.safetensors --episodes 20": Skip(USERS_ROBOT),
+    # docs/adding_an_action_set.md
+    "python: class HoldStanceActions(ActionSet):": Skip(
+        "an outline of the members an action set provides, not a set to register; the registered sets are "
+        "tests/test_actions.py's"),
 }
 
 
-def test_readme_commands_are_found():
-    commands = readme_commands("```bash\nmake x    # a comment\n\n# only a comment\ndog-eval  --a  b\n```\n"
+def test_doc_commands_are_found():
+    commands = doc_commands("```bash\nmake x    # a comment\n\n# only a comment\ndog-eval  --a  b\n```\n"
                                "```python\nimport os\nos.getcwd()\n```\n```\nnot a block we read\n```\n")
     assert commands == ["make x", "dog-eval --a b", "python: import os"]
 
 
-def test_every_readme_command_is_run_or_skipped():
-    found = readme_commands()
-    unmapped = [c for c in found if c not in COMMANDS]
+def test_every_doc_command_is_run_or_skipped():
+    found = all_doc_commands()
+    unmapped = [f"{c} ({', '.join(found[c])})" for c in found if c not in COMMANDS]
     stale = [c for c in COMMANDS if c not in found]
-    assert not unmapped, f"README commands neither run nor skipped (add them to COMMANDS): {unmapped}"
-    assert not stale, f"COMMANDS entries no longer in the README: {stale}"
+    assert not unmapped, f"doc commands neither run nor skipped (add them to COMMANDS): {unmapped}"
+    assert not stale, f"COMMANDS entries no longer in any doc: {stale}"
     assert all(s.reason for s in COMMANDS.values() if isinstance(s, Skip))
+
+
+def test_the_docs_read_include_readme_and_every_docs_file():
+    names = [str(p.relative_to(ROOT)) for p in doc_files()]
+    assert names[0] == "README.md" and "docs/testing.md" in names and "docs/parameters.md" in names
+    assert set(names[1:]) == {f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md")}
 
 
 # --------------------------------------------------------------------- running them
@@ -183,15 +242,17 @@ def _run(command: str, workdir) -> subprocess.CompletedProcess:
 RUN_ORDER = [c for c, s in COMMANDS.items() if isinstance(s, Run) and s.shell != "python-block"]
 
 
-@pytest.mark.parametrize("command", RUN_ORDER)
-def test_readme_command_runs(command, workdir):
-    spec = COMMANDS[command]
-    for earlier in RUN_ORDER[:RUN_ORDER.index(command)]:  # a command run alone needs the runs before it
+def _result(command: str, workdir) -> subprocess.CompletedProcess:
+    """The result of a command of RUN_ORDER, running it and the ones before it (whose runs it may use) first."""
+    for earlier in RUN_ORDER[:RUN_ORDER.index(command) + 1]:
         if earlier not in workdir["results"]:
             workdir["results"][earlier] = _run(earlier, workdir)
-    result = workdir["results"].get(command) or _run(command, workdir)
-    workdir["results"][command] = result
-    CHECKS[spec.check](result, workdir["tmp"])
+    return workdir["results"][command]
+
+
+@pytest.mark.parametrize("command", RUN_ORDER)
+def test_doc_command_runs(command, workdir):
+    CHECKS[COMMANDS[command].check](_result(command, workdir), workdir["tmp"])
 
 
 def _ok(result):
@@ -333,19 +394,37 @@ def check_train_careful(result, tmp):
     assert contract["trot"]["gait"] == "walk"
 
 
+def check_urdf(result, tmp):
+    _ok(result)
+    text = (tmp / "bionic_dog.urdf").read_text()
+    assert '<robot name="bionic_dog">' in text and text.count('type="revolute"') == 12
+
+
+def check_export(result, tmp):
+    _ok(result)
+    assert (tmp / "policy.onnx").is_file()
+    contract = json.loads((tmp / "policy.contract.json").read_text())
+    assert contract["input"]["shape"] == ["batch", 56] and contract["output"]["shape"] == ["batch", 12]
+
+
+def check_eval_onnx(result, tmp):
+    _ok(result)
+    assert "policy.onnx (1 episodes" in result.stdout and "open-loop trot" in result.stdout
+
+
 CHECKS = {name[len("check_"):]: f for name, f in dict(globals()).items() if name.startswith("check_")}
 
 
 # --------------------------------------------------------------------- the python blocks
 def _python_block(first_line: str) -> str:
-    text = (ROOT / "README.md").read_text()
-    for body in re.findall(r"```python\n(.*?)```", text, re.S):
-        if body.strip().splitlines()[0] == first_line:
-            return body
+    for path in doc_files():
+        for body in re.findall(r"```python\n(.*?)```", path.read_text(), re.S):
+            if body.strip().splitlines()[0] == first_line:
+                return body
     raise AssertionError(f"no python block starting {first_line!r}")
 
 
-def test_readme_gymnasium_block_runs():
+def test_gymnasium_block_runs():
     assert COMMANDS["python: import gymnasium as gym"].check == "gym_block"
     scope: dict = {}
     exec(_python_block("import gymnasium as gym"), scope)
@@ -355,17 +434,81 @@ def test_readme_gymnasium_block_runs():
     scope["env"].close()
 
 
-def test_readme_api_block_runs(tmp_path):
+def test_api_block_runs(tmp_path):
     """The API block with its placeholders bound to small real values."""
     from dog_learning import checkpoint as ckpt
     from dog_learning.env import EnvConfig
 
-    assert COMMANDS["python: from dqn_decision import checkpoint as ckpt"].check == "api_block"
+    assert COMMANDS["python: from dog_learning import checkpoint as ckpt"].check == "api_block"
     env_config = EnvConfig(observation="extended")
     scope = {"path_or_None": None, "env_config": env_config, "preset_name_or_None": None,
              "obs": np.zeros(56, dtype=np.float32), "obs_size": 56, "n_actions": 12, "reward": 0.3,
              "next_obs": np.zeros(56, dtype=np.float32), "terminated": False, "truncated": True,
              "path": tmp_path / "p.safetensors", "contract": ckpt.policy_contract(env_config, "tuned"), "folder": tmp_path}
-    exec(_python_block("from dqn_decision import checkpoint as ckpt"), scope)
+    exec(_python_block("from dog_learning import checkpoint as ckpt"), scope)
     assert 0 <= scope["action"] < 12 and scope["action"] == scope["policy"](scope["obs"])
     assert (tmp_path / "p.safetensors").is_file() and ckpt.load_policy(tmp_path / "p.safetensors")
+
+
+def test_onnx_block_runs(workdir, monkeypatch):
+    """The onnxruntime block, beside the policy.onnx that dog-export wrote."""
+    assert COMMANDS["python: import numpy as np, onnxruntime"].check == "onnx_block"
+    check_export(_result("dog-export --out policy.onnx", workdir), workdir["tmp"])
+    monkeypatch.chdir(workdir["tmp"])
+    scope: dict = {}
+    exec(_python_block("import numpy as np, onnxruntime"), scope)
+    assert scope["q"].shape == (1, 12) and 0 <= scope["action"] < 12
+
+
+def test_parameters_block_prints_the_table_of_docs_parameters_md():
+    assert COMMANDS["python: from dog_common.params import markdown_table"].check == "parameters_block"
+    out = io.StringIO()
+    with redirect_stdout(out):
+        exec(_python_block("from dog_common.params import markdown_table"), {})
+    assert f"## sim_bridge\n\n{out.getvalue()}" in (ROOT / "docs" / "parameters.md").read_text()
+
+
+# --------------------------------------------------------------------- the README's layout table
+PACKAGES = ("dog_common", "sim_bridge", "joint_executor", "dog_tools", "dqn_decision", "dog_learning")
+
+
+def readme_layout_modules() -> set[str]:
+    """The modules the README's layout table lists, as PACKAGE/PATH (a row without a package is its package's)."""
+    listed, package = set(), None
+    for line in (ROOT / "README.md").read_text().splitlines():
+        row = re.match(r"^\| (?:`([a-z_]+)/` \([^)]*\))? ?\| `([^`]+)` \|", line)
+        if row:
+            package = row.group(1) or package
+            listed.add(f"{package}/{row.group(2)}")
+    return listed
+
+
+def test_readme_layout_table_lists_every_module():
+    listed = readme_layout_modules()
+    modules = {f"{p}/{f.relative_to(ROOT / p / p).as_posix()}" for p in PACKAGES for f in (ROOT / p / p).rglob("*.py")
+               if f.name != "__init__.py" or f.parent != ROOT / p / p}
+    missing = sorted(m for m in modules if m not in listed and f"{m.rsplit('/', 1)[0]}/" not in listed)
+    assert not missing, f"modules the README's layout table does not list: {missing}"
+    assert {m.split("/")[0] for m in listed} == set(PACKAGES)
+
+
+# --------------------------------------------------------------------- links between the docs
+def _heading_anchors(text: str) -> set[str]:
+    """GitHub's anchors of a markdown file's headings (lower case, punctuation dropped, spaces as hyphens)."""
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    return {re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-") for h in re.findall(r"^#+ (.*)$", text, re.M)}
+
+
+def test_every_link_between_the_docs_resolves():
+    broken = []
+    for path in doc_files():
+        for target in re.findall(r"\]\(([^)\s]+)\)", path.read_text()):
+            if re.match(r"\w+://", target):
+                continue
+            name, _, anchor = target.partition("#")
+            linked = (path.parent / name).resolve() if name else path
+            if not linked.exists():
+                broken.append(f"{path.relative_to(ROOT)}: {target} (no such file)")
+            elif anchor and anchor not in _heading_anchors(linked.read_text()):
+                broken.append(f"{path.relative_to(ROOT)}: {target} (no such heading)")
+    assert not broken, broken
