@@ -92,7 +92,7 @@ def test_observations():
 
 
 def test_extended_observation_has_every_block_at_its_documented_index():
-    """README: [a_t, a_{t-1}], IMU roll and pitch, gyro, joint positions, joint velocities x0.1, sin/cos phase, stride."""
+    """docs/walking_core.md: [a_t, a_{t-1}], IMU roll and pitch, gyro, joint positions, joint velocities x0.1, sin/cos phase, stride."""
     targets_now = 0.01 * np.arange(12.0) + 0.5
     targets_prev = -0.02 * np.arange(12.0) - 0.3
     roll, pitch, yaw = 0.12, -0.07, 0.9          # distinct magnitudes and signs: a swap or a sign error shows

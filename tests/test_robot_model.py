@@ -40,7 +40,7 @@ def test_twelve_torque_actuators_in_joint_order(model):
 
 
 def test_mass_and_geometry(model):
-    """README: a 23.2 kg dog, torso box 0.8 x 0.3 x 0.1 m (15 kg), hips at (±0.33, ±0.17) m, thigh 0.30 m 1.2 kg,
+    """docs/walking_core.md: a 23.2 kg dog, torso box 0.8 x 0.3 x 0.1 m (15 kg), hips at (±0.33, ±0.17) m, thigh 0.30 m 1.2 kg,
     shank 0.30 m 0.6 kg, foot segment 0.12 m 0.2 kg, 0.025 m toe sphere; timestep 2 ms, implicitfast."""
     assert model.body_subtreemass[model.body("torso").id] == pytest.approx(23.2, abs=1e-9)
     assert model.body_mass.sum() == pytest.approx(23.2, abs=1e-9)

@@ -61,7 +61,7 @@ def yaw_rate_from_odom(odom, t0, t1):
 def test_a_turn_command_on_cmd_vel_turns_the_dog():
     """Lockstep, policy:=steering at 0.5 m/s: straight, then ±0.1 rad/s; the strides and the odometry's yaw follow.
 
-    The turn is weak on this pitch-only dog (see the README), so the test asks for the signs, not for the rate.
+    The turn is weak on this pitch-only dog (see docs/velocity_commands.md), so the test asks for the signs, not for the rate.
     """
     from nav_msgs.msg import Odometry
 

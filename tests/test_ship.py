@@ -1,4 +1,4 @@
-"""dog_learning.ship: the snapshot of a run that is shipped, by the README's rule, on validation episodes only."""
+"""dog_learning.ship: the snapshot of a run that is shipped, by the rule in docs/results.md, on validation episodes only."""
 
 from __future__ import annotations
 
