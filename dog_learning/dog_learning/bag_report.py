@@ -16,6 +16,7 @@ from dog_common.attitude import quat_to_rpy
 
 from dog_common.flags import add_dataclass_flags
 from .metrics import gait_metrics
+from .figures import LEG, foot_relative, save_figure
 
 CONTACT_MARGIN_M = 0.005
 """A toe counts as on the ground when its centre is at most this far above its radius (the bag holds no contacts)."""
@@ -102,7 +103,6 @@ def bag_figures(rec: dict, out: Path, label: str) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .report import LEG, _figure, foot_relative
 
     t = rec["time_s"]
     paths = []
@@ -117,21 +117,21 @@ def bag_figures(rec: dict, out: Path, label: str) -> list[Path]:
         ax.set(xlabel="sim time (s)", ylabel=ylabel, title=title)
         ax.legend()
         paths.append(out / name)
-        _figure(plt, paths[-1], fig)
+        save_figure(plt, paths[-1], fig)
     fig, ax = plt.subplots(figsize=(7, 3.5))
     x, z = foot_relative(rec, LEG)
     ax.plot(x, z, lw=0.8, label=label)
     ax.set(xlabel="toe x relative to hip (m)", ylabel="toe height (m)", title=f"Foot trajectory ({robot.leg_names[LEG]} leg, x–z)")
     ax.legend()
     paths.append(out / "foot_trajectory.png")
-    _figure(plt, paths[-1], fig)
+    save_figure(plt, paths[-1], fig)
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(t, rec["rpy_rad"][:, 0], label="roll")
     ax.plot(t, rec["rpy_rad"][:, 1], label="pitch")
     ax.set(xlabel="sim time (s)", ylabel="angle (rad)", title=f"Roll and pitch ({label})")
     ax.legend()
     paths.append(out / "attitude.png")
-    _figure(plt, paths[-1], fig)
+    save_figure(plt, paths[-1], fig)
     return paths
 
 

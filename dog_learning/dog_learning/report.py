@@ -19,16 +19,13 @@ from .evaluate import run_episodes, summarize
 from dog_common.flags import add_dataclass_flags
 from dqn_decision.policies import OpenLoopTrot
 from .train import read_metrics
+from .figures import LEG, foot_relative, save_figure
 
 PAPER = {
     "loss_settle_episode": 80, "reward_plateau_episode": 100, "height_m": 0.7, "stride_m": 0.3,
     "clearance_m": 0.05, "foot_x_range_m": (-0.15, 0.15),
 }
 """What the paper reports for its run (read off its text)."""
-
-LEG = 0
-"""Leg whose foot trajectory is drawn (front-left)."""
-
 
 @dataclass(frozen=True)
 class ReportConfig:
@@ -81,12 +78,6 @@ def plateau_episode(values: np.ndarray, window: int, fraction: float = 0.9) -> i
     return int(hit[0]) + window if len(hit) else None
 
 
-def _figure(plt, path: Path, fig) -> None:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def learning_figures(metrics: dict, out: Path, window: int) -> list[Path]:
     import matplotlib
 
@@ -101,7 +92,7 @@ def learning_figures(metrics: dict, out: Path, window: int) -> list[Path]:
     ax.set(xlabel="episode", ylabel="TD loss", title="Loss per episode", yscale="log")
     ax.legend()
     paths.append(out / "loss.png")
-    _figure(plt, paths[-1], fig)
+    save_figure(plt, paths[-1], fig)
 
     terms = (("return", "total reward"), ("r_forward", "r_forward (sum)"), ("r_roll", "r_roll (sum)"),
              ("r_pitch", "r_pitch (sum)"), ("r_step", "r_step (sum)"))
@@ -113,7 +104,7 @@ def learning_figures(metrics: dict, out: Path, window: int) -> list[Path]:
     axes[0].set_title("Reward per episode (total and each term, unweighted sums)")
     axes[-1].set_xlabel("episode")
     paths.append(out / "reward.png")
-    _figure(plt, paths[-1], fig)
+    save_figure(plt, paths[-1], fig)
     return paths
 
 
@@ -137,7 +128,7 @@ def gait_figures(dqn_rec: dict, trot_rec: dict, out: Path) -> list[Path]:
         ax.set(xlabel="time (s)", ylabel=ylabel, title=title)
         ax.legend()
         paths.append(out / name)
-        _figure(plt, paths[-1], fig)
+        save_figure(plt, paths[-1], fig)
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for rec, label, style in ((dqn_rec, "DQN (greedy)", "-"), (trot_rec, "open-loop trot", "--")):
@@ -147,7 +138,7 @@ def gait_figures(dqn_rec: dict, trot_rec: dict, out: Path) -> list[Path]:
            title=f"Foot trajectory ({robot.leg_names[LEG]} leg, x–z)")
     ax.legend()
     paths.append(out / "foot_trajectory.png")
-    _figure(plt, paths[-1], fig)
+    save_figure(plt, paths[-1], fig)
 
     fig, ax = plt.subplots(figsize=(7, 3.5))
     ax.plot(t, dqn_rec["rpy_rad"][:, 0], label="roll (DQN)")
@@ -157,16 +148,8 @@ def gait_figures(dqn_rec: dict, trot_rec: dict, out: Path) -> list[Path]:
     ax.set(xlabel="time (s)", ylabel="angle (rad)", title="Roll and pitch")
     ax.legend(ncol=2, fontsize=8)
     paths.append(out / "attitude.png")
-    _figure(plt, paths[-1], fig)
+    save_figure(plt, paths[-1], fig)
     return paths
-
-
-def foot_relative(rec: dict, leg: int) -> tuple[np.ndarray, np.ndarray]:
-    """Toe x relative to its hip in the heading frame, and toe height above the ground."""
-    yaw = rec["rpy_rad"][:, 2]
-    rel = rec["feet_m"][:, leg] - rec["hips_m"][:, leg]
-    x = rel[:, 0] * np.cos(yaw) + rel[:, 1] * np.sin(yaw)
-    return x, rec["feet_m"][:, leg, 2] - robot.geometry.foot_radius_m
 
 
 def _fmt(value, digits: int = 3) -> str:
@@ -237,7 +220,7 @@ def command_figure(dqn_trace: np.ndarray, map_trace: np.ndarray, out: Path) -> P
     axes[1].set_xlabel("time (s)")
     axes[0].set_title("Command following on the fixed schedule (per decision period)")
     path = out / "command_tracking.png"
-    _figure(plt, path, fig)
+    save_figure(plt, path, fig)
     return path
 
 
