@@ -40,7 +40,7 @@ class StanceProbe:
         from sensor_msgs.msg import Imu, JointState
         from std_msgs.msg import Float64MultiArray
 
-        from dog_common import robot
+        from dog_common.robots import BIONIC_DOG as robot
         from dog_common.ros_common import COMMAND_QOS, STATE_QOS
 
         self.node = Node("stance_probe", namespace=namespace, context=context)
@@ -56,8 +56,8 @@ class StanceProbe:
         self.imu.orientation.w = 1.0
         self.imu.linear_acceleration.z = 9.81
         _, _, home = robot.joint_limits_and_home()
-        self.joint_state = JointState(name=list(robot.JOINT_NAMES), position=[float(v) for v in home],
-                                      velocity=[0.0] * robot.NUM_JOINTS, effort=[0.0] * robot.NUM_JOINTS)
+        self.joint_state = JointState(name=list(robot.joint_names), position=[float(v) for v in home],
+                                      velocity=[0.0] * robot.num_joints, effort=[0.0] * robot.num_joints)
 
     def _on_targets(self, msg) -> None:
         if self.first_targets is None:

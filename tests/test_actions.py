@@ -173,14 +173,28 @@ def test_trot_config_ranges_include_their_ends():
           {"foot_x_offset_m": -0.2}]
     for kwargs in ok:
         TrotConfig(**kwargs)
-    reach = robot.kinematics.thigh_m + robot.kinematics.shank_m + robot.kinematics.foot_m
     bad = [{"frequency_hz": 0.0}, {"stride_m": 0.51}, {"stride_m": -0.01}, {"swing_height_m": 0.21},
-           {"duty_factor": 0.19}, {"duty_factor": 0.81}, {"stance_height_m": 0.29}, {"stance_height_m": reach},
+           {"duty_factor": 0.19}, {"duty_factor": 0.81}, {"stance_height_m": 0.0},
            {"foot_x_offset_m": 0.21}, {"frequency_hz": float("nan")}]
     for kwargs in bad:
         (name, value), = kwargs.items()
         with pytest.raises(ValueError, match=rf"^TrotConfig\.{name}={value!r} is out of range$"):
             TrotConfig(**kwargs)
+
+
+def test_the_stance_height_must_suit_the_robots_legs():
+    from dqn_decision.gait import check_reach
+
+    reach = robot.kinematics.thigh_m + robot.kinematics.shank_m + robot.kinematics.foot_m
+    assert robot.kinematics.reach_m == reach == pytest.approx(0.72)
+    check_reach(TrotConfig(stance_height_m=0.3), robot)
+    check_reach(TrotConfig(stance_height_m=reach - 1e-9), robot)
+    for stance in (0.29, reach):
+        with pytest.raises(ValueError, match=rf"^TrotConfig\.stance_height_m={stance!r} is out of range for bionic_dog "
+                                             r"\(legs reach 0\.72 m\)$"):
+            check_reach(TrotConfig(stance_height_m=stance), robot)
+        with pytest.raises(ValueError, match="out of range for bionic_dog"):
+            make_action_set("phase_stride", TrotConfig(stance_height_m=stance), ActionSetConfig(), 0.05)
 
 
 def test_foot_path_in_swing_and_the_fore_aft_offset():

@@ -10,6 +10,7 @@ import numpy as np
 
 from joint_executor.pd import PDController, PDGains
 from dog_common.command import STOP, CommandLimits
+from dog_common.robots import DEFAULT_ROBOT
 from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen, quat_to_rpy
@@ -24,7 +25,7 @@ from dqn_decision.controller import CONTROLLER_FIELDS, ControllerConfig
 from dqn_decision.command import CommandSampler, CommandSampling, HeadingReference, command_at
 from dqn_decision.gait import TrotConfig
 from .metrics import GaitRecorder
-from dqn_decision.observation import (JOINT_VELOCITY_SCALE, SENSOR_SLICES, build_observation, command_features,
+from dqn_decision.observation import (JOINT_VELOCITY_SCALE, build_observation, command_features, sensor_slices,
                           observation_size)
 
 
@@ -36,6 +37,8 @@ _EPISODE = EpisodeConfig()
 class EnvConfig:
     """Task and timing of one episode; shared by the env, the trainer and the nodes."""
 
+    robot: str = DEFAULT_ROBOT
+    """Robot: a name in dog_common.robots.ROBOTS (bionic_dog: the paper's dog) or a robot spec file (.yaml beside its MJCF)."""
     task: str = "forward"
     """forward: walk ahead (the paper's reward); command: follow velocity commands (steering actions, command observation, tracking reward)."""
     action_set: str = "phase_stride"
@@ -126,14 +129,17 @@ class BionicDogEnv(gym.Env):
             config = EnvConfig(**{**config.__dict__, **overrides})
         self.config = config
         self.render_mode = render_mode
-        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=config.reset_joint_noise_rad),
+        self.robot = config.controller.spec
+        self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=config.reset_joint_noise_rad), robot=self.robot,
                                   terrain=config.terrain_config())
         self.pd = PDController(config.pd, self.physics.joint_lower_rad, self.physics.joint_upper_rad)
-        self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s, config.steering)
+        self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s, config.steering,
+                                       self.robot)
         self.n_substeps = config.substeps(self.physics.dt_s)
         self.max_decisions = int(round(config.episode_s / config.decision_period_s))
         self.action_space = gym.spaces.Discrete(self.actions.n)
-        size = observation_size(config.observation)
+        size = observation_size(config.observation, self.robot)
+        self._sensors = sensor_slices(self.robot)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(size,), dtype=np.float32)
         self.recorder = GaitRecorder() if record else None
         self._renderer = None
@@ -306,16 +312,16 @@ class BionicDogEnv(gym.Env):
         self._observed_qd = self.physics.joint_velocities_view.copy()
         if self._noise is not None and self.config.observation != "paper":
             n = self._noise
-            roll, pitch = obs[SENSOR_SLICES["roll_pitch"]]
-            roll, pitch, gyro = n.imu(float(roll), float(pitch), obs[SENSOR_SLICES["gyro"]])
-            obs[SENSOR_SLICES["roll_pitch"]] = roll, pitch
-            obs[SENSOR_SLICES["gyro"]] = gyro
-            q, qd = n.joints(obs[SENSOR_SLICES["joint_positions"]], obs[SENSOR_SLICES["joint_velocities"]] / JOINT_VELOCITY_SCALE)
-            obs[SENSOR_SLICES["joint_positions"]] = q
-            obs[SENSOR_SLICES["joint_velocities"]] = qd * JOINT_VELOCITY_SCALE
+            roll, pitch = obs[self._sensors["roll_pitch"]]
+            roll, pitch, gyro = n.imu(float(roll), float(pitch), obs[self._sensors["gyro"]])
+            obs[self._sensors["roll_pitch"]] = roll, pitch
+            obs[self._sensors["gyro"]] = gyro
+            q, qd = n.joints(obs[self._sensors["joint_positions"]], obs[self._sensors["joint_velocities"]] / JOINT_VELOCITY_SCALE)
+            obs[self._sensors["joint_positions"]] = q
+            obs[self._sensors["joint_velocities"]] = qd * JOINT_VELOCITY_SCALE
             self._observed_qd = qd
         if self.config.observation != "paper":
-            self._observed_roll = float(obs[SENSOR_SLICES["roll_pitch"]][0])
+            self._observed_roll = float(obs[self._sensors["roll_pitch"]][0])
         return obs
 
     def _clean_observation(self) -> np.ndarray:

@@ -1,4 +1,6 @@
-"""Discrete action sets: each action index becomes a 12-joint target vector once per decision period."""
+"""Discrete action sets: each action index becomes the robot's joint targets once per decision period.
+
+ACTION_SETS maps each name to its constructor, registered next to its class."""
 
 from __future__ import annotations
 
@@ -10,9 +12,12 @@ import numpy as np
 
 from dog_common.command import STOP, VelocityCommand
 
-from .gait import TrotConfig, steering_targets, trot_targets
+from dog_common.robots import BIONIC_DOG, RobotSpec
 
-ACTION_SETS = ("phase_stride", "paper", "steering")
+from .gait import TrotConfig, check_reach, steering_targets, trot_targets
+
+ACTION_SETS: dict = {}
+"""Action set name → constructor(trot, config, decision_period_s, steering, robot); each entry beside its class."""
 
 
 MAX_LEG_EXTENSION_M = 0.03
@@ -64,7 +69,7 @@ class ActionSet:
         raise NotImplementedError
 
     def targets(self, action: int) -> np.ndarray:
-        """Advance one decision period under `action` and return the 12 joint targets (rad)."""
+        """Advance one decision period under `action` and return the joint targets (rad, joint order)."""
         raise NotImplementedError
 
     def set_roll(self, roll_rad: float) -> None:
@@ -95,9 +100,12 @@ class PhaseStrideActions(ActionSet):
 
     name = "phase_stride"
 
-    def __init__(self, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float) -> None:
+    def __init__(self, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float,
+                 robot: RobotSpec = BIONIC_DOG) -> None:
         if trot.stride_m not in config.stride_levels_m or 1.0 not in config.phase_rates:
             raise ValueError("the trot's stride and rate 1.0 must be among the actions")
+        check_reach(trot, robot)
+        self.robot = robot
         self.trot = trot
         self.config = config
         self.decision_period_s = decision_period_s
@@ -126,7 +134,7 @@ class PhaseStrideActions(ActionSet):
         self._phase = (self._phase + rate * self.trot.frequency_hz * self.decision_period_s) % 1.0
         c = self.config
         extension = roll_extension_m(c.roll_gain_m_per_rad, self._roll_rad, c.max_leg_extension_m)
-        return trot_targets(self._phase, self._stride, self.trot, extension)
+        return trot_targets(self._phase, self._stride, self.trot, extension, self.robot)
 
     @property
     def phase(self) -> float:
@@ -140,12 +148,17 @@ class PhaseStrideActions(ActionSet):
         return self._trot_action
 
 
+ACTION_SETS["phase_stride"] = lambda trot, config, period, steering, robot: PhaseStrideActions(trot, config, period, robot)
+
+
 class PaperPoseActions(ActionSet):
     """The literal reading of the paper: 12 full-body poses taken at 12 evenly spaced phases of a trot cycle."""
 
     name = "paper"
 
-    def __init__(self, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float) -> None:
+    def __init__(self, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float,
+                 robot: RobotSpec = BIONIC_DOG) -> None:
+        check_reach(trot, robot)
         pose_trot = TrotConfig(
             frequency_hz=trot.frequency_hz,
             stride_m=config.paper_stride_m,
@@ -154,7 +167,7 @@ class PaperPoseActions(ActionSet):
             stance_height_m=trot.stance_height_m,
             foot_x_offset_m=trot.foot_x_offset_m,
         )
-        self.poses = np.stack([trot_targets(k / 12.0, pose_trot.stride_m, pose_trot) for k in range(12)])
+        self.poses = np.stack([trot_targets(k / 12.0, pose_trot.stride_m, pose_trot, robot=robot) for k in range(12)])
         self._last = 0
         self.reset()
 
@@ -171,6 +184,9 @@ class PaperPoseActions(ActionSet):
 
     def trot_action(self, decision: int) -> int:
         return (decision + 1) % 12
+
+
+ACTION_SETS["paper"] = lambda trot, config, period, steering, robot: PaperPoseActions(trot, config, period, robot)
 
 
 TURN_GAITS = ("trot", "bound")
@@ -280,7 +296,10 @@ class SteeringActions(ActionSet):
     n = 9
     NO_CORRECTION = 4
 
-    def __init__(self, trot: TrotConfig, config: SteeringConfig, decision_period_s: float) -> None:
+    def __init__(self, trot: TrotConfig, config: SteeringConfig, decision_period_s: float,
+                 robot: RobotSpec = BIONIC_DOG) -> None:
+        check_reach(trot, robot)
+        self.robot = robot
         self.trot = trot
         self.config = config
         self.decision_period_s = decision_period_s
@@ -301,7 +320,7 @@ class SteeringActions(ActionSet):
         self._roll_rad = 0.0
 
     def set_joint_velocities(self, qd_radps) -> None:
-        """The joint velocities measured at this decision (rad/s, 12), for the stand's damping; None = none."""
+        """The joint velocities measured at this decision (rad/s, joint order), for the stand's damping; None = none."""
         self._qd = None if qd_radps is None else np.array(qd_radps, dtype=np.float64)
 
     def set_roll(self, roll_rad: float) -> None:
@@ -404,7 +423,7 @@ class SteeringActions(ActionSet):
         extension = roll_extension_m(c.roll_gain_m_per_rad, self._roll_rad, c.max_leg_extension_m)
         extension *= (1.0 - self._mix) * self._swing
         targets = steering_targets(self._phase, self._left, self._right, self._swing, self.trot, self._mix,
-                                   c.bound_duty_factor, c.bound_swing_height_m, extension)
+                                   c.bound_duty_factor, c.bound_swing_height_m, extension, self.robot)
         if self.command.is_stop and self._swing < 1.0 and self._qd is not None and c.stand_damping_s > 0.0:
             targets -= (c.stand_damping_s * (1.0 - self._swing)) * self._qd
         return targets
@@ -435,13 +454,13 @@ class SteeringActions(ActionSet):
         return self.NO_CORRECTION
 
 
+ACTION_SETS["steering"] = lambda trot, config, period, steering, robot: SteeringActions(
+    trot, steering or SteeringConfig(), period, robot)
+
+
 def make_action_set(name: str, trot: TrotConfig, config: ActionSetConfig, decision_period_s: float,
-                    steering: SteeringConfig | None = None) -> ActionSet:
-    """The action set called `name` (one of ACTION_SETS)."""
-    if name == "phase_stride":
-        return PhaseStrideActions(trot, config, decision_period_s)
-    if name == "paper":
-        return PaperPoseActions(trot, config, decision_period_s)
-    if name == "steering":
-        return SteeringActions(trot, steering or SteeringConfig(), decision_period_s)
-    raise ValueError(f"unknown action set {name!r}; choose one of {ACTION_SETS}")
+                    steering: SteeringConfig | None = None, robot: RobotSpec = BIONIC_DOG) -> ActionSet:
+    """The action set called `name` (one of ACTION_SETS) for `robot`."""
+    if name not in ACTION_SETS:
+        raise ValueError(f"unknown action set {name!r}; choose one of {tuple(ACTION_SETS)}")
+    return ACTION_SETS[name](trot, config, decision_period_s, steering, robot)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from joint_executor.pd import PDGains
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import DEFAULT_ROBOT, get_robot
 
 from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig, make_action_set
 from .controller import ControllerConfig
@@ -48,6 +48,8 @@ class PolicyContract:
     """forward or command (EnvConfig.task)."""
     steering: dict | None = None
     """SteeringConfig values (the command task's map, its reflexes and corrections); None for the forward task."""
+    robot: str = DEFAULT_ROBOT
+    """Name of the robot the policy drives (RobotSpec.name); contracts written before robots were values are the paper's dog's."""
 
     def to_json(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -55,7 +57,7 @@ class PolicyContract:
     @classmethod
     def from_json(cls, data: dict) -> "PolicyContract":
         names = {f.name for f in dataclasses.fields(cls)}
-        missing = names - set(data) - {"preset", "task", "steering"}
+        missing = names - set(data) - {"preset", "task", "steering", "robot"}
         if missing:
             raise CheckpointError(f"contract lacks {sorted(missing)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
@@ -105,13 +107,14 @@ def policy_contract(env_config, preset_name: str | None = None) -> PolicyContrac
     """The contract of a policy run by a controller built from `env_config` (a ControllerConfig or an EnvConfig)."""
     pd = env_config.pd
     command = env_config.task == "command"
+    robot = get_robot(env_config.robot)
     return PolicyContract(
         observation=env_config.observation,
-        observation_size=observation_size(env_config.observation),
+        observation_size=observation_size(env_config.observation, robot),
         action_set=env_config.action_set,
         n_actions=make_action_set(env_config.action_set, env_config.trot, env_config.actions, env_config.decision_period_s,
-                                  env_config.steering).n,
-        joint_names=tuple(robot.joint_names),
+                                  env_config.steering, robot).n,
+        joint_names=robot.joint_names,
         decision_period_s=float(env_config.decision_period_s),
         pd_kp_nm_per_rad=tuple(float(v) for v in pd.vector("kp_nm_per_rad")),
         pd_kd_nms_per_rad=tuple(float(v) for v in pd.vector("kd_nms_per_rad")),
@@ -121,6 +124,7 @@ def policy_contract(env_config, preset_name: str | None = None) -> PolicyContrac
         preset=preset_name,
         task=env_config.task,
         steering=json.loads(json.dumps(dataclasses.asdict(env_config.steering))) if command else None,
+        robot=robot.name,
     )
 
 
@@ -128,6 +132,7 @@ def controller_config_for(contract: PolicyContract, **overrides) -> ControllerCo
     """The ControllerConfig that satisfies `contract` (steering and the rest may be given in `overrides`)."""
     if contract.steering is not None:
         overrides.setdefault("steering", SteeringConfig(**contract.steering))
+    overrides.setdefault("robot", contract.robot)
     return ControllerConfig(
         task=contract.task, action_set=contract.action_set, observation=contract.observation,
         decision_period_s=contract.decision_period_s,
@@ -139,6 +144,8 @@ def controller_config_for(contract: PolicyContract, **overrides) -> ControllerCo
 def check_contract(meta: dict, expected: PolicyContract | None, where) -> PolicyContract:
     """The contract in a policy file's metadata; PolicyContractError when it differs from `expected`."""
     contract = PolicyContract.from_json(meta.get("contract") or {})
+    if expected is not None and contract.robot != expected.robot:
+        raise PolicyContractError(f"{where}: the policy drives robot {contract.robot!r}, not {expected.robot!r}")
     if expected is not None:
         problems = contract.mismatches(expected)
         if problems:

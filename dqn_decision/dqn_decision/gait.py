@@ -1,4 +1,5 @@
-"""Trot generator: a phase oscillator, swing/stance foot trajectories and leg inverse kinematics; no ROS."""
+"""Gait generators (trot, walk, bound, stand): a phase oscillator, swing/stance foot trajectories, and the robot's leg
+inverse kinematics; no ROS."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import BIONIC_DOG, RobotSpec
 
 GAIT_PHASE_OFFSETS = {
     "trot": (0.0, 0.5, 0.5, 0.0),
@@ -30,7 +31,7 @@ class TrotConfig:
     """Peak toe lift during swing."""
     duty_factor: float = 0.5
     """Fraction of the cycle each foot is in stance."""
-    stance_height_m: float = robot.geometry.home_torso_height_m - robot.geometry.foot_radius_m
+    stance_height_m: float = BIONIC_DOG.geometry.home_torso_height_m - BIONIC_DOG.geometry.foot_radius_m
     """Vertical hip-to-toe-centre distance in stance."""
     foot_x_offset_m: float = 0.0
     """Fore-aft offset of the stride centre from the hip."""
@@ -45,13 +46,21 @@ class TrotConfig:
             "stride_m": 0 <= self.stride_m <= 0.5,
             "swing_height_m": 0 <= self.swing_height_m <= 0.2,
             "duty_factor": 0.2 <= self.duty_factor <= 0.8,
-            "stance_height_m": 0.3 <= self.stance_height_m < robot.kinematics.thigh_m + robot.kinematics.shank_m + robot.kinematics.foot_m,
+            "stance_height_m": self.stance_height_m > 0,
             "foot_x_offset_m": abs(self.foot_x_offset_m) <= 0.2,
         }
         for name, ok in checks.items():
             value = getattr(self, name)
             if not (math.isfinite(value) and ok):
                 raise ValueError(f"TrotConfig.{name}={value!r} is out of range")
+
+
+def check_reach(config: TrotConfig, robot: RobotSpec) -> None:
+    """ValueError unless `robot`'s legs can stand at the gait's stance height (from 5/12 of their reach up to it)."""
+    reach = robot.kinematics.reach_m
+    if not (reach * 5.0 / 12.0 <= config.stance_height_m < reach):
+        raise ValueError(f"TrotConfig.stance_height_m={config.stance_height_m!r} is out of range for {robot.name} "
+                         f"(legs reach {reach:g} m)")
 
 
 def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[float, float]:
@@ -69,29 +78,27 @@ def foot_offset(leg_phase: float, stride_m: float, config: TrotConfig) -> tuple[
     return x + config.foot_x_offset_m, z - config.stance_height_m
 
 
-LEG_IS_LEFT = tuple(leg[1] == "l" for leg in robot.leg_names)
-"""fl and hl are on the left (+y), fr and hr on the right."""
-
-
-def _extension(leg: int, right_extension_m: float) -> float:
+def _extension(robot: RobotSpec, leg: int, right_extension_m: float) -> float:
     """How much longer the roll reflex makes `leg` (m): the right legs by right_extension_m, the left ones shorter."""
-    return -right_extension_m if LEG_IS_LEFT[leg] else right_extension_m
+    return -right_extension_m if robot.leg_is_left[leg] else right_extension_m
 
 
-def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extension_m: float = 0.0) -> np.ndarray:
-    """The 12 joint targets (rad, robot.joint_names order) of the trot at gait `phase` and `stride_m`.
+def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extension_m: float = 0.0,
+                 robot: RobotSpec = BIONIC_DOG) -> np.ndarray:
+    """The joint targets (rad, joint order) of the trot at gait `phase` and `stride_m`, feet under the hips.
 
     `right_extension_m` lengthens the right legs and shortens the left ones by that much (the roll reflex)."""
+    kin = robot.kinematics
     targets = np.empty(robot.num_joints)
-    if right_extension_m != 0.0:
+    if right_extension_m != 0.0 or kin.layout != "pitch_pitch_pitch":
         for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
             x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
-            targets[3 * leg : 3 * leg + 3] = robot.kinematics.ik_planar(x, z - _extension(leg, right_extension_m))
+            targets[3 * leg : 3 * leg + 3] = kin.ik(leg, x, 0.0, z - _extension(robot, leg, right_extension_m))
         return targets
     angles = {}
     for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
-        if offset not in angles:  # legs of a diagonal pair share their phase, hence their angles
-            angles[offset] = robot.kinematics.ik_planar(*foot_offset((phase + offset) % 1.0, stride_m, config))
+        if offset not in angles:  # planar legs of a diagonal pair share their phase, hence their angles
+            angles[offset] = kin.ik_planar(*foot_offset((phase + offset) % 1.0, stride_m, config))
         targets[3 * leg : 3 * leg + 3] = angles[offset]
     return targets
 
@@ -103,7 +110,8 @@ through them without sliding sideways, which the diagonal pairs of a trot cannot
 
 def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, swing_scale: float,
                      config: TrotConfig, bound_mix: float = 0.0, bound_duty_factor: float = 0.4,
-                     bound_swing_height_m: float = 0.12, right_extension_m: float = 0.0) -> np.ndarray:
+                     bound_swing_height_m: float = 0.12, right_extension_m: float = 0.0,
+                     robot: RobotSpec = BIONIC_DOG) -> np.ndarray:
     """Trot targets with one stride for the left legs and another for the right ones, and the toe lift scaled.
 
     A negative stride sweeps the foot forward in stance (that side steps backwards); unequal strides turn the dog;
@@ -112,16 +120,17 @@ def steering_targets(phase: float, stride_left_m: float, stride_right_m: float, 
     """
     duty = config.duty_factor + bound_mix * (bound_duty_factor - config.duty_factor)
     lift = (config.swing_height_m + bound_mix * (bound_swing_height_m - config.swing_height_m)) * swing_scale
+    kin = robot.kinematics
     targets = np.empty(robot.num_joints)
     for leg, base in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
         offset = base + bound_mix * (BOUND_PHASE_OFFSETS[leg] - base)
-        stride = stride_left_m if LEG_IS_LEFT[leg] else stride_right_m
+        stride = stride_left_m if robot.leg_is_left[leg] else stride_right_m
         leg_phase, half = (phase + offset) % 1.0, 0.5 * stride
         if leg_phase < duty:
             x, z = half - stride * leg_phase / duty, 0.0
         else:
             s = (leg_phase - duty) / (1.0 - duty)
             x, z = -half + stride * (0.5 - 0.5 * math.cos(math.pi * s)), lift * math.sin(math.pi * s)
-        targets[3 * leg : 3 * leg + 3] = robot.kinematics.ik_planar(x + config.foot_x_offset_m,
-                                                      z - config.stance_height_m - _extension(leg, right_extension_m))
+        targets[3 * leg : 3 * leg + 3] = kin.ik(leg, x + config.foot_x_offset_m, 0.0,
+                                                z - config.stance_height_m - _extension(robot, leg, right_extension_m))
     return targets

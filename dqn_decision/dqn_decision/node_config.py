@@ -65,8 +65,8 @@ class DecisionNodeConfig:
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
         check_choice("executor", self.executor, EXECUTORS)
-        check_choice("observation", self.observation, (AUTO,) + OBSERVATIONS)
-        check_choice("action_set", self.action_set, (AUTO,) + ACTION_SETS)
+        check_choice("observation", self.observation, (AUTO, *OBSERVATIONS))
+        check_choice("action_set", self.action_set, (AUTO, *ACTION_SETS))
         if not self.policy:
             raise ValueError("policy must be trot, shipped or a checkpoint path")
         if self.train_episodes < 1 or self.train_checkpoint_every < 1 or self.train_seed < 0:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .contract import CheckpointError, PolicyContract, check_contract
+from .observation import observation_layout
 
 FORMAT = "bionic-dog-dqn-onnx"
 VERSION = 1
@@ -24,20 +25,6 @@ OUTPUT_NAME = "q_values"
 def contract_path(onnx_path) -> Path:
     """The JSON contract written beside an ONNX policy."""
     return Path(onnx_path).with_suffix(".contract.json")
-
-
-def observation_layout(kind: str) -> list[dict]:
-    """The observation's blocks in order: name, first index, length, unit (the layout of observation.build_observation)."""
-    blocks = [("joint_targets_now", 12, "rad, joint order"), ("joint_targets_previous", 12, "rad, joint order")]
-    if kind == "extended":
-        blocks += [("imu_roll_pitch", 2, "rad"), ("imu_angular_velocity", 3, "rad/s, body x y z"),
-                   ("joint_positions", 12, "rad, joint order"), ("joint_velocities_x0.1", 12, "0.1 rad/s, joint order"),
-                   ("phase_sin_cos_stride", 3, "sin, cos of 2π·phase; stride m")]
-    out, start = [], 0
-    for name, size, unit in blocks:
-        out.append({"name": name, "start": start, "size": size, "unit": unit})
-        start += size
-    return out
 
 
 def action_table(contract: PolicyContract) -> list[dict]:

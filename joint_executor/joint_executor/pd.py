@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG
+from dog_common.robots import BIONIC_DOG, NUM_JOINTS
 
 
 class InvalidCommand(ValueError):
@@ -32,15 +32,15 @@ class PDGains:
 
     def __post_init__(self) -> None:
         for name in ("kp_nm_per_rad", "kd_nms_per_rad", "torque_limit_nm"):
-            values = np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (BIONIC_DOG.num_joints,))
+            values = np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (NUM_JOINTS,))
             if not np.all(np.isfinite(values)) or np.any(values < 0):
-                raise ValueError(f"{name} must be finite and >= 0 (one value or {BIONIC_DOG.num_joints}), got {getattr(self, name)!r}")
+                raise ValueError(f"{name} must be finite and >= 0 (one value or {NUM_JOINTS}), got {getattr(self, name)!r}")
             if name == "torque_limit_nm" and np.any(values == 0):
                 raise ValueError("torque_limit_nm must be > 0")
 
     def vector(self, name: str) -> np.ndarray:
         """One gain as a 12-vector."""
-        return np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (BIONIC_DOG.num_joints,)).copy()
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=np.float64), (NUM_JOINTS,)).copy()
 
 
 def validate_joint_vector(values, what: str = "joint targets") -> np.ndarray:
@@ -49,8 +49,8 @@ def validate_joint_vector(values, what: str = "joint targets") -> np.ndarray:
         array = np.asarray(values, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InvalidCommand(f"{what}: not numeric ({exc})", "not_numeric") from None
-    if array.shape != (BIONIC_DOG.num_joints,):
-        raise InvalidCommand(f"{what}: expected {BIONIC_DOG.num_joints} values, got shape {array.shape}", "length")
+    if array.shape != (NUM_JOINTS,):
+        raise InvalidCommand(f"{what}: expected {NUM_JOINTS} values, got shape {array.shape}", "length")
     if not math.isfinite(float(array.sum())):
         raise InvalidCommand(f"{what}: non-finite values at indices {np.flatnonzero(~np.isfinite(array)).tolist()}",
                              "non_finite")
@@ -68,10 +68,10 @@ class PDController:
         self._neg_limit = -self.limit
         self.lower = np.asarray(joint_lower_rad, dtype=np.float64).copy()
         self.upper = np.asarray(joint_upper_rad, dtype=np.float64).copy()
-        if self.lower.shape != (BIONIC_DOG.num_joints,) or self.upper.shape != (BIONIC_DOG.num_joints,) or np.any(self.lower > self.upper):
+        if self.lower.shape != (NUM_JOINTS,) or self.upper.shape != (NUM_JOINTS,) or np.any(self.lower > self.upper):
             raise ValueError("joint ranges must be two 12-vectors with lower <= upper")
-        self._err = np.zeros(BIONIC_DOG.num_joints)
-        self._damp = np.zeros(BIONIC_DOG.num_joints)
+        self._err = np.zeros(NUM_JOINTS)
+        self._damp = np.zeros(NUM_JOINTS)
 
     def validate_targets(self, targets) -> np.ndarray:
         """12 finite target angles, clamped to the joint ranges; raises InvalidCommand otherwise."""
@@ -91,7 +91,7 @@ class PDController:
     def compute(self, targets_rad: np.ndarray, q_rad: np.ndarray, qd_radps: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Efforts τ = Kp·(q* − q) − Kd·q̇, clamped; `targets_rad` must already be validated."""
         if out is None:
-            out = np.empty(BIONIC_DOG.num_joints)
+            out = np.empty(NUM_JOINTS)
         err = self._err
         np.subtract(targets_rad, q_rad, out=err)
         err *= self.kp

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import BIONIC_DOG, NUM_JOINTS
 
 COMPONENTS = ("friction", "payload", "motor_strength", "gains", "sensor_noise", "latency")
 """What can be randomized; each is switched on by naming it."""
@@ -27,9 +27,9 @@ class RandomizationRanges:
 
     friction: tuple[float, float] = (0.5, 1.25)
     """Sliding friction of the ground and the toes (nominal 1.0)."""
-    payload_kg: tuple[float, float] = (-1.0, 3.0)
+    payload_kg: tuple[float, float] = BIONIC_DOG.payload_kg
     """Mass added to the torso (nominal torso 15 kg)."""
-    com_offset_m: float = 0.02
+    com_offset_m: float = BIONIC_DOG.com_offset_m
     """Torso centre of mass moved by up to this much in x and in y (with the payload); this dog has no hip abduction
     to move its support sideways, and the shipped policy fell 2 of 10 times at 3 cm."""
     motor_strength: tuple[float, float] = (0.9, 1.1)
@@ -79,9 +79,9 @@ class EpisodeDynamics:
     friction: float = 1.0
     payload_kg: float = 0.0
     com_offset_m: tuple[float, float] = (0.0, 0.0)
-    motor_strength: tuple[float, ...] = (1.0,) * robot.num_joints
-    kp_scale: tuple[float, ...] = (1.0,) * robot.num_joints
-    kd_scale: tuple[float, ...] = (1.0,) * robot.num_joints
+    motor_strength: tuple[float, ...] = (1.0,) * NUM_JOINTS
+    kp_scale: tuple[float, ...] = (1.0,) * NUM_JOINTS
+    kd_scale: tuple[float, ...] = (1.0,) * NUM_JOINTS
     latency_steps: int = 0
     sensor_noise: bool = False
 
@@ -89,7 +89,7 @@ class EpisodeDynamics:
 def draw_dynamics(components: tuple[str, ...], ranges: RandomizationRanges, rng: np.random.Generator) -> EpisodeDynamics:
     """Draw the switched-on components; every component draws from `rng` in a fixed order, so switching one off
     leaves the others' values unchanged."""
-    n = robot.num_joints
+    n = NUM_JOINTS
     friction = rng.uniform(*ranges.friction)
     payload = rng.uniform(*ranges.payload_kg)
     com = rng.uniform(-ranges.com_offset_m, ranges.com_offset_m, 2)
@@ -147,7 +147,7 @@ class SensorNoise:
         self.rng = rng
 
     def joints(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r, n = self.ranges, robot.num_joints
+        r, n = self.ranges, NUM_JOINTS
         return (q + self.rng.uniform(-r.joint_position_noise_rad, r.joint_position_noise_rad, n),
                 qd + self.rng.uniform(-r.joint_velocity_noise_radps, r.joint_velocity_noise_radps, n))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import bionic_dog
-from .spec import LEG_LAYOUTS, LegKinematics, LegSpec, RobotGeometry, RobotSpec  # noqa: F401
+from .spec import LEG_LAYOUTS, NUM_JOINTS, NUM_LEGS, LegKinematics, LegSpec, RobotGeometry, RobotSpec  # noqa: F401
 
 ROBOTS: dict[str, RobotSpec] = {
     bionic_dog.SPEC.name: bionic_dog.SPEC,

@@ -9,6 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+NUM_LEGS = 4
+NUM_JOINTS = 12
+"""Every robot has four legs of three joints: the paper's 12 outputs, its 24-D state and the topic contract."""
+
 LEG_LAYOUTS = ("pitch_pitch_pitch", "roll_pitch_pitch")
 """Joint axes of a leg from the torso outwards: three pitch hinges (hip, knee, ankle; the paper's dog), or hip
 abduction (roll, about the torso's x axis) followed by two pitch hinges (thigh, knee; Unitree's legs)."""
@@ -84,8 +88,8 @@ class RobotSpec:
     def __post_init__(self) -> None:
         if self.leg_layout not in LEG_LAYOUTS:
             raise ValueError(f"{self.name}: leg_layout must be one of {LEG_LAYOUTS}, got {self.leg_layout!r}")
-        if not self.legs:
-            raise ValueError(f"{self.name}: a robot needs legs")
+        if len(self.legs) != NUM_LEGS:
+            raise ValueError(f"{self.name}: a robot has {NUM_LEGS} legs of three joints, got {len(self.legs)} legs")
         names = self.joint_names
         if len(set(names)) != len(names):
             raise ValueError(f"{self.name}: joint names repeat: {names}")
@@ -106,7 +110,7 @@ class RobotSpec:
 
     @property
     def num_joints(self) -> int:
-        return 3 * len(self.legs)
+        return NUM_JOINTS
 
     @property
     def foot_sites(self) -> tuple[str, ...]:
