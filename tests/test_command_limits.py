@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from joint_executor.node_config import GAIN_RANGES, ExecutorNodeConfig, check_gain_ranges
+from joint_executor.node_config import ExecutorNodeConfig, check_gain_ranges, gain_ranges
 from joint_executor.pd import InvalidCommand, PDController, PDGains
 from dog_common.robots import BIONIC_DOG as robot
 from dog_common.params import dataclass_from_values, specs_from_dataclass
@@ -63,7 +63,7 @@ def test_validate_targets_still_clamps_for_the_env():
 
 
 def test_gain_ranges_are_inclusive_and_name_the_parameter():
-    for name, (low, high) in GAIN_RANGES.items():
+    for name, (low, high) in gain_ranges().items():
         check_gain_ranges(PDGains(**{name: low}))
         check_gain_ranges(PDGains(**{name: high}))
         for bad in (low * 0.99, high * 1.01):

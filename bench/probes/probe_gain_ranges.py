@@ -1,6 +1,6 @@
 """Where the shipped policy walks with one PD parameter changed: 3 episodes of 10 s each (seeds 100-102) per setting.
 
-The executor's accepted gain ranges (joint_executor.node_config.GAIN_RANGES) come from this run.
+The executor's accepted gain ranges (RobotSpec kp_range_nm_per_rad, kd_range_nms_per_rad and torque_range_nm of dog_common.robots.bionic_dog, read by joint_executor.node_config.gain_ranges) come from this run.
 Run: .venv/bin/python bench/probes/probe_gain_ranges.py
 """
 

@@ -6,13 +6,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import BIONIC_DOG, NUM_LEGS
 
 
 class GaitRecorder:
     """Collects one sample of the dog per physics step."""
 
     def __init__(self) -> None:
+        self.foot_radius_m = BIONIC_DOG.geometry.foot_radius_m
+        """Of the robot last recorded: clearances are measured from the foot's lowest point."""
         self.clear()
 
     def clear(self) -> None:
@@ -24,6 +26,7 @@ class GaitRecorder:
         self.contacts: list[np.ndarray] = []
 
     def record(self, physics) -> None:
+        self.foot_radius_m = physics.geometry.foot_radius_m
         self.time_s.append(physics.time_s)
         self.torso_m.append(physics.torso_position_m)
         self.rpy_rad.append(physics.rpy_rad)
@@ -32,14 +35,15 @@ class GaitRecorder:
         self.contacts.append(physics.foot_contacts)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The recording as arrays: time (T), torso (T×3), rpy (T×3), feet and hips (T×4×3), contacts (T×4)."""
+        """The recording as arrays: time (T), torso (T×3), rpy (T×3), feet and hips (T×4×3), contacts (T×4), foot radius."""
         return {
             "time_s": np.asarray(self.time_s),
             "torso_m": np.asarray(self.torso_m).reshape(-1, 3),
             "rpy_rad": np.asarray(self.rpy_rad).reshape(-1, 3),
-            "feet_m": np.asarray(self.feet_m).reshape(-1, 4, 3),
-            "hips_m": np.asarray(self.hips_m).reshape(-1, 4, 3),
-            "contacts": np.asarray(self.contacts, dtype=bool).reshape(-1, 4),
+            "feet_m": np.asarray(self.feet_m).reshape(-1, NUM_LEGS, 3),
+            "hips_m": np.asarray(self.hips_m).reshape(-1, NUM_LEGS, 3),
+            "contacts": np.asarray(self.contacts, dtype=bool).reshape(-1, NUM_LEGS),
+            "foot_radius_m": self.foot_radius_m,
         }
 
 
@@ -88,6 +92,7 @@ def _abs_stats(values: np.ndarray) -> tuple[float, float, float]:
 def gait_metrics(rec: dict[str, np.ndarray], fell: bool, min_contact_steps: int = 5) -> GaitMetrics:
     """Metrics of one recorded episode (`rec` from GaitRecorder.arrays(), one sample per physics step)."""
     t, torso, rpy, feet, hips, contact = (rec[k] for k in ("time_s", "torso_m", "rpy_rad", "feet_m", "hips_m", "contacts"))
+    foot_radius_m = float(rec.get("foot_radius_m", BIONIC_DOG.geometry.foot_radius_m))
     duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     distance = float(torso[-1, 0] - torso[0, 0])
     speed = distance / duration if duration > 0 else 0.0
@@ -109,7 +114,7 @@ def gait_metrics(rec: dict[str, np.ndarray], fell: bool, min_contact_steps: int 
                 break
             td = later[0]
             strides.append(float(feet[td, leg, 0] - feet[lo, leg, 0]))
-            clearances.append(float(feet[lo:td + 1, leg, 2].max() - robot.geometry.foot_radius_m))
+            clearances.append(float(feet[lo:td + 1, leg, 2].max() - foot_radius_m))
 
     yaw = rpy[:, 2]
     rel = feet - hips

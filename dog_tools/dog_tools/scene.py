@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import DEFAULT_ROBOT, RobotSpec, get_robot
 
 DOG_ENTITY = "dog"
 TERRAIN_ENTITY = "terrain"
@@ -41,9 +41,10 @@ def _quat(xmat) -> np.ndarray:
 class DogScene:
     """Builds foxglove.messages.SceneUpdate of the dog (and the terrain) for a torso pose and joint angles."""
 
-    def __init__(self, model_file: str | None = None, frame_id: str = "odom") -> None:
+    def __init__(self, model_file: str | None = None, frame_id: str = "odom", robot: RobotSpec | str = DEFAULT_ROBOT) -> None:
         import mujoco
 
+        self.robot = robot = get_robot(robot)
         self.model = mujoco.MjModel.from_xml_path(str(model_file or robot.model_file))
         self.data = mujoco.MjData(self.model)
         self.frame_id = frame_id
@@ -54,8 +55,16 @@ class DogScene:
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.keyframe(robot.home_keyframe).id)
         mujoco.mj_kinematics(self.model, self.data)
 
+    def joint_positions(self, names, positions) -> np.ndarray | None:
+        """A JointState's positions in the robot's joint order (matched by name), or None if one is missing or not finite."""
+        index = {name: i for i, name in enumerate(names)}
+        if len(positions) != len(names) or any(name not in index for name in self.robot.joint_names):
+            return None
+        out = np.array([positions[index[name]] for name in self.robot.joint_names], dtype=np.float64)
+        return out if np.all(np.isfinite(out)) else None
+
     def set_state(self, torso_xyz_m, torso_wxyz, joint_positions_rad) -> None:
-        """Pose the model: torso position and orientation in the world, joint angles in JOINT_NAMES order."""
+        """Pose the model: torso position and orientation in the world, joint angles in the robot's joint order."""
         import mujoco
 
         self.data.qpos[:3], self.data.qpos[3:7], self.data.qpos[7:] = torso_xyz_m, torso_wxyz, joint_positions_rad

@@ -17,7 +17,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, String
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import DEFAULT_ROBOT, get_robot
 from .bag import message_definition
 from dog_common.flags import add_dataclass_flags
 from dog_common.attitude import quat_to_rpy
@@ -37,6 +37,8 @@ ATTITUDE_SCHEMA = {"type": "object", "properties": {
 class ViewConfig:
     """Where dog-view listens and what it shows."""
 
+    robot: str = DEFAULT_ROBOT
+    """Robot drawn: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml)."""
     host: str = "127.0.0.1"
     """Address the WebSocket server listens on (0.0.0.0 for other computers)."""
     port: int = 8765
@@ -51,6 +53,7 @@ class ViewConfig:
     """rclpy executor: events or single."""
 
     def __post_init__(self) -> None:
+        get_robot(self.robot)
         if not 0 <= self.port <= 65535:
             raise ValueError("port must be in 0..65535")
         if not (self.scene_hz > 0 and self.terrain_period_s > 0):
@@ -73,7 +76,7 @@ class ViewerNode(Node):
             self.server = foxglove.start_server(name="bionic dog", host=config.host, port=config.port, context=self.fox)
         except Exception as exc:  # the SDK raises its own error type when the address is taken or invalid
             raise ValueError(f"cannot serve on {config.host}:{config.port} ({exc})") from None
-        self.scene = DogScene()
+        self.scene = DogScene(robot=config.robot)
         self.scene_channel = foxglove.channels.SceneUpdateChannel(f"{ns}/scene", context=self.fox)
         self.attitude_channel = foxglove.Channel(f"{ns}/attitude", schema=ATTITUDE_SCHEMA, context=self.fox)
         self.tf_channel = foxglove.channels.FrameTransformsChannel("/tf", context=self.fox)
@@ -123,14 +126,16 @@ class ViewerNode(Node):
         if Odometry in self._latest and JointState in self._latest:
             odom = deserialize_message(self._latest[Odometry], Odometry)
             joints = deserialize_message(self._latest[JointState], JointState)
-            if len(joints.position) == robot.num_joints:
-                p, q = odom.pose.pose.position, odom.pose.pose.orientation
-                self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
+            positions = self.scene.joint_positions(joints.name, joints.position)
+            p, q = odom.pose.pose.position, odom.pose.pose.orientation
+            pose = (p.x, p.y, p.z, q.w, q.x, q.y, q.z)
+            if positions is not None and all(math.isfinite(v) for v in pose):
+                self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), positions)
                 roll, pitch, yaw = quat_to_rpy(q.w, q.x, q.y, q.z)
-                v = odom.twist.twist.linear
+                # The odometry's twist is in its child frame (the torso), as REP 105 has it: x is forward.
                 self.attitude_channel.log({
                     "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw,
-                    "forward_speed_mps": v.x * math.cos(yaw) + v.y * math.sin(yaw), "height_m": p.z,
+                    "forward_speed_mps": odom.twist.twist.linear.x, "height_m": p.z,
                     "sim_time_s": odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9}, log_time=stamp_ns)
         self.scene_channel.log(self.scene.update(stamp_ns, terrain=terrain), log_time=stamp_ns)
         self.tf_channel.log(self.scene.frame_transforms(stamp_ns), log_time=stamp_ns)

@@ -18,7 +18,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from joint_executor.pd import PDController
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import get_robot
 from dog_common.command import CommandInput, CommandLimits
 from dog_common.attitude import quat_to_rpy
 from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
@@ -31,7 +31,7 @@ from .controller import ControllerConfig
 from .policy import load_policy, named_policy_path
 from .node_config import AUTO, DecisionNodeConfig
 from .command import HeadingReference
-from .observation import SENSOR_SLICES, build_observation, command_features
+from .observation import build_observation, command_features, sensor_slices
 
 OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
 """policy values of the command map (no learning), and the gait each turns with."""
@@ -39,7 +39,7 @@ OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
 
 def parameter_specs() -> list[ParamSpec]:
     """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(ControllerConfig, fields=("decision_period_s",))
+    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(ControllerConfig, fields=("robot", "decision_period_s"))
             + specs_from_dataclass(CommandLimits))
 
 
@@ -57,8 +57,11 @@ def resolve_policy(config: DecisionNodeConfig, base: ControllerConfig):
     path = named_policy_path(config.policy) or Path(config.policy)
     policy = load_policy(path)
     have = policy.contract
+    robot = get_robot(base.robot).name
+    if have.robot != robot:
+        raise PolicyContractError(f"{path}: the policy drives robot {have.robot!r}, not {robot!r} (parameter robot)")
     if have.task == "command":
-        env_config = controller_config_for(have)
+        env_config = controller_config_for(have, robot=base.robot)
         for name in ("observation", "action_set"):
             if getattr(config, name) not in (AUTO, getattr(have, name)):
                 raise PolicyContractError(f"{path}: the policy's {name} is {getattr(have, name)!r}, "
@@ -84,10 +87,10 @@ class DecisionNode(Node):
         super().__init__("dqn_decision", **kwargs)
         values = declare_parameters(self, parameter_specs())
         self.config = dataclass_from_values(DecisionNodeConfig, values)
-        base = dataclass_from_values(ControllerConfig, {"decision_period_s": values["decision_period_s"]})
+        base = dataclass_from_values(ControllerConfig, {name: values[name] for name in ("robot", "decision_period_s")})
         self.policy, self.env_config = resolve_policy(self.config, base)
         cfg = self.env_config
-        self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s, cfg.steering)
+        self.actions = make_action_set(cfg.action_set, cfg.trot, cfg.actions, cfg.decision_period_s, cfg.steering, cfg.spec)
         self.commanded = cfg.task == "command"
         if self.commanded and self.config.mode == "train":
             raise ValueError("mode train learns the forward task; command-following policies are trained offline "
@@ -97,7 +100,9 @@ class DecisionNode(Node):
         self._heading_fresh = True
         self._decision_yaw = 0.0
         self._period_command = None
-        self.steps_per_decision = decision_steps(cfg.decision_period_s)
+        self.robot = robot = cfg.spec
+        self.steps_per_decision = decision_steps(cfg.decision_period_s, robot.physics_dt_s)
+        self.sensors = sensor_slices(robot)
         lower_rad, upper_rad, self.home_rad = robot.joint_limits_and_home()
         self.pd = PDController(cfg.pd, lower_rad, upper_rad)
 
@@ -172,7 +177,7 @@ class DecisionNode(Node):
             self.deserialized += 1
             msg = deserialize_message(data, JointState)
             q, qd = as_vector(msg.position), as_vector(msg.velocity)
-            named = tuple(msg.name) == robot.joint_names and q.shape == (robot.num_joints,) == qd.shape
+            named = tuple(msg.name) == self.robot.joint_names and q.shape == (self.robot.num_joints,) == qd.shape
             sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
         else:
             sec, nanosec, q, qd = state
@@ -182,7 +187,7 @@ class DecisionNode(Node):
             self.get_logger().warning("ignored joint_states that are not 12 finite values in the documented joint order",
                                       throttle_duration_sec=1.0)
             return
-        step = stamp_to_step(sec, nanosec)
+        step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
         if step == self.last_step and np.array_equal(q, self.last_q):
             if self.decided_step == step:
                 self._pub.publish(self._msg)
@@ -194,7 +199,7 @@ class DecisionNode(Node):
         elif self.last_step < 0 or step < self.last_step:
             self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
         elif self.decided_step >= 0 and step - self.decided_step > self.hold_after_steps:
-            self._stand_then_restart(step, f"{(step - self.decided_step) * robot.physics_dt_s:.2f} sim-s since the last "
+            self._stand_then_restart(step, f"{(step - self.decided_step) * self.robot.physics_dt_s:.2f} sim-s since the last "
                                            "decision: the executor held the dog")
         elif self.standing:
             self._watch_stillness(step, qd)
@@ -215,7 +220,7 @@ class DecisionNode(Node):
         elif self.still_steps >= self.still_steps_needed:
             self.standing = False
             self.next_decision_step = -(-step // self.steps_per_decision) * self.steps_per_decision
-            self.get_logger().info(f"the dog is still after {(step - self.stand_from_step) * robot.physics_dt_s:.2f} "
+            self.get_logger().info(f"the dog is still after {(step - self.stand_from_step) * self.robot.physics_dt_s:.2f} "
                                    "sim-s of standing: restarting the gait")
 
     def _stand_then_restart(self, step: int, why: str) -> None:
@@ -253,7 +258,7 @@ class DecisionNode(Node):
             self.get_logger().warning("ignored a non-finite imu message", throttle_duration_sec=1.0)
             return
         quat, gyro = values[:4], values[4:]
-        step = stamp_to_step(sec, nanosec)
+        step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
         if len(self._imu) > 8:
             self._imu.clear()
         self._imu[step] = (quat, gyro)
@@ -303,7 +308,7 @@ class DecisionNode(Node):
             self.actions.set_joint_velocities(qd)
             self.actions.set_yaw(self._decision_yaw)
         if self.env_config.observation != "paper":
-            self.actions.set_roll(float(obs[SENSOR_SLICES["roll_pitch"]][0]))
+            self.actions.set_roll(float(obs[self.sensors["roll_pitch"]][0]))
         self.targets_prev = self.targets_now
         self.targets_now = self.pd.validate_targets(self.actions.targets(action))
         self._msg.data = array.array("d", self.targets_now.tobytes())

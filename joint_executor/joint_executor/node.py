@@ -13,7 +13,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import get_robot
 from dog_common.ros_common import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, parameter_values, run_node
 from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                                   stamp_to_step, write_stats)
@@ -38,11 +38,12 @@ class JointExecutorNode(Node):
         super().__init__("joint_executor", **kwargs)
         self.values = declare_parameters(self, parameter_specs())
         self.config, gains = self._configs(self.values)
+        self.robot = robot = get_robot(self.config.robot)
         self.lower_rad, self.upper_rad, self.stance_rad = robot.joint_limits_and_home()
         self.pd = PDController(gains, self.lower_rad, self.upper_rad)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.lockstep = self.config.mode == "lockstep"
-        self.steps_per_decision = decision_steps(self.config.decision_period_s)
+        self.steps_per_decision = decision_steps(self.config.decision_period_s, self.robot.physics_dt_s)
 
         self._pub = self.create_publisher(Float64MultiArray, "joint_efforts", COMMAND_QOS)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
@@ -89,8 +90,9 @@ class JointExecutorNode(Node):
     # ----------------------------------------------------------------- parameters
     def _configs(self, values: dict):
         gains = dataclass_from_values(PDGains, values)
-        check_gain_ranges(gains)
-        return dataclass_from_values(ExecutorNodeConfig, values), gains
+        config = dataclass_from_values(ExecutorNodeConfig, values)
+        check_gain_ranges(gains, get_robot(config.robot))
+        return config, gains
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         values = dict(self.values)
@@ -110,13 +112,13 @@ class JointExecutorNode(Node):
         return self.targets_step < 0 or self.timed_out
 
     def _joint_vectors(self, msg: JointState):
-        """(q, qd) in robot.joint_names order, or None (logged) when the message is unusable."""
+        """(q, qd) in the robot's joint order, or None (logged) when the message is unusable."""
         if msg.name != self._names:
             try:
-                self._order = np.array([list(msg.name).index(n) for n in robot.joint_names])
+                self._order = np.array([list(msg.name).index(n) for n in self.robot.joint_names])
                 self._names = list(msg.name)
             except ValueError:
-                return self._reject_state(f"joint names {list(msg.name)} lack some of {list(robot.joint_names)}")
+                return self._reject_state(f"joint names {list(msg.name)} lack some of {list(self.robot.joint_names)}")
         q, qd = as_vector(msg.position), as_vector(msg.velocity)
         if q.shape != (len(self._names),) or qd.shape != (len(self._names),):
             return self._reject_state(f"{q.size} positions and {qd.size} velocities for {len(self._names)} names")
@@ -144,7 +146,7 @@ class JointExecutorNode(Node):
         if vectors is None:
             return
         q, qd = vectors
-        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.robot.physics_dt_ns)
         if step == self.last_step:
             if np.array_equal(q, self.last_q):
                 if self.last_sent_step == step:
@@ -161,7 +163,7 @@ class JointExecutorNode(Node):
         if self.targets_step >= 0 and self.targets_arrival_step < 0:
             self.targets_arrival_step = step
         if (not self.lockstep and not self.timed_out and self.targets_step >= 0
-                and (step - self.targets_arrival_step) * robot.physics_dt_s > self.config.hold_after_s):
+                and (step - self.targets_arrival_step) * self.robot.physics_dt_s > self.config.hold_after_s):
             self._time_out(q, f"no valid joint_targets for {self.config.hold_after_s} sim-s")
         if self.lockstep and step % self.steps_per_decision == 0 and not self.timed_out:
             if self.targets_step != step:
@@ -186,7 +188,7 @@ class JointExecutorNode(Node):
 
     def _send(self, step: int, q: np.ndarray, qd: np.ndarray) -> None:
         if self.holding:
-            elapsed_s = (step - self.hold_start_step) * robot.physics_dt_s
+            elapsed_s = (step - self.hold_start_step) * self.robot.physics_dt_s
             targets = hold_targets(self.hold_pose_rad, self.stance_rad, elapsed_s, self.config.hold_settle_s)
         else:
             targets = self.targets_rad

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG
+from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 
 
@@ -15,6 +15,8 @@ from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, 
 class ExecutorNodeConfig:
     """How the joint_executor node runs."""
 
+    robot: str = DEFAULT_ROBOT
+    """Robot driven: a name in dog_common.robots.ROBOTS (bionic_dog: the paper's dog) or a robot spec file (.yaml)."""
     mode: str = "lockstep"
     """lockstep: at each decision boundary wait (up to target_timeout_s) for the targets computed from that state; realtime: always use the newest targets."""
     target_timeout_s: float = 0.5
@@ -41,23 +43,26 @@ class ExecutorNodeConfig:
         check_positive("hold_settle_s", self.hold_settle_s, allow_zero=True)
         check_positive("decision_period_s", self.decision_period_s)
         check_positive("target_tolerance_rad", self.target_tolerance_rad, allow_zero=True)
-        decision_steps(self.decision_period_s)
+        dt_s = get_robot(self.robot).physics_dt_s
+        decision_steps(self.decision_period_s, dt_s)
         if not (math.isfinite(self.hold_after_s) and self.hold_after_s > self.decision_period_s):
             raise ValueError(f"hold_after_s must be longer than one decision period ({self.decision_period_s} s), "
                              f"got {self.hold_after_s!r}")
-        period, hold = decision_steps(self.decision_period_s), self.hold_after_s / BIONIC_DOG.physics_dt_s
+        period, hold = decision_steps(self.decision_period_s, dt_s), self.hold_after_s / dt_s
         if self.max_target_age_steps != 0 and not period <= self.max_target_age_steps < hold:
             raise ValueError(f"max_target_age_steps must be 0 (off) or at least one decision period ({period} steps) "
                              f"and fewer than hold_after_s ({hold:g} steps), got {self.max_target_age_steps!r}")
 
 
-GAIN_RANGES = {"kp_nm_per_rad": (200.0, 600.0), "kd_nms_per_rad": (2.0, 12.0), "torque_limit_nm": (40.0, 80.0)}
-"""Accepted range of each PD parameter of the node (every joint's value): where the shipped policy was measured to walk."""
+def gain_ranges(robot: RobotSpec = BIONIC_DOG) -> dict[str, tuple[float, float]]:
+    """Accepted range of each PD parameter of the node (every joint's value), from the robot's spec."""
+    return {"kp_nm_per_rad": robot.kp_range_nm_per_rad, "kd_nms_per_rad": robot.kd_range_nms_per_rad,
+            "torque_limit_nm": robot.torque_range_nm}
 
 
-def check_gain_ranges(gains) -> None:
-    """Raise ValueError naming the first PD parameter (of a PDGains) whose values leave GAIN_RANGES."""
-    for name, (low, high) in GAIN_RANGES.items():
+def check_gain_ranges(gains, robot: RobotSpec = BIONIC_DOG) -> None:
+    """Raise ValueError naming the first PD parameter (of a PDGains) whose values leave the robot's gain ranges."""
+    for name, (low, high) in gain_ranges(robot).items():
         values = gains.vector(name)
         if np.any(values < low) or np.any(values > high):
             raise ValueError(f"parameter {name}: every value must lie in [{low:g}, {high:g}], got {getattr(gains, name)!r}")

@@ -17,7 +17,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import get_robot
 from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen
@@ -31,7 +31,7 @@ from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPT
 from dog_common.params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 from .urdf import UrdfConfig, urdf_from_model
 
-DAMPING_FALL_STEPS = round(2.0 / robot.physics_dt_s)
+DAMPING_FALL_S = 2.0
 """A fall within this many steps (2 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
 while no executor drove it, and a returning executor cannot stand it up at once (after 0.2–0.4 s of damping at walking
 speed, about 1 in 12 dogs tipped over 1.2–1.3 s after the drives came back, while the hold stood them up)."""
@@ -59,13 +59,13 @@ class SimBridgeNode(Node):
         self._heading = HeadingReference()
         self._period_command = self.command_input.current(time.perf_counter())
 
+        self.robot = robot = get_robot(self.config.robot)
         self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad),
-                                  terrain=self.episode_config.terrain_config())
-        if abs(self.physics.dt_s - robot.physics_dt_s) > 1e-12:
-            raise ValueError(f"model timestep {self.physics.dt_s} differs from robot.physics_dt_s")
+                                  terrain=self.episode_config.terrain_config(), robot=robot)
         self.lockstep = self.config.mode == "lockstep"
-        self.steps_per_decision = decision_steps(self.episode_config.decision_period_s)
+        self.steps_per_decision = decision_steps(self.episode_config.decision_period_s, robot.physics_dt_s)
         self.max_steps = int(round(self.episode_config.episode_s / robot.physics_dt_s))
+        self._damping_fall_steps = round(DAMPING_FALL_S / robot.physics_dt_s)
         self._rng = episode_rng(self.config.seed)
 
         self._pub_joints = self.create_publisher(JointState, "joint_states", STATE_QOS)
@@ -77,7 +77,7 @@ class SimBridgeNode(Node):
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._pub_description = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
         self._pub_description.publish(String(data=urdf_from_model(self.physics.model, UrdfConfig(
-            base_link=self.config.base_frame, imu_link=self.config.imu_frame))))
+            robot=self.config.robot, base_link=self.config.base_frame, imu_link=self.config.imu_frame), robot)))
         self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS)
         if self.commanded:
             self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
@@ -141,7 +141,7 @@ class SimBridgeNode(Node):
     def _make_messages(self) -> None:
         cfg = self.config
         self._joint_msg = JointState()
-        self._joint_msg.name = list(robot.joint_names)
+        self._joint_msg.name = list(self.robot.joint_names)
         self._imu_msg = Imu()
         self._imu_msg.header.frame_id = cfg.imu_frame
         self._odom_msg = Odometry()
@@ -155,7 +155,7 @@ class SimBridgeNode(Node):
     def publish_state(self) -> None:
         """Publish joint states, IMU, odometry and /clock of the current step, all stamped with its sim time."""
         p = self.physics
-        sec, nanosec = step_to_stamp(self.step)
+        sec, nanosec = step_to_stamp(self.step, self.robot.physics_dt_ns)
         js = self._joint_msg
         js.header.stamp.sec, js.header.stamp.nanosec = sec, nanosec
         js.position = as_doubles(p.joint_positions_view)
@@ -211,7 +211,7 @@ class SimBridgeNode(Node):
         self._period_start = sample_physics(self.physics)
         self._heading.reset(self._period_start.yaw_rad)
         self._period_command = self.command_input.current(time.perf_counter())
-        self._next_status_step = max(1, round(self.config.status_period_s / robot.physics_dt_s))
+        self._next_status_step = max(1, round(self.config.status_period_s / self.robot.physics_dt_s))
         now = time.perf_counter()
         self.pacer.stop(now)
         self.pacer.new_episode()
@@ -231,10 +231,10 @@ class SimBridgeNode(Node):
         return has_fallen(self.physics.torso_height_above_ground_m, roll, pitch, cfg.fall_height_m, cfg.fall_angle_rad)
 
     def _end_episode(self, reason: str) -> None:
-        if reason == "fell" and self._damped_step >= 0 and self.step - self._damped_step <= DAMPING_FALL_STEPS:
+        if reason == "fell" and self._damped_step >= 0 and self.step - self._damped_step <= self._damping_fall_steps:
             self.damping_falls += 1
             reason = "fell with the drives in damping: no joint_efforts"
-        self.get_logger().info(f"episode {self.episode} ended ({reason}) at t={self.step * robot.physics_dt_s:.2f} s, "
+        self.get_logger().info(f"episode {self.episode} ended ({reason}) at t={self.step * self.robot.physics_dt_s:.2f} s, "
                                f"x={self.physics.torso_position_m[0]:.3f} m, return {self.episode_return:.2f}")
         if self.config.auto_reset:
             self._start_episode()
@@ -285,13 +285,13 @@ class SimBridgeNode(Node):
         period = self.config.status_period_s
         if period <= 0 or self.step < self._next_status_step:
             return
-        self._next_status_step = self.step + max(1, round(period / robot.physics_dt_s))
+        self._next_status_step = self.step + max(1, round(period / self.robot.physics_dt_s))
         x, y, z = self.physics.torso_position_m.tolist()
         timing = ""
         if not self.lockstep:
             st = self.pacer.stats
             timing = f"  rtf={st.rtf_last:.2f}  slipped={st.slipped_steps}" + ("  DAMPING" if self.pacer.damping else "")
-        self.get_logger().info(f"episode {self.episode} t={self.step * robot.physics_dt_s:6.2f} s  x={x:7.3f} m  "
+        self.get_logger().info(f"episode {self.episode} t={self.step * self.robot.physics_dt_s:6.2f} s  x={x:7.3f} m  "
                                f"height={z:.3f} m  reward={self.last_reward:6.3f}  return={self.episode_return:8.2f}{timing}")
 
     # ----------------------------------------------------------------- callbacks
@@ -336,7 +336,7 @@ class SimBridgeNode(Node):
         return {"mode": self.config.mode, "executor": self.config.executor, "total_steps": self.total_steps,
                 "dropped_steps": self.pacer.stats.slipped_steps, "round_trip": self.round_trip.summary(),
                 "decision_round_trip": self.decision_round_trip.summary(), "realtime_lateness": self.lateness.summary(),
-                "realtime": self.pacer.stats.summary(time.perf_counter(), robot.physics_dt_s),
+                "realtime": self.pacer.stats.summary(time.perf_counter(), self.robot.physics_dt_s),
                 "rejected_efforts": self.rejected_efforts, "stale_efforts": self.stale_efforts,
                 "episodes": self.episode + 1, "falls": self.falls, "damping_falls": self.damping_falls}
 
@@ -407,14 +407,14 @@ class SimBridgeNode(Node):
             return self._next_diagnostics_wall - now
         self._next_diagnostics_wall = now + period
         st = self.pacer.stats
-        self.pacer.stats.tick(now, robot.physics_dt_s)
-        values = {"mode": self.config.mode, "episode": self.episode, "sim_time_s": round(self.step * robot.physics_dt_s, 3),
+        self.pacer.stats.tick(now, self.robot.physics_dt_s)
+        values = {"mode": self.config.mode, "episode": self.episode, "sim_time_s": round(self.step * self.robot.physics_dt_s, 3),
                   "falls": self.falls, "damping_falls": self.damping_falls, "rejected_efforts": self.rejected_efforts,
                   "stale_efforts": self.stale_efforts}
         level, message = 0, "lockstep" if self.lockstep else "realtime"
         if not self.lockstep:
             values.update({"realtime_factor_target": self.config.realtime_factor,
-                           "realtime_factor": st.rtf_last, "realtime_factor_mean": st.rtf_mean(now, robot.physics_dt_s),
+                           "realtime_factor": st.rtf_last, "realtime_factor_mean": st.rtf_mean(now, self.robot.physics_dt_s),
                            "realtime_factor_min_window": st.rtf_min, "slipped_steps": st.slipped_steps,
                            "late_waits": st.late_waits, "max_effort_age_steps": st.max_effort_age_steps,
                            "window_max_effort_age_steps": st.window_max_age_steps, "damping": self.pacer.damping,

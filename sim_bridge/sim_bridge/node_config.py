@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, get_robot
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 from .terrain import TerrainConfig
 
@@ -25,13 +25,13 @@ def draw_episode_seeds(rng: np.random.Generator) -> tuple[int, int]:
 class EpisodeConfig:
     """Task timing and termination as the sim runs them; dog_learning.env.EnvConfig takes its defaults from here."""
 
-    decision_period_s: float = robot.decision_period_s
+    decision_period_s: float = BIONIC_DOG.decision_period_s
     """Length of one decision period: the reward is published once per period (whole physics steps)."""
     episode_s: float = 10.0
     """Episode length in sim seconds; reaching it ends the episode (truncation)."""
-    fall_height_m: float = 0.40
+    fall_height_m: float = BIONIC_DOG.fall_height_m
     """The dog has fallen when the torso is lower than this above the ground under it, at the end of a decision period."""
-    fall_angle_rad: float = 0.7
+    fall_angle_rad: float = BIONIC_DOG.fall_angle_rad
     """... or when |roll| or |pitch| exceeds this."""
     reset_joint_noise_rad: float = 0.02
     """Half-width of uniform noise on the home joint angles at reset."""
@@ -59,6 +59,8 @@ TASKS = ("forward", "command")
 class SimNodeConfig:
     """How the sim_bridge node runs."""
 
+    robot: str = DEFAULT_ROBOT
+    """Robot simulated: a name in dog_common.robots.ROBOTS (bionic_dog: the paper's dog) or a robot spec file (.yaml)."""
     mode: str = "lockstep"
     """lockstep: step only when the efforts computed from the latest published state arrived; realtime: wall-clock pace, latest efforts held."""
     seed: int = 0
@@ -99,6 +101,7 @@ class SimNodeConfig:
     """Publish /diagnostics (achieved real-time factor, slipped steps, effort age, watchdog) every this many wall seconds (0 = never)."""
 
     def __post_init__(self) -> None:
+        get_robot(self.robot)
         check_choice("mode", self.mode, TIMINGS)
         check_choice("executor", self.executor, EXECUTORS)
         check_choice("task", self.task, TASKS)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG as robot
+from dog_common.robots import DEFAULT_ROBOT, RobotSpec, get_robot
 from dog_common.flags import add_dataclass_flags
 
 
@@ -20,6 +20,8 @@ from dog_common.flags import add_dataclass_flags
 class UrdfConfig:
     """How the MJCF maps to a URDF."""
 
+    robot: str = DEFAULT_ROBOT
+    """Robot whose model is described: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml)."""
     base_link: str = "base_link"
     """Root link (the odometry's child frame), fixed to the torso body's frame."""
     imu_link: str = "imu_link"
@@ -70,8 +72,10 @@ def _shape(parent: ET.Element, model, g: int) -> bool:
     return True
 
 
-def urdf_from_model(model, config: UrdfConfig = UrdfConfig()) -> str:
-    """URDF text of a compiled MuJoCo model with one free-floating tree of hinge joints."""
+def urdf_from_model(model, config: UrdfConfig = UrdfConfig(), robot: RobotSpec | None = None) -> str:
+    """URDF text of a compiled MuJoCo model of `robot` (default: config.robot) with one free-floating tree of hinge joints."""
+    robot = robot or get_robot(config.robot)
+    toe_links = {leg.foot_site: leg.name + config.toe_suffix for leg in robot.legs}
     root = ET.Element("robot", name=_model_name(model))
     ET.SubElement(root, "link", name=config.base_link)
     colours: dict[str, str] = {}
@@ -100,8 +104,8 @@ def urdf_from_model(model, config: UrdfConfig = UrdfConfig()) -> str:
         site = model.site(s)
         if site.name == robot.imu_site:
             child = config.imu_link
-        elif site.name in robot.foot_sites:
-            child = site.name.removesuffix("_foot") + config.toe_suffix
+        elif site.name in toe_links:
+            child = toe_links[site.name]
         else:
             continue
         ET.SubElement(root, "link", name=child)
@@ -167,16 +171,17 @@ def _effort_limit_nm(model, j: int) -> float:
 
 
 def robot_description(config: UrdfConfig = UrdfConfig(), model_file: str | None = None) -> str:
-    """URDF text of the shipped model (or of `model_file`)."""
+    """URDF text of the robot's model (or of `model_file`, with the robot's names)."""
     import mujoco
 
-    return urdf_from_model(mujoco.MjModel.from_xml_path(str(model_file or robot.model_file)), config)
+    robot = get_robot(config.robot)
+    return urdf_from_model(mujoco.MjModel.from_xml_path(str(model_file or robot.model_file)), config, robot)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="dog-urdf", description="Write the dog's URDF, generated from its MJCF model.")
     parser.add_argument("-o", "--output", default="-", help="URDF file to write ('-' = standard output)")
-    parser.add_argument("--model", default="", help="MJCF file (default: the shipped model)")
+    parser.add_argument("--model", default="", help="MJCF file (default: the robot's model)")
     add_dataclass_flags(parser, UrdfConfig)
     args = parser.parse_args(argv)
     config = UrdfConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(UrdfConfig)})

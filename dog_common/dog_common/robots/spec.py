@@ -65,11 +65,12 @@ class RobotSpec:
     """Default proportional gain of the joint PD law."""
     pd_kd_nms_per_rad: float = 8.0
     """Default derivative gain of the joint PD law."""
-    kp_range_nm_per_rad: tuple[float, float] = (20.0, 2000.0)
-    """Gains the executor accepts at run time; outside it the dog collapses or the loop goes unstable."""
-    kd_range_nms_per_rad: tuple[float, float] = (0.5, 60.0)
-    torque_range_nm: tuple[float, float] = (5.0, 80.0)
-    """Effort clamps the executor accepts (at most the actuators' limit)."""
+    kp_range_nm_per_rad: tuple[float, float] = (200.0, 600.0)
+    """Proportional gains the executor node accepts (every joint's value): where the robot's policies walk."""
+    kd_range_nms_per_rad: tuple[float, float] = (2.0, 12.0)
+    """Derivative gains the executor node accepts."""
+    torque_range_nm: tuple[float, float] = (40.0, 80.0)
+    """Effort clamps the executor node accepts (at most the actuators' limit)."""
     fall_height_m: float = 0.40
     """The robot has fallen when its torso is lower than this above the ground under it."""
     fall_angle_rad: float = 0.7
