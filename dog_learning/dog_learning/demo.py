@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"t={info['time_s']:5.2f} s  x={info['x_m']:6.3f} m  reward={reward:6.3f}  height={info['torso_height_m']:.3f} m")
         if terminated or truncated:
             break
-    metrics = gait_metrics(env.unwrapped.recorder.arrays(), info["fell"])
+    metrics = gait_metrics(env.unwrapped.recorder.arrays(), info["fell"], foot_radius_m=env.unwrapped.physics.geometry.foot_radius_m)
     print(f"\nopen-loop trot, {metrics.duration_s:.1f} s, return {total:.2f}")
     for key, value in metrics.as_dict().items():
         print(f"  {key:20s} {value:.4f}" if isinstance(value, float) else f"  {key:20s} {value}")

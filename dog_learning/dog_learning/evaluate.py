@@ -99,7 +99,7 @@ def run_episodes(make_policy, env_config, episodes: int, seed: int, keep_recordi
             if terminated or truncated:
                 break
         rec = env.recorder.arrays()
-        row = gait_metrics(rec, info["fell"]).as_dict()
+        row = gait_metrics(rec, info["fell"], foot_radius_m=env.physics.geometry.foot_radius_m).as_dict()
         row["return"] = total
         if keep_recordings:
             row["recording"] = rec

@@ -72,7 +72,7 @@ def run_cell(make_policy, env_config, episodes: int, seeds) -> dict:
             if terminated or truncated:
                 break
         rec = env.recorder.arrays()
-        row = gait_metrics(rec, info["fell"]).as_dict()
+        row = gait_metrics(rec, info["fell"], foot_radius_m=env.physics.geometry.foot_radius_m).as_dict()
         row["uphill_speed_mps"] = (uphill_speed_mps(rec, env.physics.terrain, slope_deg)
                                    if env_config.terrain in ("slope", "mixed") else math.nan)
         rows.append(row)

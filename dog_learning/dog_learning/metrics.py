@@ -13,8 +13,6 @@ class GaitRecorder:
     """Collects one sample of the dog per physics step."""
 
     def __init__(self) -> None:
-        self.foot_radius_m = BIONIC_DOG.geometry.foot_radius_m
-        """Of the robot last recorded: clearances are measured from the foot's lowest point."""
         self.clear()
 
     def clear(self) -> None:
@@ -26,7 +24,6 @@ class GaitRecorder:
         self.contacts: list[np.ndarray] = []
 
     def record(self, physics) -> None:
-        self.foot_radius_m = physics.geometry.foot_radius_m
         self.time_s.append(physics.time_s)
         self.torso_m.append(physics.torso_position_m)
         self.rpy_rad.append(physics.rpy_rad)
@@ -35,7 +32,7 @@ class GaitRecorder:
         self.contacts.append(physics.foot_contacts)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The recording as arrays: time (T), torso (T×3), rpy (T×3), feet and hips (T×4×3), contacts (T×4), foot radius."""
+        """The recording as arrays: time (T), torso (T×3), rpy (T×3), feet and hips (T×4×3), contacts (T×4)."""
         return {
             "time_s": np.asarray(self.time_s),
             "torso_m": np.asarray(self.torso_m).reshape(-1, 3),
@@ -43,7 +40,6 @@ class GaitRecorder:
             "feet_m": np.asarray(self.feet_m).reshape(-1, NUM_LEGS, 3),
             "hips_m": np.asarray(self.hips_m).reshape(-1, NUM_LEGS, 3),
             "contacts": np.asarray(self.contacts, dtype=bool).reshape(-1, NUM_LEGS),
-            "foot_radius_m": self.foot_radius_m,
         }
 
 
@@ -89,10 +85,11 @@ def _abs_stats(values: np.ndarray) -> tuple[float, float, float]:
     return float(a.mean()), float(a.max()), float(np.percentile(a, 95))
 
 
-def gait_metrics(rec: dict[str, np.ndarray], fell: bool, min_contact_steps: int = 5) -> GaitMetrics:
-    """Metrics of one recorded episode (`rec` from GaitRecorder.arrays(), one sample per physics step)."""
+def gait_metrics(rec: dict[str, np.ndarray], fell: bool, min_contact_steps: int = 5,
+                 foot_radius_m: float = BIONIC_DOG.geometry.foot_radius_m) -> GaitMetrics:
+    """Metrics of one recorded episode (`rec` from GaitRecorder.arrays(), one sample per physics step); toe clearance
+    is measured from the foot sphere's lowest point (`foot_radius_m` below its centre)."""
     t, torso, rpy, feet, hips, contact = (rec[k] for k in ("time_s", "torso_m", "rpy_rad", "feet_m", "hips_m", "contacts"))
-    foot_radius_m = float(rec.get("foot_radius_m", BIONIC_DOG.geometry.foot_radius_m))
     duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
     distance = float(torso[-1, 0] - torso[0, 0])
     speed = distance / duration if duration > 0 else 0.0

@@ -114,9 +114,10 @@ class DogScene:
             mujoco.mju_rotVecQuat(offset, d.xpos[b] - d.xpos[parent], inverse)
             mujoco.mju_mulQuat(rotation, inverse, d.xquat[b])
             out.append((m.body(parent).name, m.body(b).name, _floats(offset), _floats(rotation)))
+        toe_links = {leg.foot_site: leg.name + toe_suffix for leg in self.robot.legs}
         for site in range(m.nsite):
             name = m.site(site).name
-            child = imu_link if name == robot.imu_site else name.removesuffix("_foot") + toe_suffix if name in robot.foot_sites else None
+            child = imu_link if name == self.robot.imu_site else toe_links.get(name)
             if child is not None:
                 out.append((m.body(m.site_bodyid[site]).name, child, _floats(m.site_pos[site]), _floats(m.site_quat[site])))
         return out
