@@ -85,7 +85,7 @@ def test_run_dog_sh_walks_and_stops_cleanly():
     try:
         probe = pp.probe
         assert pp.spin_until(lambda: _x(probe) > 1.0, 60.0), f"no forward progress; x={_x(probe):.3f}"
-        assert probe.joint_names == tuple(__import__("dog_common.robots", fromlist=["x"]).BIONIC_DOG.JOINT_NAMES)
+        assert probe.joint_names == tuple(__import__("dog_common.robots", fromlist=["x"]).BIONIC_DOG.joint_names)
         # Each topic is matched on its own, so imu may arrive some time after odom.
         assert pp.spin_until(lambda: probe.imu > 0 and probe.joint_states > 0, 10.0), (probe.imu, probe.joint_states)
         assert pp.spin_until(lambda: len(probe.reward_terms) >= 40, 30.0)

@@ -38,7 +38,7 @@ def test_walks_under_the_default_policy_for_10_sim_seconds():
         assert len({t.tobytes() for _, t in probe.targets}) > 10, "the targets never changed"
         assert [tag for tag, _ in probe.targets[:3]] == [0, 25, 50]
         assert dog.executor.rejected_targets == 0 and sim.rejected_efforts == 0
-        assert probe.joint_names == tuple(__import__("dog_common.robots", fromlist=["x"]).BIONIC_DOG.JOINT_NAMES)
+        assert probe.joint_names == tuple(__import__("dog_common.robots", fromlist=["x"]).BIONIC_DOG.joint_names)
         assert probe.imu_frame == "imu_link" and probe.clock_s > 0
 
 

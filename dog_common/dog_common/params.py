@@ -117,10 +117,10 @@ def dataclass_from_values(cls, values: dict, prefix: str = "", base=None):
     raise ValueError(f"parameters {sorted(prefix + k for k in changes)} (together): {together}") from None
 
 
-def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    """Raise ValueError unless `value` is one of `choices`."""
+def check_choice(name: str, value: str, choices) -> None:
+    """Raise ValueError unless `value` is one of `choices` (a tuple, or a registry dict's keys)."""
     if value not in choices:
-        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+        raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}")
 
 
 def check_positive(name: str, value: float, allow_zero: bool = False) -> None:

@@ -22,7 +22,7 @@ from sim_bridge.reward import RewardConfig
 from . import checkpoint as ckpt
 from dqn_decision.actions import ActionSetConfig, SteeringConfig
 from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, PreparedStep, preset
-from sim_bridge.node_config import TASKS
+from sim_bridge.reward import TASKS
 
 from .env import EnvConfig
 from .curriculum import CurriculumConfig, TerrainCurriculum
@@ -42,6 +42,8 @@ class TrainConfig:
 
     preset: str = DEFAULT_PRESET
     """Hyperparameter preset: paper (the paper's table) or tuned (what learns on this robot)."""
+    robot: str = EnvConfig.robot
+    """Robot trained: a name in dog_common.robots.ROBOTS (bionic_dog: the paper's dog) or a robot spec file (.yaml)."""
     task: str = "forward"
     """forward (walk ahead, the paper's reward) or command (follow random velocity commands: steering actions, command observation, tracking reward)."""
     seed: int = 0
@@ -207,7 +209,7 @@ WALK_ACTIONS = ActionSetConfig(phase_rates=(1.0, 1.25, 1.5))
 
 
 def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
-    ground = {"terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
+    ground = {"robot": config.robot, "terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
               "randomize": tuple(config.randomize)}
     if config.task == "command" and config.stride_band_m:
         raise ValueError("stride_band_m belongs to the forward task's reward; the command task has its own")
@@ -516,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
     if config.preset not in PRESETS:
         raise SystemExit(f"dog-train: unknown preset {config.preset!r}; choose one of {tuple(PRESETS)}")
     if config.task not in TASKS:
-        raise SystemExit(f"dog-train: unknown task {config.task!r}; choose one of {TASKS}")
+        raise SystemExit(f"dog-train: unknown task {config.task!r}; choose one of {tuple(TASKS)}")
     dqn = preset(config.preset, **overrides_from_args(args, DQNConfig))
     result = train(config, dqn)
     return 0 if result.finished or config.stop_after_episodes else 1

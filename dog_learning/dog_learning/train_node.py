@@ -12,7 +12,7 @@ from std_srvs.srv import Trigger
 from dog_common.ros_common import as_vector, run_node
 from dqn_decision.node import DecisionNode
 from dqn_decision.observation import observation_size
-from sim_bridge.reward import REWARD_TERM_LABELS
+from sim_bridge.reward import TASKS
 
 from . import checkpoint as ckpt
 from .agent import DQNAgent, preset
@@ -22,7 +22,7 @@ class OnlineTrainer:
     """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
 
     def __init__(self, node: DecisionNode) -> None:
-        self.term_index = {name: REWARD_TERM_LABELS.index(name) for name in ("r_total", "fell", "truncated")}
+        self.term_index = {name: TASKS["forward"].term_labels.index(name) for name in ("r_total", "fell", "truncated")}
         """Positions in reward_terms."""
 
         self.node = node

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from joint_executor.pd import PDGains
 
 from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
-from sim_bridge.node_config import TASKS
+from sim_bridge.reward import TASKS
 
 from .actions import ACTION_SETS, ActionSetConfig, SteeringConfig
 from .gait import TrotConfig
@@ -39,7 +39,7 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         get_robot(self.robot)
         if self.task not in TASKS:
-            raise ValueError(f"task must be one of {TASKS}, got {self.task!r}")
+            raise ValueError(f"task must be one of {tuple(TASKS)}, got {self.task!r}")
         if (self.task == "command") != (self.action_set == "steering") or (self.task == "command") != (self.observation == "command"):
             raise ValueError("the command task goes with action_set steering and observation command, and only it")
         if self.action_set not in ACTION_SETS:

@@ -22,7 +22,7 @@ from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episo
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen
 from dog_common.command import CommandInput, CommandLimits
-from .reward import (COMMAND_TERM_LABELS, REWARD_TERM_LABELS, CommandRewardConfig, HeadingReference, RewardConfig,
+from .reward import (TASKS, CommandRewardConfig, HeadingReference, RewardConfig,
                      compute_command_reward, compute_reward, sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
 from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
@@ -149,7 +149,7 @@ class SimBridgeNode(Node):
         self._odom_msg.child_frame_id = cfg.base_frame
         self._clock_msg = Clock()
         self._terms_msg = Float64MultiArray()
-        labels = COMMAND_TERM_LABELS if self.commanded else REWARD_TERM_LABELS
+        labels = TASKS[self.config.task].term_labels
         self._terms_msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(labels), stride=len(labels))]
 
     def publish_state(self) -> None:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, get_robot
+from .reward import TASKS
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
 from .terrain import TerrainConfig
 
@@ -52,7 +53,6 @@ class EpisodeConfig:
         return TerrainConfig(kind=self.terrain, difficulty=self.terrain_difficulty)
 
 
-TASKS = ("forward", "command")
 
 
 @dataclass(frozen=True)

@@ -245,3 +245,21 @@ REWARD_TERM_LABELS = TERM_NAMES + ("fell", "truncated")
 """Entries of reward_terms: the four unweighted terms, the weighted total, then the episode-end flags (0/1)."""
 COMMAND_TERM_LABELS = COMMAND_TERM_NAMES[:5] + ("fell", "truncated") + COMMAND_TERM_NAMES[5:]
 """reward_terms of the command task: the same places (r_track_forward first, r_total fifth, the flags), then r_track_yaw."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a task rewards: its reward's terms and the entries of the reward_terms topic."""
+
+    term_names: tuple[str, ...]
+    """The reward's terms, the weighted total among them (RewardTerms / CommandRewardTerms order)."""
+    term_labels: tuple[str, ...]
+    """Entries of reward_terms (MultiArrayDimension label)."""
+
+
+TASKS = {
+    "forward": Task(TERM_NAMES, REWARD_TERM_LABELS),
+    "command": Task(COMMAND_TERM_NAMES, COMMAND_TERM_LABELS),
+}
+"""forward: walk ahead (the paper's reward, compute_reward); command: follow velocity commands (compute_command_reward)."""
+

@@ -50,7 +50,7 @@ def load_spec_file(path: Path) -> RobotSpec:
         if not model.is_file():
             raise ValueError(f"model file {model} does not exist")
         spec = RobotSpec(model_file=model, legs=tuple(parsed_legs), **values)
-        spec.geometry  # noqa: B018  (reads and checks the model now, not at first use)
+        spec.geometry, spec.kinematics  # noqa: B018  (reads and checks the model now, not at first use)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{path}: {exc}") from None
     return spec

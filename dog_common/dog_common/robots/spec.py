@@ -257,8 +257,11 @@ class LegKinematics:
         else:
             # Abduction, then a thigh and a calf hanging down; the thigh joint sits to the side of the abduction axis.
             for leg in self.link_offsets_m:
-                if np.any(np.abs(leg[1:, :2]) > 0.0) or np.any(leg[1:, 2] >= 0.0) or np.any(leg[1:, 2] != first[1:, 2]):
-                    raise ValueError("roll_pitch_pitch legs need thigh and calf links straight down, equal on every leg")
+                beside = leg[0, 2] == 0.0 and leg[0, 1] != 0.0
+                down = np.all(leg[1:, :2] == 0.0) and np.all(leg[1:, 2] < 0.0) and np.all(leg[1:, 2] == first[1:, 2])
+                if not (beside and down):
+                    raise ValueError("roll_pitch_pitch legs need the thigh joint beside the abduction axis (level with it) "
+                                     "and thigh and calf links straight down, equal on every leg")
             self.thigh_m, self.shank_m = float(-first[1, 2]), float(-first[2, 2])
             self.foot_m = 0.0
             self.hip_lateral_m = np.abs(self.link_offsets_m[:, 0, 1])
