@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Start sim_bridge, joint_executor and dqn_decision as three processes with the bundled parameter file.
-# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--policy trot|steering|steering_bound|shipped|robust|careful|command|PATH] [--namespace NS]
+# Usage: ros_ws/run_dog.sh [--lockstep|--realtime] [--params FILE] [--robot NAME|SPEC.yaml] [--policy trot|steering|steering_bound|shipped|robust|careful|command|PATH] [--namespace NS]
 #                          [--command] [--patrol LAPS] [--terrain KIND[:DIFFICULTY]] [--respawn-delay S] [--max-restarts N] [--no-respawn]
+# --robot: the robot of all three nodes (default bionic_dog, the paper's dog; a policy for another robot is refused).
 # --terrain: the sim's ground (flat, bumps, slope, steps, mixed; e.g. bumps:0.5), generated per episode seed.
 # --command: the dog follows velocity commands on cmd_vel (the sim's reward tracks them; the decision node runs
 # policy command, the shipped command-following DQN, unless --policy names another; 600 s episodes).
@@ -18,6 +19,7 @@ if [ -z "$python" ]; then
 fi
 params="$here/config/dog.yaml"
 mode_args=()
+robot_args=()
 policy_args=()
 sim_args=()
 command=0
@@ -29,6 +31,7 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --lockstep|--realtime) mode_args=(-p "mode:=${1#--}") ;;
     --params) params="$2"; shift ;;
+    --robot) robot_args=(-p "robot:=$2"); shift ;;
     --policy) policy_args=(-p "policy:=$2"); shift ;;
     --namespace) ns_args=(-r "__ns:=/${2#/}"); shift ;;
     --command) if [ "$command" = 0 ]; then command=1; sim_args+=(-p "task:=command" -p "episode_s:=600.0"); fi ;;
@@ -40,7 +43,7 @@ while [ $# -gt 0 ]; do
     --patrol) patrol_laps="$2"; shift
               case "$patrol_laps" in ''|*[!0-9]*|0) echo "run_dog.sh: --patrol needs a whole number of laps > 0, got '$patrol_laps'" >&2; exit 2 ;; esac
               if [ "$command" = 0 ]; then command=1; sim_args+=(-p "task:=command" -p "episode_s:=600.0"); fi ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) echo "run_dog.sh: unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -58,10 +61,10 @@ declare -A pid_of=() restarts=()
 start() {
   local package="$1" module="$1.node" args=()
   case "$package" in
-    dqn_decision) args=("${policy_args[@]}") ;;
-    sim_bridge) args=("${mode_args[@]}" "${sim_args[@]}") ;;
+    dqn_decision) args=("${robot_args[@]}" "${policy_args[@]}") ;;
+    sim_bridge) args=("${mode_args[@]}" "${robot_args[@]}" "${sim_args[@]}") ;;
     patrol) module="dqn_decision.patrol_node"; args=(-p "laps:=$patrol_laps") ;;
-    *) args=("${mode_args[@]}") ;;
+    *) args=("${mode_args[@]}" "${robot_args[@]}") ;;
   esac
   "$python" -m "$module" --ros-args --params-file "$params" "${ns_args[@]}" "${args[@]}" &
   pid_of[$package]=$!
