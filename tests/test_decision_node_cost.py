@@ -92,7 +92,7 @@ def _script(home: np.ndarray, hold_after_steps: int) -> list[tuple[str, bytes]]:
         if step == 40:
             state(step, q=np.where(np.arange(12) == 3, np.nan, home))       # non-finite: rejected
         elif step == 41:
-            state(step, names=robot.joint_names[::-1])                         # another joint order: rejected
+            state(step, names=robot.joint_names[::-1])                         # another joint order: matched by name
         elif step == 42:
             state(step, q=home[:11], qd=np.zeros(11), names=robot.joint_names[:11])  # 11 joints: rejected
         elif step == 50:
@@ -112,11 +112,17 @@ def _script(home: np.ndarray, hold_after_steps: int) -> list[tuple[str, bytes]]:
     return out
 
 
+def subscription_callback(node, topic: str):
+    """The callback of the node's subscription to `topic`: what the executor calls with each message's bytes."""
+    return next(s.callback for s in node.subscriptions if s.topic_name.rsplit("/", 1)[1] == topic)
+
+
 def _run(node, script) -> dict:
     published = []
     node._pub.publish = lambda msg: published.append((msg.layout.data_offset, np.array(msg.data)))
+    callbacks = {topic: subscription_callback(node, topic) for topic in ("imu", "joint_states")}
     for topic, data in script:
-        (node._on_imu if topic == "imu" else node._on_joint_states)(data)
+        callbacks[topic](data)
     return {"published": published, "rejected": node.rejected_states, "restarts": node.restarts,
             "decisions": node.decisions, "last_step": node.last_step, "next_decision": node.next_decision_step,
             "standing": node.standing}
@@ -136,15 +142,18 @@ def test_bytes_read_directly_decide_as_full_messages_do(monkeypatch):
         untracked = [Parameter("restart_tracking_error_rad", value=10.0)]
         fast = decision_node.DecisionNode(namespace=unique_namespace(), context=context, parameter_overrides=untracked)
         full = decision_node.DecisionNode(namespace=unique_namespace(), context=context, parameter_overrides=untracked)
-        assert {s.topic_name.rsplit("/", 1)[1] for s in fast.subscriptions if s.raw} == {"joint_states", "imu"}
+        assert all(s.raw for s in fast.subscriptions), "every message reaches the node as bytes"
         script = _script(fast.home_rad, fast.hold_after_steps)
         got = _run(fast, script)
-        full._joint_reader.read = lambda data: None
+        full._joint_states.reader.read = lambda data: None
         monkeypatch.setattr(decision_node, "read_imu", lambda data: None)
         want = _run(full, script)
         assert full.deserialized == len(script)
         assert fast.deserialized == 2, "only the joint states naming other joints are deserialized"
-        assert got["rejected"] == want["rejected"] == 3, "the non-finite one, the other joint order, the 11 joints"
+        assert got["rejected"] == want["rejected"] == 2, "the non-finite one, the 11 joints"
+        assert fast.guard.by_reason("joint_states") == {"non_finite": 1, "joint_names": 1}
+        assert fast.guard.by_reason("imu") == {"non_finite": 1}
+        assert 42 not in [step for step, _ in got["published"]]
         assert got["restarts"] == want["restarts"] == 1, "after the gap"
         assert got["last_step"] == 79 and not got["standing"]
         steps = [step for step, _ in got["published"]]
@@ -180,9 +189,11 @@ def test_imu_values_are_taken_when_all_are_finite():
     try:
         cases = {5: ((1.0, 0.0, 0.0, 0.0), (np.nan, 0.0, 0.0)), 6: ((1.0, 0.0, 0.0, 0.0), (1e308, 1e308, 0.0)),
                  7: ((1.0, 0.0, np.inf, 0.0), (0.0, 0.0, 0.0)), 8: ((0.5, 0.5, 0.5, 0.5), (0.1, -0.2, 0.3))}
+        on_imu = subscription_callback(node, "imu")
         for step, (wxyz, gyro) in cases.items():
-            node._on_imu(_imu(step, wxyz, gyro))
+            on_imu(_imu(step, wxyz, gyro))
         assert sorted(node._imu) == [6, 8] and node._imu_newest == 8
+        assert node.guard.by_reason("imu") == {"non_finite": 2}
         quat, gyro = node._imu[8]
         assert np.array_equal(quat, [0.5, 0.5, 0.5, 0.5]) and np.array_equal(gyro, [0.1, -0.2, 0.3])
     finally:

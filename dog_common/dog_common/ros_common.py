@@ -1,13 +1,16 @@
-"""ROS helpers every node shares: QoS profiles, message vectors, parameter declaration, diagnostics, the Jazzy main()."""
+"""ROS helpers every node shares: QoS profiles, message vectors and readers, guarded subscriptions, parameter declaration,
+diagnostics, the Jazzy main()."""
 
 from __future__ import annotations
 
 import array
+import math
 import os
 import signal
 import struct
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -16,11 +19,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from .params import ParamSpec
+
+_RMWError = rclpy_implementation.RMWError
+"""What rclpy raises for bytes that do not deserialize."""
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
@@ -142,6 +152,286 @@ def read_imu(data: bytes):
     return sec, nanosec, np.frombuffer(data, np.float64, _IMU_DOUBLES, at)[_IMU_WXYZ_GYRO]
 
 
+_ODOM_DOUBLES = 7 + 36 + 6 + 36
+_ODOM_POSE_TWIST = np.r_[0:7, 43:49]
+"""Pose (position, orientation x, y, z, w) and twist among an Odometry's doubles, without the covariances."""
+
+
+def read_odom(data: bytes):
+    """(sec, nanosec, [x, y, z, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz]) of a serialized nav_msgs/Odometry (pose, then
+    twist); None for any other layout."""
+    if not data.startswith(CDR_LE) or len(data) < 16:
+        return None
+    sec, nanosec, frame_len = _HEADER.unpack_from(data, 4)
+    at = _aligned(16 + frame_len, 4)
+    if len(data) < at + 4:
+        return None
+    at = _aligned(at + 4 + _COUNT.unpack_from(data, at)[0], 8)
+    if len(data) < at + 8 * _ODOM_DOUBLES:
+        return None
+    return sec, nanosec, np.frombuffer(data, np.float64, _ODOM_DOUBLES, at)[_ODOM_POSE_TWIST]
+
+_ARRAY_HEAD = struct.Struct("<II")
+
+
+def read_float64_array(data: bytes):
+    """(layout.data_offset, data) of a serialized std_msgs/Float64MultiArray, data a view; None for any other layout."""
+    if not data.startswith(CDR_LE) or len(data) < 8:
+        return None
+    (dims,), at = _COUNT.unpack_from(data, 4), 8
+    for _ in range(dims):
+        if len(data) < at + 4:
+            return None
+        at = _aligned(at + 4 + _COUNT.unpack_from(data, at)[0], 4) + 8
+    if len(data) < at + 8:
+        return None
+    offset, n = _ARRAY_HEAD.unpack_from(data, at)
+    at = _aligned(at + 8, 8) if n else at + 8
+    if len(data) < at + 8 * n:
+        return None
+    return offset, np.frombuffer(data, np.float64, n, at)
+
+
+
+def float64_array(data: bytes) -> tuple[int, np.ndarray]:
+    """(layout.data_offset, data) of a serialized std_msgs/Float64MultiArray; MessageRejected when it is not one."""
+    fast = read_float64_array(data)
+    if fast is not None:
+        return fast
+    msg = deserialize(data, Float64MultiArray)
+    return msg.layout.data_offset, as_vector(msg.data)
+
+class MessageRejected(ValueError):
+    """A message a subscription handler refuses; `reason` (undeserializable, length, non_finite, ...) is what it is counted under."""
+
+    def __init__(self, reason: str, text: str) -> None:
+        super().__init__(text)
+        self.reason = reason
+
+
+_BASIC_SIZES = {"boolean": 1, "octet": 1, "char": 1, "uint8": 1, "int8": 1, "uint16": 2, "int16": 2, "uint32": 4,
+                "int32": 4, "float": 4, "uint64": 8, "int64": 8, "double": 8}
+_LAYOUTS: dict = {}
+
+
+class _Unsupported(Exception):
+    """A field kind the CDR walk leaves to the deserializer (wide strings, bounded types, long double)."""
+
+
+class _Short(Exception):
+    """The serialized message ends before the field (or holds an invalid boolean)."""
+
+
+def _cdr_field(kind):
+    """A compiled field: ("basic", size, count), ("bool", count), ("string",), ("seq", field), ("array", n, field),
+    ("struct", fields)."""
+    from rosidl_parser import definition as idl
+
+    if isinstance(kind, idl.BasicType):
+        if kind.typename == "boolean":
+            return ("bool", 1)
+        if kind.typename not in _BASIC_SIZES:
+            raise _Unsupported(kind.typename)
+        return ("basic", _BASIC_SIZES[kind.typename], 1)
+    if isinstance(kind, idl.UnboundedString):
+        return ("string",)
+    if isinstance(kind, idl.NamespacedType):
+        import importlib
+
+        return ("struct", _cdr_layout(getattr(importlib.import_module(".".join(kind.namespaces)), kind.name)))
+    if isinstance(kind, idl.Array):
+        inner = _cdr_field(kind.value_type)
+        if inner[0] == "basic":
+            return ("basic", inner[1], kind.size)
+        return ("bool", kind.size) if inner[0] == "bool" else ("array", kind.size, inner)
+    if isinstance(kind, idl.UnboundedSequence):
+        return ("seq", _cdr_field(kind.value_type))
+    raise _Unsupported(type(kind).__name__)
+
+
+def _cdr_layout(msg_type):
+    """The compiled fields of a message type (cached); None when a field is not supported."""
+    if msg_type not in _LAYOUTS:
+        try:
+            _LAYOUTS[msg_type] = tuple(_cdr_field(kind) for kind in msg_type.SLOT_TYPES)
+        except _Unsupported:
+            _LAYOUTS[msg_type] = None
+    return _LAYOUTS[msg_type]
+
+
+def _cdr_walk(data: bytes, at: int, field, count: struct.Struct) -> int:
+    """The offset after `field` serialized at `at`; _Short when the message ends first."""
+    kind = field[0]
+    if kind == "basic":
+        size, n = field[1], field[2]
+        at = _aligned(at, size) + size * n
+    elif kind == "bool":
+        if len(data) < at + field[1] or any(b > 1 for b in data[at:at + field[1]]):
+            raise _Short
+        at += field[1]
+    elif kind == "string":
+        at = _aligned(at, 4)
+        if len(data) < at + 4:
+            raise _Short
+        at += 4 + count.unpack_from(data, at)[0]
+    elif kind == "struct":
+        for inner in field[1]:
+            at = _cdr_walk(data, at, inner, count)
+    elif kind == "array":
+        for _ in range(field[1]):
+            at = _cdr_walk(data, at, field[2], count)
+    else:
+        at = _aligned(at, 4)
+        if len(data) < at + 4:
+            raise _Short
+        n, inner = count.unpack_from(data, at)[0], field[1]
+        at += 4
+        if n > len(data) - at:
+            raise _Short  # every element takes a byte at least: no loop or allocation for a hostile count
+        if n and inner[0] == "basic":
+            at = _aligned(at, inner[1]) + inner[1] * n
+        elif inner[0] == "bool":
+            at = _cdr_walk(data, at, ("bool", n), count)
+        else:
+            for _ in range(n):
+                at = _cdr_walk(data, at, inner, count)
+    if at > len(data):
+        raise _Short
+    return at
+
+
+def cdr_complete(data: bytes, msg_type) -> bool | None:
+    """Whether `data` holds a whole `msg_type` in plain CDR (every field within the bytes, booleans 0 or 1), as the
+    deserializer requires; None for another encapsulation or a type with fields the walk leaves to the deserializer."""
+    layout = _cdr_layout(msg_type)
+    if layout is None or len(data) < 4 or data[0] != 0 or data[1] > 1:
+        return None
+    count = _COUNT if data[1] == 1 else struct.Struct(">I")
+    try:
+        _cdr_walk(data, 4, ("struct", layout), count)
+    except _Short:
+        return False
+    return True
+
+
+def _type_name(msg_type) -> str:
+    return f"{msg_type.__module__.split('.')[0]}/{msg_type.__name__}"
+
+
+def deserialize(data: bytes, msg_type):
+    """`data` deserialized as `msg_type`; MessageRejected (undeserializable) when it is not one.
+
+    Bytes the CDR walk finds short are refused before the deserializer sees them: it would print a line to stderr
+    for each (a flood of them would flood the log) and allocate a sequence's claimed length first.
+    """
+    if cdr_complete(data, msg_type) is False:
+        raise MessageRejected("undeserializable", f"{len(data)} bytes that are not a serialized {_type_name(msg_type)}")
+    try:
+        return deserialize_message(data, msg_type)
+    except _RMWError:
+        raise MessageRejected("undeserializable", f"{len(data)} bytes that are not a serialized {_type_name(msg_type)}") from None
+
+
+class JointOrder:
+    """Arrays of a JointState in the robot's joint order, matched by name (any order; extra joints are ignored)."""
+
+    def __init__(self, joint_names) -> None:
+        self.names = tuple(joint_names)
+        self._seen = self.names
+        self._index: np.ndarray | None = None
+        """Positions of the robot's joints among the names last seen; None when they are the robot's, in its order."""
+
+    def _match(self, names: tuple[str, ...]) -> None:
+        index = {}
+        for i, name in enumerate(names):
+            if name in index:
+                raise MessageRejected("joint_names", f"joint {name!r} named twice")
+            index[name] = i
+        missing = [name for name in self.names if name not in index]
+        if missing:
+            raise MessageRejected("joint_names", f"the joint names lack {missing}")
+        self._index = None if names == self.names else np.array([index[name] for name in self.names])
+        self._seen = names
+
+    def select(self, names, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        """`arrays` (one value per name each) in the robot's joint order; MessageRejected when a name is missing or
+        repeated, a length differs from the names' or a selected value is not finite."""
+        names = tuple(names)
+        if names != self._seen:
+            self._match(names)
+        for values in arrays:
+            if values.shape != (len(names),):
+                raise MessageRejected("length", f"{values.size} values for {len(names)} joint names")
+        if self._index is not None:
+            arrays = tuple(values[self._index] for values in arrays)
+        # A sum is finite only when every term is (and no two overflow): one pass for the 500 Hz states.
+        if not math.isfinite(float(sum(values.sum() for values in arrays))):
+            raise MessageRejected("non_finite", "a joint value is not finite")
+        return arrays
+
+
+class JointStates:
+    """Stamp, positions and velocities of serialized sensor_msgs/JointState messages in the robot's joint order: read
+    from the bytes when they name the joints in that order (as the sim sends them), else deserialized and matched by name."""
+
+    def __init__(self, names) -> None:
+        self.reader = JointStateReader(names)
+        self.order = JointOrder(names)
+        self.deserialized = 0
+        """Messages not in the layout the reader takes, so deserialized in full."""
+
+    def read(self, data: bytes):
+        """(sec, nanosec, q, qd); MessageRejected when undeserializable, unmatched by name or not finite."""
+        state = self.reader.read(data)
+        if state is not None:
+            sec, nanosec, q, qd = state
+            if not math.isfinite(float(q.sum() + qd.sum())):
+                raise MessageRejected("non_finite", "a joint value is not finite")
+            return state
+        self.deserialized += 1
+        msg = deserialize(data, JointState)
+        q, qd = self.order.select(msg.name, as_vector(msg.position), as_vector(msg.velocity))
+        return msg.header.stamp.sec, msg.header.stamp.nanosec, q, qd
+
+
+
+class JointAngles:
+    """The angles of serialized sensor_msgs/JointState messages in the robot's joint order, matched by name (velocities
+    may be absent): what a view of the dog takes."""
+
+    def __init__(self, names) -> None:
+        self.reader = JointStateReader(names)
+        self.order = JointOrder(names)
+
+    def read(self, data: bytes) -> np.ndarray:
+        """The angles; MessageRejected when undeserializable, unmatched by name or not finite."""
+        state = self.reader.read(data)
+        if state is None:
+            msg = deserialize(data, JointState)
+            return self.order.select(msg.name, as_vector(msg.position))[0]
+        if not np.all(np.isfinite(state[2])):
+            raise MessageRejected("non_finite", "a joint angle that is not finite")
+        return state[2]
+
+
+def odometry(data: bytes):
+    """(sec, nanosec, [x, y, z, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz]) of a serialized nav_msgs/Odometry; MessageRejected
+    when it does not deserialize, its pose or forward speed is not finite or its orientation is not a rotation."""
+    odom = read_odom(data)
+    if odom is None:
+        from nav_msgs.msg import Odometry
+
+        msg = deserialize(data, Odometry)
+        p, o, v, w = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear, msg.twist.twist.angular
+        odom = (msg.header.stamp.sec, msg.header.stamp.nanosec,
+                np.array([p.x, p.y, p.z, o.x, o.y, o.z, o.w, v.x, v.y, v.z, w.x, w.y, w.z]))
+    values = odom[2]
+    if not np.all(np.isfinite(values[:8])):
+        raise MessageRejected("non_finite", "a pose or forward speed that is not finite")
+    if not 0.5 < float(np.linalg.norm(values[3:7])) < 1.5:
+        raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
+    return odom
+
 def declare_parameters(node: Node, specs: list[ParamSpec]) -> dict:
     """Declare every spec with its description; return {name: value}.
 
@@ -191,8 +481,9 @@ class ResubscribingSubscription:
 
     def __init__(self, node: Node, msg_type, topic: str, callback, qos, after_s: float, **kwargs) -> None:
         def heard(msg) -> None:
-            self.heard = True
-            callback(msg)
+            # A message the callback refused (it returns False) is no sign of the publisher this reader should hear.
+            if callback(msg) is not False:
+                self.heard = True
 
         self.node, self.after_s = node, after_s
         self._create = lambda: node.create_subscription(msg_type, topic, heard, qos, **kwargs)
@@ -221,6 +512,98 @@ class ResubscribingSubscription:
         self.node.get_logger().warning(f"no {topic} for {self.after_s} s though {publishers} publisher(s) are in the "
                                        f"graph ({matched} matched to this node): subscribed anew")
         return True
+
+
+
+class MessageGuard:
+    """The subscriptions of a node, each callback guarded: a message that does not deserialize or that its handler
+    refuses (MessageRejected) is counted per topic and reason and warned of at most once per throttle_s per topic,
+    and the node goes on."""
+
+    def __init__(self, node: Node, throttle_s: float = 1.0) -> None:
+        self.node, self.throttle_s = node, throttle_s
+        self.counts: Counter[tuple[str, str]] = Counter()
+        """(topic as subscribed, reason) → messages rejected."""
+        self._warned: dict[str, tuple[float, int]] = {}
+        """topic → (monotonic time of its last warning, its total then)."""
+
+    def subscribe(self, msg_type, topic: str, handler, qos, raw_handler: bool = False, resubscribe_after_s: float | None = None):
+        """A raw subscription whose bytes reach `handler` deserialized (or as bytes with raw_handler), guarded; with
+        resubscribe_after_s, a ResubscribingSubscription."""
+        callback = self.guarded(topic, msg_type, handler, raw_handler)
+        if resubscribe_after_s is not None:
+            return ResubscribingSubscription(self.node, msg_type, topic, callback, qos, resubscribe_after_s, raw=True)
+        return self.node.create_subscription(msg_type, topic, callback, qos, raw=True)
+
+    def guarded(self, topic: str, msg_type, handler, raw_handler: bool = False):
+        """The subscription callback: True when `handler` took the message, False (counted, warned) when refused."""
+        def callback(data: bytes) -> bool:
+            try:
+                handler(data if raw_handler else deserialize(data, msg_type))
+            except MessageRejected as exc:
+                self.reject(topic, exc)
+                return False
+            return True
+
+        return callback
+
+    def reject(self, topic: str, exc: MessageRejected) -> None:
+        """Count a refused message; warn unless this topic was warned of less than throttle_s ago."""
+        self.counts[topic, exc.reason] += 1
+        total = self.topic_total(topic)
+        now = time.monotonic()
+        last_s, last_total = self._warned.get(topic, (-math.inf, 0))
+        if now - last_s < self.throttle_s:
+            return
+        self._warned[topic] = (now, total)
+        reasons = ", ".join(f"{reason} {n}" for reason, n in sorted(self.by_reason(topic).items()))
+        since = f", {total - last_total} since the last warning" if last_total else ""
+        self.node.get_logger().warning(f"{self.node.resolve_topic_name(topic)}: {exc}; ignored "
+                                       f"({total} rejected so far: {reasons}{since})")
+
+    def topic_total(self, topic: str) -> int:
+        return sum(n for (t, _), n in self.counts.items() if t == topic)
+
+    def by_reason(self, topic: str) -> dict[str, int]:
+        return {reason: n for (t, reason), n in self.counts.items() if t == topic}
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def diagnostic_values(self) -> dict:
+        """rejected_messages and rejected/TOPIC/REASON counts, for a DiagnosticStatus."""
+        values = {"rejected_messages": self.total}
+        values.update({f"rejected/{topic.lstrip('/')}/{reason}": n for (topic, reason), n in sorted(self.counts.items())})
+        return values
+
+
+class MessageDiagnostics:
+    """/diagnostics of a node that has no other status: its rejected messages every period_s wall seconds (0 = never);
+    WARN while messages are being rejected."""
+
+    def __init__(self, node: Node, guard: MessageGuard, period_s: float, values=None) -> None:
+        """`values()`: more of the node's counts for the status."""
+        self.node, self.guard, self.period_s, self.values = node, guard, period_s, values
+        self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS) if period_s > 0 else None
+        self._next_s = 0.0
+        self._last_total = 0
+
+    def poll(self, now_s: float) -> float:
+        """Publish when due; return the seconds until the next."""
+        if self._pub is None:
+            return 1.0
+        if now_s < self._next_s:
+            return self._next_s - now_s
+        self._next_s = now_s + self.period_s
+        total = self.guard.total
+        new, self._last_total = total - self._last_total, total
+        level, message = (1, f"{new} messages rejected in the last {self.period_s:g} s") if new else (0, "ok")
+        values = dict(self.values()) if self.values is not None else {}
+        values.update(self.guard.diagnostic_values())
+        status = diagnostic_status(f"{self.node.get_fully_qualified_name()}: messages", level, message, values)
+        self._pub.publish(diagnostic_array(self.node, status))
+        return self.period_s
 
 
 def make_executor(kind: str, context=None):
@@ -285,15 +668,14 @@ def run_node(name: str, make_node, on_exit=None, args=None) -> int:
 
 
 def take_cmd_vel(logger, command_input, msg) -> None:
-    """Hand a geometry_msgs/Twist to `command_input` (dog_common.command.CommandInput), logging rejections and clamps."""
+    """Hand a geometry_msgs/Twist to `command_input` (dog_common.command.CommandInput), logging clamps; MessageRejected
+    (non_finite) when it is refused."""
     from .command import InvalidCommand
 
     try:
         command = command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
     except InvalidCommand as exc:
-        logger.warning(f"rejected cmd_vel: {exc}; the previous command stays ({command_input.rejected} rejected so far)",
-                       throttle_duration_sec=1.0)
-        return
+        raise MessageRejected("non_finite", f"rejected cmd_vel: {exc}; the previous command stays") from None
     if command != (msg.linear.x, msg.angular.z):
         limits = command_input.limits
         logger.warning(f"cmd_vel clamped to {command.forward_mps:.2f} m/s, {command.yaw_rate_radps:+.2f} rad/s (linear.x in "

@@ -6,10 +6,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from dog_common.ros_common import as_vector, run_node
+from dog_common.ros_common import MessageRejected, float64_array, run_node
 from dqn_decision.node import DecisionNode
 from dqn_decision.observation import observation_size
 from sim_bridge.reward import TASKS
@@ -79,14 +78,16 @@ class OnlineTrainer:
             self.open[step + self.node.steps_per_decision] = (obs, action)
         return action
 
-    def on_reward_terms(self, msg: Float64MultiArray) -> None:
+    def on_reward_terms(self, serialized: bytes) -> None:
+        """A serialized std_msgs/Float64MultiArray of reward_terms; MessageRejected unless 7 finite terms."""
+        step, data = float64_array(serialized)
+        if data.shape != (7,):
+            raise MessageRejected("length", f"reward_terms with {data.size} terms, not 7")
+        if not np.all(np.isfinite(data)):
+            raise MessageRejected("non_finite", "reward_terms with a term that is not finite")
         if not self.started:
             return
-        data = as_vector(msg.data)
-        if data.shape != (7,) or not np.all(np.isfinite(data)):
-            self.node.get_logger().warning("ignored malformed reward_terms", throttle_duration_sec=1.0)
-            return
-        step = int(msg.layout.data_offset)
+        step = int(step)
         index = self.term_index
         self.reward_at[step] = (float(data[index["r_total"]]), bool(data[index["fell"]]), bool(data[index["truncated"]]))
         self._complete(step)

@@ -16,7 +16,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from .bag import COMPRESSIONS, BagError, BagWriter, repair
 from dog_common.flags import add_dataclass_flags
-from dog_common.ros_common import run_node
+from dog_common.ros_common import JointAngles, MessageGuard, as_vector, odometry, run_node
 from dog_common.params import check_choice
 
 
@@ -147,12 +147,14 @@ class RecorderNode(Node):
         self._scene_topic = f"{ns}/{SCENE_TOPIC}"
         self._latest = {}
         self._next_scene = now
+        self.guard = MessageGuard(self)
         self.scene = None
         if config.scene_hz:
             from .scene import DogScene
 
             self.scene = DogScene()
             self.scenes_written = 0
+            self._joint_angles = JointAngles(self.scene.robot.joint_names)
 
     def wanted(self, topic: str) -> bool:
         if self.config.topics:
@@ -174,12 +176,14 @@ class RecorderNode(Node):
                 self._recorded[topic] = None
                 continue
             self.bag.add_topic(topic, types[0], offered_qos_yaml(endpoints), str(endpoints[0].topic_type_hash))
-            self._recorded[topic] = self.create_subscription(
-                cls, topic, partial(self._on_message, topic), subscription_qos(endpoints, self.config.queue_depth), raw=True)
+            self._recorded[topic] = self.guard.subscribe(
+                cls, topic, partial(self._on_message, topic), subscription_qos(endpoints, self.config.queue_depth), raw_handler=True)
 
     def _on_message(self, topic: str, data: bytes) -> None:
+        # Recorded as it came, whatever it holds; the scene takes only what deserializes and is usable.
         self.bag.write(topic, data, time.time_ns())
         if self.scene is not None and topic in self._scene_inputs:
+            (odometry if topic == self._scene_inputs[0] else self._joint_angles.read)(data)
             self._latest[topic] = data
 
     def write_scene(self) -> None:
@@ -193,10 +197,9 @@ class RecorderNode(Node):
             return
         odom = deserialize_message(self._latest[odom_topic], Odometry)
         joints = deserialize_message(self._latest[joints_topic], JointState)
-        if len(joints.position) != len(self.scene.data.qpos) - 7:
-            return
+        angles, = self._joint_angles.order.select(joints.name, as_vector(joints.position))
         p, q = odom.pose.pose.position, odom.pose.pose.orientation
-        self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
+        self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), angles)
         if self._scene_topic not in self.bag.topics:
             self.bag.add_topic(self._scene_topic, "visualization_msgs/msg/MarkerArray")
         markers = scene_markers(self.scene, odom.header.stamp, odom.header.frame_id or "odom")

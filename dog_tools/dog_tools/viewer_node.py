@@ -13,7 +13,6 @@ from functools import partial
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, String
 
@@ -21,7 +20,8 @@ from dog_common.robots import DEFAULT_ROBOT, get_robot
 from .bag import message_definition
 from dog_common.flags import add_dataclass_flags
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import DESCRIPTION_QOS, run_node
+from dog_common.ros_common import (DESCRIPTION_QOS, JointAngles, MessageDiagnostics, MessageGuard, deserialize, float64_array,
+                                   odometry, read_imu, run_node)
 from dog_common.params import check_choice
 from .scene import DogScene
 
@@ -51,6 +51,8 @@ class ViewConfig:
     """Send the terrain again this often, so a client that connects later gets it."""
     executor: str = "events"
     """rclpy executor: events or single."""
+    diagnostics_period_s: float = 1.0
+    """Publish /diagnostics (rejected messages per topic and reason) every this many wall seconds (0 = never)."""
 
     def __post_init__(self) -> None:
         get_robot(self.robot)
@@ -58,6 +60,8 @@ class ViewConfig:
             raise ValueError("port must be in 0..65535")
         if not (self.scene_hz > 0 and self.terrain_period_s > 0):
             raise ValueError("scene_hz and terrain_period_s must be > 0")
+        if not (math.isfinite(self.diagnostics_period_s) and self.diagnostics_period_s >= 0):
+            raise ValueError("diagnostics_period_s must be >= 0")
         check_choice("executor", self.executor, ("events", "single"))
 
 
@@ -81,12 +85,16 @@ class ViewerNode(Node):
         self.attitude_channel = foxglove.Channel(f"{ns}/attitude", schema=ATTITUDE_SCHEMA, context=self.fox)
         self.tf_channel = foxglove.channels.FrameTransformsChannel("/tf", context=self.fox)
         self.channels = {}
+        self.guard = MessageGuard(self)
+        self._joint_angles = JointAngles(get_robot(config.robot).joint_names)
         stream_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
                                 durability=DurabilityPolicy.VOLATILE)
         for name, cls in FORWARDED.items():
             self._forward(f"{ns}/{name}", cls, stream_qos)
         self._forward(f"{ns}/robot_description", String, DESCRIPTION_QOS)
+        self.diagnostics = MessageDiagnostics(self, self.guard, config.diagnostics_period_s)
         self._latest = {}
+        """Odometry: (sec, nanosec, [x, y, z, qx, qy, qz, qw, vx, ...]); JointState: the angles in the robot's order."""
         self.scenes_sent = 0
         self._next_scene = time.monotonic()
         self._next_terrain = self._next_scene
@@ -98,12 +106,26 @@ class ViewerNode(Node):
         type_name = f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
         schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
         self.channels[topic] = foxglove.Channel(topic, message_encoding="cdr", schema=schema, context=self.fox)
-        self.create_subscription(cls, topic, partial(self._on_message, topic, cls), qos, raw=True)
+        self.guard.subscribe(cls, topic, partial(self._on_message, topic, cls), qos, raw_handler=True)
 
     def _on_message(self, topic: str, cls, data: bytes) -> None:
+        # Forwarded as it came, but only once it is known to deserialize: a client would fail on the rest.
+        values = self._read(cls, data)
         self.channels[topic].log(data, log_time=time.time_ns())
         if cls in (Odometry, JointState):
-            self._latest[cls] = data
+            self._latest[cls] = values
+
+    def _read(self, cls, data: bytes):
+        """What the scene takes of a message (checked), or the message; MessageRejected when unusable."""
+        if cls is JointState:
+            return self._joint_angles.read(data)
+        if cls is Odometry:
+            return odometry(data)
+        if cls is Imu:
+            return read_imu(data) or deserialize(data, Imu)
+        if cls is Float64MultiArray:
+            return float64_array(data)
+        return deserialize(data, cls)
 
     @property
     def port(self) -> int:
@@ -118,25 +140,22 @@ class ViewerNode(Node):
             if terrain:
                 self._next_terrain = now + self.config.terrain_period_s
             self.send_scene(terrain)
-        return max(0.0, self._next_scene - time.monotonic())
+        return max(0.0, min(self._next_scene - time.monotonic(), self.diagnostics.poll(now)))
 
     def send_scene(self, terrain: bool) -> None:
         """One scene update from the newest odometry and joint states (the home stance until they come)."""
         stamp_ns = time.time_ns()
         if Odometry in self._latest and JointState in self._latest:
-            odom = deserialize_message(self._latest[Odometry], Odometry)
-            joints = deserialize_message(self._latest[JointState], JointState)
-            positions = self.scene.joint_positions(joints.name, joints.position)
-            p, q = odom.pose.pose.position, odom.pose.pose.orientation
-            pose = (p.x, p.y, p.z, q.w, q.x, q.y, q.z)
-            if positions is not None and all(math.isfinite(v) for v in pose):
-                self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), positions)
-                roll, pitch, yaw = quat_to_rpy(q.w, q.x, q.y, q.z)
-                # The odometry's twist is in its child frame (the torso), as REP 105 has it: x is forward.
-                self.attitude_channel.log({
-                    "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw,
-                    "forward_speed_mps": odom.twist.twist.linear.x, "height_m": p.z,
-                    "sim_time_s": odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9}, log_time=stamp_ns)
+            sec, nanosec, odom = self._latest[Odometry]
+            x, y, z, qx, qy, qz, qw, forward_mps = (float(v) for v in odom[:8])
+            norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            wxyz = (qw / norm, qx / norm, qy / norm, qz / norm)
+            self.scene.set_state((x, y, z), wxyz, self._latest[JointState])
+            roll, pitch, yaw = quat_to_rpy(*wxyz)
+            # The odometry's twist is in its child frame (the torso), as REP 105 has it: x is forward.
+            self.attitude_channel.log({
+                "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw, "forward_speed_mps": forward_mps, "height_m": z,
+                "sim_time_s": sec + nanosec * 1e-9}, log_time=stamp_ns)
         self.scene_channel.log(self.scene.update(stamp_ns, terrain=terrain), log_time=stamp_ns)
         self.tf_channel.log(self.scene.frame_transforms(stamp_ns), log_time=stamp_ns)
         self.scenes_sent += 1

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import array
 import dataclasses
-import math
 import sys
 from pathlib import Path
 
@@ -13,7 +12,6 @@ import time
 import numpy as np
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -21,8 +19,9 @@ from joint_executor.pd import PDController
 from dog_common.robots import get_robot
 from dog_common.command import CommandInput, CommandLimits
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
-                                   ResubscribingSubscription, declare_parameters, read_imu, run_node, take_cmd_vel)
+from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStates, MessageDiagnostics,
+                                   MessageGuard, MessageRejected, declare_parameters, deserialize, read_imu, run_node,
+                                   take_cmd_vel)
 from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from .actions import SteeringConfig, make_action_set
@@ -107,14 +106,19 @@ class DecisionNode(Node):
         self.pd = PDController(cfg.pd, lower_rad, upper_rad)
 
         self._pub = self.create_publisher(Float64MultiArray, "joint_targets", COMMAND_QOS)
+        self.guard = MessageGuard(self)
         # Taken serialized: both come at the physics rate and a decision only every period, so building two messages
         # a step cost more than all the rest; the readers take the few values used (see _on_joint_states, _on_imu).
-        self._joint_reader = JointStateReader(robot.joint_names)
+        self._joint_states = JointStates(robot.joint_names)
         after_s = self.config.resubscribe_after_s
         self.state_subscriptions = (
-            ResubscribingSubscription(self, JointState, "joint_states", self._on_joint_states, STATE_QOS, after_s, raw=True),
-            ResubscribingSubscription(self, Imu, "imu", self._on_imu, STATE_QOS, after_s, raw=True))
-        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
+            self.guard.subscribe(JointState, "joint_states", self._on_joint_states, STATE_QOS, raw_handler=True,
+                                 resubscribe_after_s=after_s),
+            self.guard.subscribe(Imu, "imu", self._on_imu, STATE_QOS, raw_handler=True, resubscribe_after_s=after_s))
+        self.guard.subscribe(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
+        self.diagnostics = MessageDiagnostics(self, self.guard, self.config.diagnostics_period_s,
+                                              lambda: {"decisions": self.decisions, "restarts": self.restarts,
+                                                       "deserialized": self.deserialized})
         self._msg = Float64MultiArray()
         self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.num_joints, stride=robot.num_joints)]
         self._imu: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -127,9 +131,7 @@ class DecisionNode(Node):
         self.standing = False
         """True from a hold until the gait restarts (the dog is still, or restart_stand_s has passed)."""
         self.decisions = 0
-        self.rejected_states = 0
-        self.deserialized = 0
-        """joint_states and imu messages not in the layout the readers take, so deserialized in full."""
+        self._imu_deserialized = 0
         self.restarts = 0
         """Times the gait restarted from the stance after a gap (the executor held the dog) or untracked targets."""
         self.untracked_decisions = 0
@@ -147,7 +149,7 @@ class DecisionNode(Node):
                 raise ValueError("mode train learns online with the DQN trainer: run dqn_train (dog_learning.train_node), "
                                  "which is this node with the trainer")
             self.trainer = trainer_factory(self)
-            self.create_subscription(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS)
+            self.guard.subscribe(Float64MultiArray, "reward_terms", self.trainer.on_reward_terms, EVENT_QOS, raw_handler=True)
         name = f"policy {self.config.policy}"
         if self.policy is None:
             name = f"the command map (no learning; turns: {cfg.steering.turn_gait})" if self.commanded else "open-loop trot"
@@ -171,22 +173,17 @@ class DecisionNode(Node):
             self.trainer.new_episode()
 
     # ----------------------------------------------------------------- inputs
+    @property
+    def rejected_states(self) -> int:
+        return self.guard.topic_total("joint_states")
+
+    @property
+    def deserialized(self) -> int:
+        """joint_states and imu messages not in the layout the readers take, so deserialized in full."""
+        return self._joint_states.deserialized + self._imu_deserialized
+
     def _on_joint_states(self, data: bytes) -> None:
-        state = self._joint_reader.read(data)
-        if state is None:
-            self.deserialized += 1
-            msg = deserialize_message(data, JointState)
-            q, qd = as_vector(msg.position), as_vector(msg.velocity)
-            named = tuple(msg.name) == self.robot.joint_names and q.shape == (self.robot.num_joints,) == qd.shape
-            sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
-        else:
-            sec, nanosec, q, qd = state
-            named = True
-        if not (named and math.isfinite(float(q.sum() + qd.sum()))):
-            self.rejected_states += 1
-            self.get_logger().warning("ignored joint_states that are not 12 finite values in the documented joint order",
-                                      throttle_duration_sec=1.0)
-            return
+        sec, nanosec, q, qd = self._joint_states.read(data)
         step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
         if step == self.last_step and np.array_equal(q, self.last_q):
             if self.decided_step == step:
@@ -249,14 +246,13 @@ class DecisionNode(Node):
     def _on_imu(self, data: bytes) -> None:
         imu = read_imu(data)
         if imu is None:
-            self.deserialized += 1
-            msg = deserialize_message(data, Imu)
+            self._imu_deserialized += 1
+            msg = deserialize(data, Imu)
             o, w = msg.orientation, msg.angular_velocity
             imu = msg.header.stamp.sec, msg.header.stamp.nanosec, np.array([o.w, o.x, o.y, o.z, w.x, w.y, w.z])
         sec, nanosec, values = imu
         if not np.isfinite(values).all():
-            self.get_logger().warning("ignored a non-finite imu message", throttle_duration_sec=1.0)
-            return
+            raise MessageRejected("non_finite", "an orientation or angular velocity that is not finite")
         quat, gyro = values[:4], values[4:]
         step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
         if len(self._imu) > 8:
@@ -338,7 +334,7 @@ class DecisionNode(Node):
         now_s = time.monotonic()
         for subscription in self.state_subscriptions:
             subscription.check(now_s)
-        return 0.1
+        return min(0.1, self.diagnostics.poll(now_s))
 
 
 def main(args=None) -> int:

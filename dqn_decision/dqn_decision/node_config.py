@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from joint_executor.node_config import ExecutorNodeConfig
-from dog_common.params import EXECUTORS, check_choice
+from dog_common.params import EXECUTORS, check_choice, check_positive
 
 from .actions import ACTION_SETS
 from .observation import OBSERVATIONS
@@ -61,6 +61,8 @@ class DecisionNodeConfig:
     """Command-following policies: a cmd_vel older than this (wall s), or none at all, means stop (stand)."""
     resubscribe_after_s: float = 2.0
     """Make the joint_states or imu subscription anew after this many wall seconds without a message while the topic has a publisher: a reader that discovery did not match after a respawn (0 = never)."""
+    diagnostics_period_s: float = 1.0
+    """Publish /diagnostics (rejected messages per topic and reason, decisions, restarts) every this many wall seconds (0 = never)."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, DECISION_MODES)
@@ -79,6 +81,7 @@ class DecisionNodeConfig:
             raise ValueError(f"restart_stand_s must be >= 0 (and < 60), got {self.restart_stand_s!r}")
         if not (self.cmd_timeout_s > 0 and self.cmd_timeout_s < 3600):
             raise ValueError(f"cmd_timeout_s must be > 0, got {self.cmd_timeout_s!r}")
+        check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
         if not 0 <= self.resubscribe_after_s <= 3600:
             raise ValueError(f"resubscribe_after_s must be >= 0 (and <= 3600; 0 = never), got {self.resubscribe_after_s!r}")
         if not 0 < self.restart_still_s <= 10:

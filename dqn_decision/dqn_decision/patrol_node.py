@@ -12,7 +12,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import COMMAND_QOS, STATE_QOS, declare_parameters, run_node
+from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, MessageDiagnostics, MessageGuard, MessageRejected,
+                                   declare_parameters, run_node)
 from dog_common.params import EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values, specs_from_dataclass
 
 from .patrol import PatrolConfig, PurePursuit, square_route
@@ -28,11 +29,14 @@ class PatrolNodeConfig:
     """At the end, publish the stop command for this long (wall seconds), then exit 0."""
     executor: str = "single"
     """rclpy executor: events or single."""
+    diagnostics_period_s: float = 1.0
+    """Publish /diagnostics (rejected messages per topic and reason) every this many wall seconds (0 = never)."""
 
     def __post_init__(self) -> None:
         check_positive("rate_hz", self.rate_hz)
         check_positive("stop_for_s", self.stop_for_s, allow_zero=True)
         check_choice("executor", self.executor, EXECUTORS)
+        check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
 
 
 def parameter_specs() -> list[ParamSpec]:
@@ -50,7 +54,9 @@ class PatrolNode(Node):
         self.config = dataclass_from_values(PatrolNodeConfig, values)
         self.patrol = dataclass_from_values(PatrolConfig, values)
         self._pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
-        self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
+        self.guard = MessageGuard(self)
+        self.guard.subscribe(Odometry, "odom", self._on_odom, STATE_QOS)
+        self.diagnostics = MessageDiagnostics(self, self.guard, self.config.diagnostics_period_s)
         self.create_timer(1.0 / self.config.rate_hz, self._tick)
         self.follower: PurePursuit | None = None
         self.pose: tuple[float, float, float] | None = None
@@ -66,8 +72,7 @@ class PatrolNode(Node):
         p, o = msg.pose.pose.position, msg.pose.pose.orientation
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         if not all(map(math.isfinite, (p.x, p.y, o.w, o.x, o.y, o.z))):
-            self.get_logger().warning("ignored non-finite odom", throttle_duration_sec=1.0)
-            return
+            raise MessageRejected("non_finite", "a pose that is not finite")
         if self.pose is not None and stamp < self.last_stamp:
             self.get_logger().warning("odom went back in time (a new episode): the patrol starts again from here")
             self.follower, self.stopped_at = None, None
@@ -103,8 +108,8 @@ class PatrolNode(Node):
         return math.hypot(self.pose[0] - self.start[0], self.pose[1] - self.start[1])
 
     def poll(self) -> float:
-        """Longest wait of one spin (s)."""
-        return 0.1
+        """Publish /diagnostics when due; return the longest wait of one spin (s)."""
+        return min(0.1, self.diagnostics.poll(time.monotonic()))
 
 
 def main(args=None) -> int:

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import math
 import sys
 import time
-from collections import Counter
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -14,7 +12,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dog_common.robots import get_robot
-from dog_common.ros_common import COMMAND_QOS, STATE_QOS, as_doubles, as_vector, declare_parameters, parameter_values, run_node
+from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, JointStates, MessageDiagnostics, MessageGuard, MessageRejected,
+                                   as_doubles, declare_parameters, float64_array, parameter_values, run_node)
 from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
                                   stamp_to_step, write_stats)
 
@@ -46,13 +45,17 @@ class JointExecutorNode(Node):
         self.steps_per_decision = decision_steps(self.config.decision_period_s, self.robot.physics_dt_s)
 
         self._pub = self.create_publisher(Float64MultiArray, "joint_efforts", COMMAND_QOS)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, STATE_QOS)
-        self.create_subscription(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS)
+        self.guard = MessageGuard(self)
+        # Taken serialized: the states come every physics step, and JointStates reads the sim's from the bytes.
+        self._joint_states = JointStates(robot.joint_names)
+        self.guard.subscribe(JointState, "joint_states", self._on_joint_states, STATE_QOS, raw_handler=True)
+        self.guard.subscribe(Float64MultiArray, "joint_targets", self._on_targets, COMMAND_QOS, raw_handler=True)
+        self.diagnostics = MessageDiagnostics(self, self.guard, self.config.diagnostics_period_s,
+                                              lambda: {"holds": self.holds, "stale_waits": self.stale_waits,
+                                                       "efforts_sent": self.efforts_sent})
         self._msg = Float64MultiArray()
         self._msg.layout.dim = [MultiArrayDimension(label="joints", size=robot.num_joints, stride=robot.num_joints)]
         self._efforts = np.zeros(robot.num_joints)
-        self._names: list[str] = list(robot.joint_names)
-        self._order: np.ndarray | None = None
 
         self.targets_rad = np.zeros(robot.num_joints)
         self.targets_step = -1
@@ -74,12 +77,8 @@ class JointExecutorNode(Node):
         self.last_step = -1
         self.last_q = np.full(robot.num_joints, np.nan)
         self.last_sent_step = -1
-        self.rejected_targets = 0
-        self.rejected_by_reason: Counter[str] = Counter()
-        """Rejected joint_targets per reason (length, non_finite, out_of_range, not_numeric)."""
         self.holds = 0
         """Times the executor went to the hold because targets stopped."""
-        self.rejected_states = 0
         self.efforts_sent = 0
         self.decision_latency = LatencyLog()
         """lockstep: a decision step's state received → its targets received."""
@@ -111,27 +110,18 @@ class JointExecutorNode(Node):
         """Whether the efforts now hold the measured pose instead of tracking targets."""
         return self.targets_step < 0 or self.timed_out
 
-    def _joint_vectors(self, msg: JointState):
-        """(q, qd) in the robot's joint order, or None (logged) when the message is unusable."""
-        if msg.name != self._names:
-            try:
-                self._order = np.array([list(msg.name).index(n) for n in self.robot.joint_names])
-                self._names = list(msg.name)
-            except ValueError:
-                return self._reject_state(f"joint names {list(msg.name)} lack some of {list(self.robot.joint_names)}")
-        q, qd = as_vector(msg.position), as_vector(msg.velocity)
-        if q.shape != (len(self._names),) or qd.shape != (len(self._names),):
-            return self._reject_state(f"{q.size} positions and {qd.size} velocities for {len(self._names)} names")
-        if not math.isfinite(float(q.sum() + qd.sum())):
-            return self._reject_state("non-finite positions or velocities")
-        if self._order is not None:
-            q, qd = q[self._order], qd[self._order]
-        return q, qd
+    @property
+    def rejected_states(self) -> int:
+        return self.guard.topic_total("joint_states")
 
-    def _reject_state(self, why: str):
-        self.rejected_states += 1
-        self.get_logger().warning(f"ignored joint_states: {why} ({self.rejected_states} so far)", throttle_duration_sec=1.0)
-        return None
+    @property
+    def rejected_targets(self) -> int:
+        return self.guard.topic_total("joint_targets")
+
+    @property
+    def rejected_by_reason(self) -> dict[str, int]:
+        """Rejected joint_targets per reason (undeserializable, length, non_finite, out_of_range, not_numeric)."""
+        return self.guard.by_reason("joint_targets")
 
     def _new_episode(self) -> None:
         self.targets_step = -1
@@ -141,12 +131,9 @@ class JointExecutorNode(Node):
         self.pending = None
         self.last_sent_step = -1
 
-    def _on_joint_states(self, msg: JointState) -> None:
-        vectors = self._joint_vectors(msg)
-        if vectors is None:
-            return
-        q, qd = vectors
-        step = stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.robot.physics_dt_ns)
+    def _on_joint_states(self, data: bytes) -> None:
+        sec, nanosec, q, qd = self._joint_states.read(data)
+        step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
         if step == self.last_step:
             if np.array_equal(q, self.last_q):
                 if self.last_sent_step == step:
@@ -200,18 +187,14 @@ class JointExecutorNode(Node):
         self.last_sent_step = step
         self.efforts_sent += 1
 
-    def _on_targets(self, msg: Float64MultiArray) -> None:
+    def _on_targets(self, data: bytes) -> None:
+        tag, values = float64_array(data)
         try:
-            targets = self.pd.check_targets(as_vector(msg.data), self.config.target_tolerance_rad)
+            targets = self.pd.check_targets(values, self.config.target_tolerance_rad)
         except InvalidCommand as exc:
-            self.rejected_targets += 1
-            self.rejected_by_reason[exc.reason] += 1
-            counts = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected_by_reason.items()))
-            self.get_logger().warning(f"rejected {exc}; keeping the last valid targets (rejected so far: {counts})",
-                                      throttle_duration_sec=1.0)
-            return
+            raise MessageRejected(exc.reason, f"rejected {exc}; keeping the last valid targets") from None
         self.targets_rad = targets
-        self.targets_step = int(msg.layout.data_offset)
+        self.targets_step = int(tag)
         self.targets_arrival_step = self.last_step
         self.last_target_wall = time.perf_counter()
         if self.timed_out:
@@ -234,8 +217,11 @@ class JointExecutorNode(Node):
 
     # ----------------------------------------------------------------- driving
     def poll(self) -> float:
-        """Apply the target timeout; return the seconds until the next check is due."""
+        """Apply the target timeout, publish /diagnostics when due; return the seconds until the next check is due."""
         now = time.perf_counter()
+        return min(self._poll_targets(now), self.diagnostics.poll(now))
+
+    def _poll_targets(self, now: float) -> float:
         timeout = self.config.target_timeout_s
         if self.pending is not None:
             step, q, qd, since = self.pending

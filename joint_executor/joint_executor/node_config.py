@@ -35,12 +35,15 @@ class ExecutorNodeConfig:
     """rclpy executor driving the node through spin_once: events (rclpy.experimental.EventsExecutor) or single."""
     stats_path: str = ""
     """Write timing statistics (JSON: state → targets latency at decision steps) here at shutdown; empty = none."""
+    diagnostics_period_s: float = 1.0
+    """Publish /diagnostics (rejected messages per topic and reason, holds) every this many wall seconds (0 = never)."""
 
     def __post_init__(self) -> None:
         check_choice("mode", self.mode, TIMINGS)
         check_choice("executor", self.executor, EXECUTORS)
         check_positive("target_timeout_s", self.target_timeout_s)
         check_positive("hold_settle_s", self.hold_settle_s, allow_zero=True)
+        check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
         check_positive("decision_period_s", self.decision_period_s)
         check_positive("target_tolerance_rad", self.target_tolerance_rad, allow_zero=True)
         dt_s = get_robot(self.robot).physics_dt_s

@@ -26,8 +26,8 @@ from .reward import (TASKS, CommandRewardConfig, HeadingReference, RewardConfig,
                      compute_command_reward, compute_reward, sample_physics)
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
 from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
-                         as_doubles, as_vector, declare_parameters, diagnostic_array, diagnostic_status, make_executor,
-                         parameter_values, run_node, take_cmd_vel)
+                         MessageGuard, MessageRejected, as_doubles, declare_parameters, diagnostic_array, diagnostic_status,
+                         float64_array, make_executor, parameter_values, run_node, take_cmd_vel)
 from dog_common.params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
 from .urdf import UrdfConfig, urdf_from_model
 
@@ -78,9 +78,11 @@ class SimBridgeNode(Node):
         self._pub_description = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
         self._pub_description.publish(String(data=urdf_from_model(self.physics.model, UrdfConfig(
             robot=self.config.robot, base_link=self.config.base_frame, imu_link=self.config.imu_frame), robot)))
-        self.create_subscription(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS)
+        self.guard = MessageGuard(self)
+        # Taken serialized: the efforts come every physics step, and float64_array reads them from the bytes.
+        self.guard.subscribe(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS, raw_handler=True)
         if self.commanded:
-            self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
+            self.guard.subscribe(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self.create_service(Trigger, "reset", self._on_reset)
         self._make_messages()
         cfg = self.config
@@ -98,7 +100,6 @@ class SimBridgeNode(Node):
         self.step = 0
         self.finished = False
         """The episode ended and no auto reset: the sim waits for the reset service."""
-        self.rejected_efforts = 0
         self.stale_efforts = 0
         self.total_steps = 0
         self.episode_return = 0.0
@@ -295,17 +296,19 @@ class SimBridgeNode(Node):
                                f"height={z:.3f} m  reward={self.last_reward:6.3f}  return={self.episode_return:8.2f}{timing}")
 
     # ----------------------------------------------------------------- callbacks
-    def _on_efforts(self, msg: Float64MultiArray) -> None:
+    @property
+    def rejected_efforts(self) -> int:
+        return self.guard.topic_total("joint_efforts")
+
+    def _on_efforts(self, data: bytes) -> None:
+        tag, values = float64_array(data)
         try:
-            efforts = self.physics.validate_efforts(as_vector(msg.data))
+            efforts = self.physics.validate_efforts(values)
         except InvalidEfforts as exc:
-            self.rejected_efforts += 1
-            self.get_logger().warning(f"rejected joint_efforts: {exc}; keeping the last valid efforts "
-                                      f"({self.rejected_efforts} rejected so far)", throttle_duration_sec=1.0)
-            return
+            raise MessageRejected(exc.reason, f"rejected joint_efforts: {exc}; keeping the last valid efforts") from None
         if self.finished:
             return
-        tag = int(msg.layout.data_offset)
+        tag = int(tag)
         if not self.lockstep:
             self._offer_realtime(efforts, tag)
             return
@@ -338,7 +341,8 @@ class SimBridgeNode(Node):
                 "decision_round_trip": self.decision_round_trip.summary(), "realtime_lateness": self.lateness.summary(),
                 "realtime": self.pacer.stats.summary(time.perf_counter(), self.robot.physics_dt_s),
                 "rejected_efforts": self.rejected_efforts, "stale_efforts": self.stale_efforts,
-                "episodes": self.episode + 1, "falls": self.falls, "damping_falls": self.damping_falls}
+                "episodes": self.episode + 1, "falls": self.falls, "damping_falls": self.damping_falls,
+                "rejected_messages": self.guard.diagnostic_values()}
 
     def _on_reset(self, request, response):
         self._start_episode()
@@ -410,7 +414,7 @@ class SimBridgeNode(Node):
         self.pacer.stats.tick(now, self.robot.physics_dt_s)
         values = {"mode": self.config.mode, "episode": self.episode, "sim_time_s": round(self.step * self.robot.physics_dt_s, 3),
                   "falls": self.falls, "damping_falls": self.damping_falls, "rejected_efforts": self.rejected_efforts,
-                  "stale_efforts": self.stale_efforts}
+                  "stale_efforts": self.stale_efforts, **self.guard.diagnostic_values()}
         level, message = 0, "lockstep" if self.lockstep else "realtime"
         if not self.lockstep:
             values.update({"realtime_factor_target": self.config.realtime_factor,

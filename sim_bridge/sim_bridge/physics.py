@@ -24,6 +24,11 @@ class SimulationDiverged(RuntimeError):
 class InvalidEfforts(ValueError):
     """An effort vector that is not 12 finite numbers."""
 
+    def __init__(self, message: str, reason: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+        """length or non_finite."""
+
 
 @dataclass(frozen=True)
 class PhysicsConfig:
@@ -136,10 +141,10 @@ class DogPhysics:
         """`efforts_nm` as a float64 vector, one per joint, or InvalidEfforts if it has the wrong size or a non-finite value."""
         efforts = np.asarray(efforts_nm, dtype=np.float64)
         if efforts.shape != (self.robot.num_joints,):
-            raise InvalidEfforts(f"expected {self.robot.num_joints} efforts, got shape {efforts.shape}")
+            raise InvalidEfforts(f"expected {self.robot.num_joints} efforts, got shape {efforts.shape}", "length")
         if not math.isfinite(float(efforts.sum())):
             bad = [self.robot.joint_names[i] for i in np.flatnonzero(~np.isfinite(efforts))]
-            raise InvalidEfforts(f"non-finite efforts for {', '.join(bad)}")
+            raise InvalidEfforts(f"non-finite efforts for {', '.join(bad)}", "non_finite")
         return efforts
 
     def set_efforts(self, efforts_nm) -> None:
