@@ -3,7 +3,7 @@ PY := .venv/bin/python
 export MUJOCO_GL ?= osmesa
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo test soak bench mutation clean
+.PHONY: venv demo test soak fuzz bench mutation clean
 
 venv:
 	@bash tools/setup_venv.sh
@@ -21,11 +21,17 @@ test: venv
 	$(PY) -m pytest -q -n 2 --dist loadgroup $(COV) tests
 
 # The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all start
-# orders in train mode, 10 episodes across network namespaces, a 60 s recording) and the shipped policy retrained
-# bit for bit; about 17 minutes here.
+# orders in train mode, 10 episodes across network namespaces, a 60 s recording, 1,000 malformed messages per
+# subscribed topic while the dog walks, lockstep and realtime) and the shipped policy retrained bit for bit; about
+# 20 minutes here.
 soak: venv
 	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py tests/test_record_soak.py \
+		tests/test_hostile_messages.py \
 		tests/test_train.py::test_the_tuned_run_reproduces_the_shipped_policy_bit_for_bit
+
+# The property tests (hypothesis) with 10,000 generated cases each instead of make test's few hundred.
+fuzz: venv
+	DOG_HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q -m fuzz tests
 
 bench: venv
 	$(PY) bench/run_all.py

@@ -111,6 +111,9 @@ class Watcher:
         self.odom: list[tuple[float, float, float, float, float]] = []
         """(wall s, sim s, x, y, z) of each odometry message."""
         self.diagnostics: Diagnostics | None = None
+        """The sim's newest status."""
+        self.statuses: dict[str, Diagnostics] = {}
+        """Every node's newest status, by status name."""
         self.odom_episode = 0
         """Episodes seen in the odometry (its sim time restarts at 0 on a reset)."""
         self.targets_wall = 0.0
@@ -123,6 +126,8 @@ class Watcher:
         self.executor.add_node(self.node)
 
     def _on_terms(self, msg) -> None:
+        if len(msg.data) < 7:
+            return  # not the sim's (tests/test_hostile_messages.py sends such)
         self.periods += 1
         fell, truncated = msg.data[5], msg.data[6]
         self.falls += int(fell > 0.5)
@@ -143,8 +148,10 @@ class Watcher:
 
     def _on_diagnostics(self, msg) -> None:
         for status in msg.status:
+            diagnostics = Diagnostics(status.level[0], status.message, {kv.key: kv.value for kv in status.values})
+            self.statuses[status.name] = diagnostics
             if status.name.startswith(f"/{self.namespace}/sim_bridge"):
-                self.diagnostics = Diagnostics(status.level[0], status.message, {kv.key: kv.value for kv in status.values})
+                self.diagnostics = diagnostics
 
     @property
     def x(self) -> float:

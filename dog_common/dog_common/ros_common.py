@@ -27,7 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from .params import ParamSpec
+from .params import ParamSpec, stamp_to_step
 
 _RMWError = rclpy_implementation.RMWError
 """What rclpy raises for bytes that do not deserialize."""
@@ -130,7 +130,12 @@ class JointStateReader:
         if len(data) < at + 4 or _COUNT.unpack_from(data, at)[0] != n:
             return None
         velocities = _aligned(at + 4, 8)
-        if len(data) < velocities + size:
+        at = velocities + size
+        if len(data) < at + 4:
+            return None
+        efforts = _COUNT.unpack_from(data, at)[0]
+        # The efforts are not read, but a message cut inside them is not a JointState.
+        if efforts and len(data) < _aligned(at + 4, 8) + 8 * efforts:
             return None
         return (sec, nanosec, np.frombuffer(data, np.float64, n, positions),
                 np.frombuffer(data, np.float64, n, velocities))
@@ -332,6 +337,30 @@ def deserialize(data: bytes, msg_type):
         raise MessageRejected("undeserializable", f"{len(data)} bytes that are not a serialized {_type_name(msg_type)}") from None
 
 
+JOINT_VALUE_LIMIT = 1e6
+"""The most a state's joint values (rad, rad/s) may hold, as the root sum of squares of its positions and velocities:
+more is no state of a joint, and would overflow the PD law's arithmetic into NaN efforts."""
+
+
+def check_joint_values(*arrays: np.ndarray) -> None:
+    """MessageRejected (non_finite, out_of_range) unless every value is finite and their root sum of squares is at most
+    JOINT_VALUE_LIMIT."""
+    # One dot product per array: NaN and inf fail the comparison too, and this runs for every 500 Hz state.
+    if not sum(float(values @ values) for values in arrays) <= JOINT_VALUE_LIMIT ** 2:
+        if all(np.all(np.isfinite(values)) for values in arrays):
+            raise MessageRejected("out_of_range", f"joint values beyond {JOINT_VALUE_LIMIT:g} (root sum of squares)")
+        raise MessageRejected("non_finite", "a joint value is not finite")
+
+
+def stamp_step(sec: int, nanosec: int, physics_dt_ns: int) -> int:
+    """The physics step of a state's header stamp; MessageRejected (stamp) unless 0 <= step < 2**32, the range of the
+    step tag (layout.data_offset, a uint32) the nodes answer a state with."""
+    step = stamp_to_step(sec, nanosec, physics_dt_ns)
+    if not (0 <= step < 2**32 and nanosec < 1_000_000_000):
+        raise MessageRejected("stamp", f"stamp {sec} s {nanosec} ns is no physics step of an episode")
+    return step
+
+
 class JointOrder:
     """Arrays of a JointState in the robot's joint order, matched by name (any order; extra joints are ignored)."""
 
@@ -355,7 +384,7 @@ class JointOrder:
 
     def select(self, names, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
         """`arrays` (one value per name each) in the robot's joint order; MessageRejected when a name is missing or
-        repeated, a length differs from the names' or a selected value is not finite."""
+        repeated, a length differs from the names' or the selected values fail check_joint_values."""
         names = tuple(names)
         if names != self._seen:
             self._match(names)
@@ -364,9 +393,7 @@ class JointOrder:
                 raise MessageRejected("length", f"{values.size} values for {len(names)} joint names")
         if self._index is not None:
             arrays = tuple(values[self._index] for values in arrays)
-        # A sum is finite only when every term is (and no two overflow): one pass for the 500 Hz states.
-        if not math.isfinite(float(sum(values.sum() for values in arrays))):
-            raise MessageRejected("non_finite", "a joint value is not finite")
+        check_joint_values(*arrays)
         return arrays
 
 
@@ -381,12 +408,11 @@ class JointStates:
         """Messages not in the layout the reader takes, so deserialized in full."""
 
     def read(self, data: bytes):
-        """(sec, nanosec, q, qd); MessageRejected when undeserializable, unmatched by name or not finite."""
+        """(sec, nanosec, q, qd); MessageRejected when undeserializable, unmatched by name or its values fail
+        check_joint_values."""
         state = self.reader.read(data)
         if state is not None:
-            sec, nanosec, q, qd = state
-            if not math.isfinite(float(q.sum() + qd.sum())):
-                raise MessageRejected("non_finite", "a joint value is not finite")
+            check_joint_values(state[2], state[3])
             return state
         self.deserialized += 1
         msg = deserialize(data, JointState)
@@ -404,19 +430,24 @@ class JointAngles:
         self.order = JointOrder(names)
 
     def read(self, data: bytes) -> np.ndarray:
-        """The angles; MessageRejected when undeserializable, unmatched by name or not finite."""
+        """The angles; MessageRejected when undeserializable, unmatched by name or they fail check_joint_values."""
         state = self.reader.read(data)
         if state is None:
             msg = deserialize(data, JointState)
             return self.order.select(msg.name, as_vector(msg.position))[0]
-        if not np.all(np.isfinite(state[2])):
-            raise MessageRejected("non_finite", "a joint angle that is not finite")
+        check_joint_values(state[2])
         return state[2]
+
+
+POSITION_LIMIT_M = 1e6
+"""The farthest an odometry position may lie from its origin along each axis (m): farther is no pose of the dog, and
+would overflow a pursuit's arithmetic into NaN commands."""
 
 
 def odometry(data: bytes):
     """(sec, nanosec, [x, y, z, qx, qy, qz, qw, vx, vy, vz, wx, wy, wz]) of a serialized nav_msgs/Odometry; MessageRejected
-    when it does not deserialize, its pose or forward speed is not finite or its orientation is not a rotation."""
+    when it does not deserialize, its pose or forward speed is not finite, its position is beyond POSITION_LIMIT_M or
+    its orientation is not a rotation."""
     odom = read_odom(data)
     if odom is None:
         from nav_msgs.msg import Odometry
@@ -428,6 +459,8 @@ def odometry(data: bytes):
     values = odom[2]
     if not np.all(np.isfinite(values[:8])):
         raise MessageRejected("non_finite", "a pose or forward speed that is not finite")
+    if not np.all(np.abs(values[:3]) <= POSITION_LIMIT_M):
+        raise MessageRejected("out_of_range", f"a position beyond {POSITION_LIMIT_M:g} m")
     if not 0.5 < float(np.linalg.norm(values[3:7])) < 1.5:
         raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
     return odom

@@ -20,9 +20,9 @@ from dog_common.robots import get_robot
 from dog_common.command import CommandInput, CommandLimits
 from dog_common.attitude import quat_to_rpy
 from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStates, MessageDiagnostics,
-                                   MessageGuard, MessageRejected, declare_parameters, deserialize, read_imu, run_node,
-                                   take_cmd_vel)
-from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
+                                   JOINT_VALUE_LIMIT, MessageGuard, MessageRejected, declare_parameters, deserialize,
+                                   read_imu, run_node, stamp_step, take_cmd_vel)
+from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass
 
 from .actions import SteeringConfig, make_action_set
 from .contract import PolicyContractError, controller_config_for, policy_contract
@@ -184,7 +184,7 @@ class DecisionNode(Node):
 
     def _on_joint_states(self, data: bytes) -> None:
         sec, nanosec, q, qd = self._joint_states.read(data)
-        step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
+        step = stamp_step(sec, nanosec, self.robot.physics_dt_ns)
         if step == self.last_step and np.array_equal(q, self.last_q):
             if self.decided_step == step:
                 self._pub.publish(self._msg)
@@ -253,8 +253,12 @@ class DecisionNode(Node):
         sec, nanosec, values = imu
         if not np.isfinite(values).all():
             raise MessageRejected("non_finite", "an orientation or angular velocity that is not finite")
+        if not 0.25 < float(values[:4] @ values[:4]) < 2.25:
+            raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
+        if not float(values[4:] @ values[4:]) <= JOINT_VALUE_LIMIT ** 2:
+            raise MessageRejected("out_of_range", f"an angular velocity beyond {JOINT_VALUE_LIMIT:g} rad/s")
         quat, gyro = values[:4], values[4:]
-        step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
+        step = stamp_step(sec, nanosec, self.robot.physics_dt_ns)
         if len(self._imu) > 8:
             self._imu.clear()
         self._imu[step] = (quat, gyro)

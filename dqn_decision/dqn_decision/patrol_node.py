@@ -12,8 +12,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, MessageDiagnostics, MessageGuard, MessageRejected,
-                                   declare_parameters, run_node)
+from dog_common.ros_common import (COMMAND_QOS, POSITION_LIMIT_M, STATE_QOS, MessageDiagnostics, MessageGuard,
+                                   MessageRejected, declare_parameters, run_node)
 from dog_common.params import EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values, specs_from_dataclass
 
 from .patrol import PatrolConfig, PurePursuit, square_route
@@ -73,6 +73,10 @@ class PatrolNode(Node):
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         if not all(map(math.isfinite, (p.x, p.y, o.w, o.x, o.y, o.z))):
             raise MessageRejected("non_finite", "a pose that is not finite")
+        if not (abs(p.x) <= POSITION_LIMIT_M and abs(p.y) <= POSITION_LIMIT_M):
+            raise MessageRejected("out_of_range", f"a position beyond {POSITION_LIMIT_M:g} m")
+        if not 0.5 < math.hypot(o.w, o.x, o.y, o.z) < 1.5:
+            raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
         if self.pose is not None and stamp < self.last_stamp:
             self.get_logger().warning("odom went back in time (a new episode): the patrol starts again from here")
             self.follower, self.stopped_at = None, None

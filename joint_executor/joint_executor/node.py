@@ -13,9 +13,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dog_common.robots import get_robot
 from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, JointStates, MessageDiagnostics, MessageGuard, MessageRejected,
-                                   as_doubles, declare_parameters, float64_array, parameter_values, run_node)
-from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
-                                  stamp_to_step, write_stats)
+                                   as_doubles, declare_parameters, float64_array, parameter_values, run_node, stamp_step)
+from dog_common.params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, write_stats
 
 from .hold import hold_targets
 from .node_config import ExecutorNodeConfig, check_gain_ranges
@@ -133,7 +132,7 @@ class JointExecutorNode(Node):
 
     def _on_joint_states(self, data: bytes) -> None:
         sec, nanosec, q, qd = self._joint_states.read(data)
-        step = stamp_to_step(sec, nanosec, self.robot.physics_dt_ns)
+        step = stamp_step(sec, nanosec, self.robot.physics_dt_ns)
         if step == self.last_step:
             if np.array_equal(q, self.last_q):
                 if self.last_sent_step == step:
