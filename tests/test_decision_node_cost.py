@@ -179,6 +179,8 @@ def test_bytes_read_directly_decide_as_full_messages_do(monkeypatch):
 
 
 def test_imu_values_are_taken_when_all_are_finite():
+    """Each value checked on its own (two large ones do not make a sum overflow into a refusal); past 1e6 rad/s, or an
+    orientation that is no rotation, they are refused as no IMU's."""
     import rclpy
 
     from dqn_decision.node import DecisionNode
@@ -187,13 +189,14 @@ def test_imu_values_are_taken_when_all_are_finite():
     rclpy.init(context=context, domain_id=next_domain_id())
     node = DecisionNode(namespace=unique_namespace(), context=context)
     try:
-        cases = {5: ((1.0, 0.0, 0.0, 0.0), (np.nan, 0.0, 0.0)), 6: ((1.0, 0.0, 0.0, 0.0), (1e308, 1e308, 0.0)),
-                 7: ((1.0, 0.0, np.inf, 0.0), (0.0, 0.0, 0.0)), 8: ((0.5, 0.5, 0.5, 0.5), (0.1, -0.2, 0.3))}
+        cases = {5: ((1.0, 0.0, 0.0, 0.0), (np.nan, 0.0, 0.0)), 6: ((1.0, 0.0, 0.0, 0.0), (7e5, 7e5, 0.0)),
+                 7: ((1.0, 0.0, np.inf, 0.0), (0.0, 0.0, 0.0)), 8: ((0.5, 0.5, 0.5, 0.5), (0.1, -0.2, 0.3)),
+                 9: ((1.0, 0.0, 0.0, 0.0), (1e308, 1e308, 0.0)), 10: ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))}
         on_imu = subscription_callback(node, "imu")
         for step, (wxyz, gyro) in cases.items():
             on_imu(_imu(step, wxyz, gyro))
         assert sorted(node._imu) == [6, 8] and node._imu_newest == 8
-        assert node.guard.by_reason("imu") == {"non_finite": 2}
+        assert node.guard.by_reason("imu") == {"non_finite": 2, "out_of_range": 1, "not_a_rotation": 1}
         quat, gyro = node._imu[8]
         assert np.array_equal(quat, [0.5, 0.5, 0.5, 0.5]) and np.array_equal(gyro, [0.1, -0.2, 0.3])
     finally:

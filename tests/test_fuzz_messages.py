@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
+from dog_common.params import step_to_stamp
 from dog_common.robots import BIONIC_DOG as robot
 from test_ros_harness import next_domain_id, unique_namespace
 
@@ -347,13 +348,41 @@ def test_sim_joint_efforts(nodes, data):
 
 
 @given(damaged(twists()))
-def test_sim_and_decision_cmd_vel(nodes, data):
-    for name in ("sim", "decision", "decision_shipped"):
+def test_sim_cmd_vel(nodes, data):
+    for name in ("sim", "sim_realtime"):
         node = nodes[name]
-        usable = usable_twist(data) if node.commanded else deserializable(_msgs()[0])(data)
-        check_handler(node, "cmd_vel", callback(node, "cmd_vel"), data, usable)
+        check_handler(node, "cmd_vel", callback(node, "cmd_vel"), data, usable_twist(data))
         command = node.command_input.command
         assert math.isfinite(command.forward_mps) and math.isfinite(command.yaw_rate_radps)
+
+
+@st.composite
+def period_commands(draw):
+    from geometry_msgs.msg import TwistStamped
+
+    msg = TwistStamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = step_to_stamp(draw(st.one_of(
+        st.integers(0, 100).map(lambda k: 25 * k), st.integers(-10, 3000))))
+    msg.twist.linear.x, msg.twist.angular.z = draw(st.lists(st.one_of(plausible, values), min_size=2, max_size=2))
+    return serialize(msg)
+
+
+def usable_period_command(data: bytes) -> bool:
+    from geometry_msgs.msg import TwistStamped
+
+    from dog_common.params import stamp_to_step
+
+    msg = deserializes(data, TwistStamped)
+    return (msg is not None and math.isfinite(msg.twist.linear.x) and math.isfinite(msg.twist.angular.z)
+            and _stamped(msg.header.stamp) and stamp_to_step(msg.header.stamp.sec, msg.header.stamp.nanosec) % 25 == 0)
+
+
+@given(damaged(period_commands()))
+def test_decision_period_command(nodes, data):
+    for name in ("decision", "decision_shipped"):
+        node = nodes[name]
+        check_handler(node, "period_command", callback(node, "period_command"), data, usable_period_command(data))
+        assert all(math.isfinite(c.forward_mps) and math.isfinite(c.yaw_rate_radps) for c in node._commands.values())
 
 
 @given(st.lists(st.tuples(st.sampled_from(["joint_states", "imu"]),

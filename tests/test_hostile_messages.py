@@ -296,7 +296,7 @@ def test_a_subscription_that_hears_only_refused_messages_is_made_anew():
 # --------------------------------------------------------------------- floods while the dog walks
 def _samples():
     """A valid message of each topic's type (the layouts the sim and the nodes publish)."""
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import Twist, TwistStamped
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Imu
@@ -315,14 +315,15 @@ def _samples():
     return {"joint_states": (JointState, joint_state()), "imu": (Imu, serialize(imu)), "odom": (Odometry, serialize(odom)),
             "joint_targets": (Float64MultiArray, serialize(array)), "joint_efforts": (Float64MultiArray, serialize(array)),
             "reward_terms": (Float64MultiArray, serialize(array)), "reward": (Float32, serialize(Float32(data=1.0))),
-            "cmd_vel": (Twist, serialize(Twist())), "robot_description": (String, serialize(String(data="<robot/>"))),
+            "cmd_vel": (Twist, serialize(Twist())), "period_command": (TwistStamped, serialize(TwistStamped())),
+            "robot_description": (String, serialize(String(data="<robot/>"))),
             "/clock": (Clock, serialize(Clock()))}
 
 
 def hostile(topic: str, msg_type, sample: bytes, rng: random.Random) -> bytes:
     """One message that does not deserialize as `msg_type`, or (for the nodes' inputs) holds values no node takes; never
     longer than `sample` (Fast DDS refuses to publish more than a fixed-size type's size)."""
-    from geometry_msgs.msg import Twist
+    from geometry_msgs.msg import Twist, TwistStamped
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import Imu, JointState
     from std_msgs.msg import Float64MultiArray
@@ -360,6 +361,10 @@ def hostile(topic: str, msg_type, sample: bytes, rng: random.Random) -> bytes:
             msg = Twist()
             msg.linear.x = math.nan
             return serialize(msg)
+        if msg_type is TwistStamped:
+            msg = TwistStamped()
+            msg.header.stamp.sec, msg.twist.angular.z = 1, math.inf
+            return serialize(msg)
         if msg_type is Float64MultiArray:
             return serialize(Float64MultiArray(data=[math.nan] * 12))
     # Lengths the bytes cannot hold (or NaN doubles), right after the CDR header.
@@ -367,7 +372,7 @@ def hostile(topic: str, msg_type, sample: bytes, rng: random.Random) -> bytes:
 
 
 NODE_TOPICS = {"sim_bridge: simulation": ("joint_efforts", "cmd_vel"), "joint_executor: messages": ("joint_states", "joint_targets"),
-               "dqn_decision: messages": ("joint_states", "imu", "cmd_vel"), "patrol: messages": ("odom",)}
+               "dqn_decision: messages": ("joint_states", "imu", "period_command"), "patrol: messages": ("odom",)}
 """The nodes' statuses on /diagnostics and the topics whose refused messages each counts."""
 VIEWED = ("joint_states", "imu", "odom", "reward", "reward_terms", "joint_targets", "joint_efforts", "robot_description")
 

@@ -109,13 +109,12 @@ def test_lockstep_command_task_equals_the_env(tmp_path, turn_gait):
     path = command_policy(tmp_path, turn_gait=turn_gait)
     with InProcessDog(sim={"auto_reset": False, "episode_s": 5.0, "task": "command", "seed": seed,
                            "cmd_timeout_s": 30.0},
-                      decision={"policy": str(path), "cmd_timeout_s": 30.0}) as dog:
+                      decision={"policy": str(path)}) as dog:
         teleop = Teleop(dog.probe, *command)
         # The first episode began before the command came: start the next one with the command in place, once the
         # first has ended (reset mid-episode, targets of the old episode still in flight can carry the step tag of one
         # in the new: lockstep matches tags, not episodes).
-        assert spin_with(dog, teleop, lambda: dog.sim.command_input.received and dog.decision.command_input.received
-                         and dog.sim.finished, 60.0)
+        assert spin_with(dog, teleop, lambda: dog.sim.command_input.received and dog.sim.finished, 60.0)
         dog.sim._on_reset(Trigger.Request(), Trigger.Response())
         start = len(dog.probe.reward_terms)
         assert spin_with(dog, teleop, lambda: dog.sim.finished, 120.0)
@@ -143,13 +142,25 @@ def test_lockstep_command_task_equals_the_env(tmp_path, turn_gait):
 
 
 def test_bad_clamped_and_stale_cmd_vel(capfd):
-    """NaN is rejected whole, out of range is clamped and logged, and a command older than cmd_timeout_s is a stop."""
-    from geometry_msgs.msg import Twist
+    """NaN is rejected whole, out of range is clamped and logged, and a command taken more than cmd_timeout_s of sim
+    time before a period's start is a stop for the period, in the sim's reward and for the decision node alike."""
+    from geometry_msgs.msg import Twist, TwistStamped
 
-    with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0, "task": "command"},
-                      decision={"policy": "steering", "cmd_timeout_s": 0.5}) as dog:
+    from dog_common.params import stamp_to_step
+    from dog_common.ros_common import STATE_QOS
+
+    with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0, "task": "command", "cmd_timeout_s": 0.5},
+                      decision={"policy": "steering"}) as dog:
+        sim, decision = dog.sim, dog.decision
         pub = dog.probe.node.create_publisher(Twist, "cmd_vel", 10)
-        inp = dog.decision.command_input
+        inp = sim.command_input
+        periods = {}
+        dog.probe.node.create_subscription(TwistStamped, "period_command", lambda m: periods.__setitem__(
+            stamp_to_step(m.header.stamp.sec, m.header.stamp.nanosec), (m.twist.linear.x, m.twist.angular.z)), STATE_QOS)
+        used = {}
+        features = decision._command_features
+        decision._command_features = lambda quat, command: (used.__setitem__(decision.state[0], tuple(command)),
+                                                             features(quat, command))[1]
 
         def send(x, z):
             msg = Twist()
@@ -158,27 +169,81 @@ def test_bad_clamped_and_stale_cmd_vel(capfd):
             pub.publish(msg)
 
         assert dog.spin_until(lambda: (send(0.4, 0.1), inp.received > 0)[1], 10.0)
-        assert inp.current(time.perf_counter()) == (0.4, 0.1)
+        taken_step = sim.step
+        assert inp.command == (0.4, 0.1)
         for bad in ((math.nan, 0.0), (0.3, math.inf)):
             count = inp.rejected
             assert dog.spin_until(lambda: (send(*bad), inp.rejected > count)[1], 5.0)
         assert inp.command == (0.4, 0.1), "the last valid command stays"
         assert dog.spin_until(lambda: (send(3.0, -2.0), inp.command == (1.0, -0.5))[1], 5.0)
         assert inp.clamped >= 1
-        dog.spin(0.3)  # whatever is still queued arrives
-        received = inp.received
-        dog.spin(0.7)
-        assert inp.received == received and inp.current(time.perf_counter()) == (0.0, 0.0), "stale: stop"
-        assert dog.sim.command_input.rejected >= 1
+        dog.spin(0.1)  # whatever is still queued arrives
+        received, last_step = inp.received, sim.step
+        last_s = inp.received_s
+        timeout_steps = round(0.5 / sim.robot.physics_dt_s)
+        # No more commands: the last one stays for the periods starting up to cmd_timeout_s of sim time after it was
+        # taken, then the sim scores a stop and the decision node stops.
+        assert dog.spin_until(lambda: sim.step >= last_step + timeout_steps + 4 * sim.steps_per_decision, 60.0)
+        dog.spin(0.2)
+        assert inp.received == received
+        # Taken at step `taken` (the sim's state of that step out), it is in force from the next period's start on.
+        taken, period = round(last_s / sim.robot.physics_dt_s), sim.steps_per_decision
+        fresh = [step for step in sorted(periods) if taken < step <= taken + timeout_steps]
+        stale = [step for step in sorted(periods) if step > taken + timeout_steps]
+        assert len(fresh) == len(range(taken // period * period + period, taken + timeout_steps + 1, period)) and stale
+        assert all(periods[step] == (1.0, -0.5) for step in fresh), {s: periods[s] for s in fresh}
+        assert all(periods[step] == (0.0, 0.0) for step in stale), "stale: stop"
+        assert {s: used[s] for s in used if s >= taken_step} == {s: periods[s] for s in periods if s in used and s >= taken_step}, \
+            "the decision node acted on the sim's period commands"
+        assert sim.command_input.rejected >= 1
     err = capfd.readouterr().err
     assert "rejected cmd_vel" in err and "cmd_vel clamped to 1.00 m/s, -0.50 rad/s" in err
+
+
+def test_the_reward_scores_the_command_the_policy_acted_on(monkeypatch):
+    """cmd_vel changing every few milliseconds: each period's reward tracks exactly the command the decision node
+    used for it (the sim and the decision node each took cmd_vel at their own moments before, on their own clocks)."""
+    from geometry_msgs.msg import Twist
+
+    from sim_bridge import node as sim_node
+
+    scored = []
+    reward = sim_node.compute_command_reward
+    monkeypatch.setattr(sim_node, "compute_command_reward",
+                        lambda start, end, forward, yaw, *args: (scored.append((forward, yaw)), reward(start, end, forward, yaw, *args))[1])
+    with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0, "task": "command"}, decision={"policy": "steering"}) as dog:
+        sim, decision = dog.sim, dog.decision
+        acted = {}
+        decide = decision._decide
+        monkeypatch.setattr(decision, "_decide", lambda step, *args: (decide(step, *args),
+                                                                       acted.__setitem__(step, tuple(decision._period_command)))[0])
+        pub = dog.probe.node.create_publisher(Twist, "cmd_vel", 10)
+        msg, i, next_s = Twist(), 0, 0.0
+
+        def flip():
+            nonlocal i, next_s
+            if time.perf_counter() >= next_s:
+                i += 1
+                msg.linear.x, msg.angular.z = (0.3, 0.1) if i % 2 else (0.6, -0.2)
+                pub.publish(msg)
+                next_s = time.perf_counter() + 0.007
+            return sim.step >= 1100
+
+        assert dog.spin_until(flip, 60.0)
+        dog.spin(0.2)
+        period = sim.steps_per_decision
+        # scored[k] is the reward of the period ending at step (k + 1) * period, which began at k * period.
+        both = [(k * period, scored[k], acted[k * period]) for k in range(len(scored)) if k * period in acted]
+    assert len(both) >= 40 and {s for _, s, _ in both} - {(0.0, 0.0)} == {(0.3, 0.1), (0.6, -0.2)}, "both were scored"
+    differ = [(step, s, a) for step, s, a in both if s != a]
+    assert not differ, f"{len(differ)} of {len(both)} periods scored another command than the policy's: {differ[:5]}"
 
 
 def test_a_forward_only_policy_ignores_cmd_vel_and_says_so(capfd):
     with InProcessDog(sim={"auto_reset": False, "episode_s": 60.0}) as dog:
         teleop = Teleop(dog.probe, 0.2, 0.0)
         assert spin_with(dog, teleop, lambda: dog.sim.step > 500, 30.0)
-        assert dog.decision.command_input.received == 0 and not dog.decision.commanded
+        assert dog.sim.command_input.received > 0 and not dog.decision.commanded
     assert "cmd_vel ignored: this policy walks forward only" in capfd.readouterr().err
 
 

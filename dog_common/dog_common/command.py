@@ -75,4 +75,9 @@ class CommandInput:
 
     def current(self, now_s: float) -> VelocityCommand:
         """The command to follow at `now_s`: the newest one, or STOP when it is older than timeout_s (or none came)."""
-        return self.command if now_s - self.received_s <= self.timeout_s else STOP
+        # The tolerance: sim times are multiples of the physics step, with float rounding.
+        return self.command if now_s - self.received_s <= self.timeout_s + 1e-9 else STOP
+
+    def restart_clock(self, now_s: float) -> None:
+        """The clock starts again from 0 at what was `now_s` (a new episode's sim time): the command keeps its age."""
+        self.received_s -= now_s

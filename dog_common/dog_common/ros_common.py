@@ -700,13 +700,13 @@ def run_node(name: str, make_node, on_exit=None, args=None) -> int:
     return code
 
 
-def take_cmd_vel(logger, command_input, msg) -> None:
-    """Hand a geometry_msgs/Twist to `command_input` (dog_common.command.CommandInput), logging clamps; MessageRejected
-    (non_finite) when it is refused."""
+def take_cmd_vel(logger, command_input, msg, now_s: float) -> None:
+    """Hand a geometry_msgs/Twist taken at `now_s` to `command_input` (dog_common.command.CommandInput), logging clamps;
+    MessageRejected (non_finite) when it is refused."""
     from .command import InvalidCommand
 
     try:
-        command = command_input.receive(msg.linear.x, msg.angular.z, time.perf_counter())
+        command = command_input.receive(msg.linear.x, msg.angular.z, now_s)
     except InvalidCommand as exc:
         raise MessageRejected("non_finite", f"rejected cmd_vel: {exc}; the previous command stays") from None
     if command != (msg.linear.x, msg.angular.z):

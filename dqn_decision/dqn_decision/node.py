@@ -10,18 +10,18 @@ from pathlib import Path
 import time
 
 import numpy as np
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from joint_executor.pd import PDController
 from dog_common.robots import get_robot
-from dog_common.command import CommandInput, CommandLimits
+from dog_common.command import CommandLimits, InvalidCommand, VelocityCommand, validate_command
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStates, MessageDiagnostics,
+from dog_common.ros_common import (COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStates, MessageDiagnostics,
                                    JOINT_VALUE_LIMIT, MessageGuard, MessageRejected, declare_parameters, deserialize,
-                                   read_imu, run_node, stamp_step, take_cmd_vel)
+                                   read_imu, run_node, stamp_step)
 from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass
 
 from .actions import SteeringConfig, make_action_set
@@ -94,7 +94,10 @@ class DecisionNode(Node):
         if self.commanded and self.config.mode == "train":
             raise ValueError("mode train learns the forward task; command-following policies are trained offline "
                              "(dog-train --task command)")
-        self.command_input = CommandInput(dataclass_from_values(CommandLimits, values), self.config.cmd_timeout_s)
+        self.command_limits = dataclass_from_values(CommandLimits, values)
+        self._commands: dict[int, VelocityCommand] = {}
+        """The sim's period commands (period_command) by the step each period starts at."""
+        self._command_newest = -1
         self.heading = HeadingReference()
         self._heading_fresh = True
         self._decision_yaw = 0.0
@@ -115,7 +118,9 @@ class DecisionNode(Node):
             self.guard.subscribe(JointState, "joint_states", self._on_joint_states, STATE_QOS, raw_handler=True,
                                  resubscribe_after_s=after_s),
             self.guard.subscribe(Imu, "imu", self._on_imu, STATE_QOS, raw_handler=True, resubscribe_after_s=after_s))
-        self.guard.subscribe(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
+        # Not cmd_vel: the sim takes it and publishes, for each period, the command its reward scores (one timeout,
+        # in sim time, for both).
+        self.guard.subscribe(TwistStamped, "period_command", self._on_period_command, STATE_QOS)
         self.diagnostics = MessageDiagnostics(self, self.guard, self.config.diagnostics_period_s,
                                               lambda: {"decisions": self.decisions, "restarts": self.restarts,
                                                        "deserialized": self.deserialized})
@@ -162,13 +167,16 @@ class DecisionNode(Node):
         self.targets_now = self.home_rad.copy()
         self.targets_prev = self.home_rad.copy()
 
-    def _new_episode(self) -> None:
+    def _new_episode(self, step: int = -1) -> None:
+        """Forget the last episode; `step`: the new one's first state (its period command may have come first)."""
         self._restart_gait()
         self.next_decision_step = 0
         self.decided_step = -1
         self.standing = False
         self._imu.clear()
         self._imu_newest = -1
+        self._commands = {k: v for k, v in self._commands.items() if k <= step}
+        self._command_newest = max(self._commands, default=-1)
         if getattr(self, "trainer", None) is not None:
             self.trainer.new_episode()
 
@@ -190,7 +198,7 @@ class DecisionNode(Node):
                 self._pub.publish(self._msg)
             return
         if step <= self.last_step:
-            self._new_episode()
+            self._new_episode(step)
         if self.last_step < 0 and step > 0:
             self._stand_then_restart(step, "joined an episode under way (the executor holds the dog)")
         elif self.last_step < 0 or step < self.last_step:
@@ -236,12 +244,24 @@ class DecisionNode(Node):
         self.get_logger().warning(f"{why}; restarting the gait from the stance when the dog is still "
                                   f"(at most {self.config.restart_stand_s} sim-s)")
 
-    def _on_cmd_vel(self, msg: Twist) -> None:
+    def _on_period_command(self, msg: TwistStamped) -> None:
+        try:
+            command, _ = validate_command(msg.twist.linear.x, msg.twist.angular.z, self.command_limits)
+        except InvalidCommand as exc:
+            raise MessageRejected("non_finite", f"rejected period_command: {exc}") from None
+        step = stamp_step(msg.header.stamp.sec, msg.header.stamp.nanosec, self.robot.physics_dt_ns)
+        if step % self.steps_per_decision:
+            raise MessageRejected("stamp", f"a period command stamped at step {step}, not at a period's first step")
         if not self.commanded:
-            self.get_logger().info("cmd_vel ignored: this policy walks forward only (a command-following policy "
-                                   "or policy:=steering follows it)", throttle_duration_sec=10.0)
+            if not command.is_stop:
+                self.get_logger().info("cmd_vel ignored: this policy walks forward only (a command-following policy "
+                                       "or policy:=steering follows it)", throttle_duration_sec=10.0)
             return
-        take_cmd_vel(self.get_logger(), self.command_input, msg)
+        if len(self._commands) > 8:
+            self._commands.clear()
+        self._commands[step] = command
+        self._command_newest = step
+        self._try_decide()
 
     def _on_imu(self, data: bytes) -> None:
         imu = read_imu(data)
@@ -277,6 +297,14 @@ class DecisionNode(Node):
             if self._imu_newest < step:
                 return
             imu = self._imu[self._imu_newest]
+        command = None
+        if self.commanded:
+            period = step - step % self.steps_per_decision
+            command = self._commands.get(period)
+            if command is None:
+                if self._command_newest < period:
+                    return
+                command = self._commands[self._command_newest]
         # Joints far from the last targets (the stance after a hold): nothing drives the dog to them (no executor,
         # the drives in damping). Gait targets from such a pose would jerk it; the executor's hold settles it first.
         # Not in training, whose transitions are the env's (it has no such stands; they come before many falls).
@@ -288,11 +316,12 @@ class DecisionNode(Node):
             what = f"its targets on {self.untracked_decisions} decisions in a row" if walking else "the stance"
             self._stand_then_restart(step, f"a joint is {error:.2f} rad from {what}: the dog is not following its targets")
             return
-        self._decide(step, q, qd, imu)
+        self._decide(step, q, qd, imu, command)
 
-    def _decide(self, step: int, q: np.ndarray, qd: np.ndarray, imu) -> None:
+    def _decide(self, step: int, q: np.ndarray, qd: np.ndarray, imu, command: VelocityCommand | None) -> None:
+        """`command`: the sim's command for the period (command-following policies)."""
         decision = step // self.steps_per_decision
-        features = self._command_features(imu[0]) if self.commanded else None
+        features = self._command_features(imu[0], command) if self.commanded else None
         obs = build_observation(self.env_config.observation, self.targets_now, self.targets_prev, imu[0], imu[1], q, qd,
                                 self.actions.phase, self.actions.stride_m, features)
         if self.trainer is not None:
@@ -318,7 +347,7 @@ class DecisionNode(Node):
         self.decisions += 1
         self.next_decision_step = (decision + 1) * self.steps_per_decision
 
-    def _command_features(self, quat_wxyz) -> tuple:
+    def _command_features(self, quat_wxyz, command: VelocityCommand) -> tuple:
         """The command observation's features at this decision, as the env builds them (heading, then command)."""
         yaw = self._decision_yaw = quat_to_rpy(*quat_wxyz)[2]
         if self._heading_fresh:
@@ -326,7 +355,7 @@ class DecisionNode(Node):
             self._heading_fresh = False
         else:
             self.heading.update(self._period_command, yaw, self.env_config.decision_period_s)
-        self._period_command = command = self.command_input.current(time.perf_counter())
+        self._period_command = command
         return command_features(self.actions.stride_difference_m, self.actions.swing_scale, command.forward_mps,
                                 command.yaw_rate_radps, self.heading.error(yaw))
 

@@ -57,8 +57,6 @@ class DecisionNodeConfig:
     """run: when the joint state is farther than this (rad, any joint) from the last targets on restart_tracking_error_decisions decisions in a row (after a hold: from the stance, on the first), the node publishes nothing and restarts the gait as after a hold: the dog is not following them (no executor, the drives in damping)."""
     restart_tracking_error_decisions: int = 3
     """run: decisions in a row past restart_tracking_error_rad before the gait restarts; a single one is a fast gait's peak (the bound reaches 0.51 rad in realtime), not a dog that does not follow."""
-    cmd_timeout_s: float = 0.5
-    """Command-following policies: a cmd_vel older than this (wall s), or none at all, means stop (stand)."""
     resubscribe_after_s: float = 2.0
     """Make the joint_states or imu subscription anew after this many wall seconds without a message while the topic has a publisher: a reader that discovery did not match after a respawn (0 = never)."""
     diagnostics_period_s: float = 1.0
@@ -79,8 +77,6 @@ class DecisionNodeConfig:
             raise ValueError(f"hold_after_s must be > 0, got {self.hold_after_s!r}")
         if not 0 <= self.restart_stand_s < 60:
             raise ValueError(f"restart_stand_s must be >= 0 (and < 60), got {self.restart_stand_s!r}")
-        if not (self.cmd_timeout_s > 0 and self.cmd_timeout_s < 3600):
-            raise ValueError(f"cmd_timeout_s must be > 0, got {self.cmd_timeout_s!r}")
         check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
         if not 0 <= self.resubscribe_after_s <= 3600:
             raise ValueError(f"resubscribe_after_s must be >= 0 (and <= 3600; 0 = never), got {self.resubscribe_after_s!r}")

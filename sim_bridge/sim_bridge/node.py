@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -56,8 +56,9 @@ class SimBridgeNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.commanded = self.config.task == "command"
         self.command_input = CommandInput(dataclass_from_values(CommandLimits, self.values), self.config.cmd_timeout_s)
+        """cmd_vel, timed in sim seconds of the episode: the command of a period is taken at its first step."""
         self._heading = HeadingReference()
-        self._period_command = self.command_input.current(time.perf_counter())
+        self._period_command = self.command_input.current(0.0)
 
         self.robot = robot = get_robot(self.config.robot)
         self.physics = DogPhysics(PhysicsConfig(reset_joint_noise_rad=self.episode_config.reset_joint_noise_rad),
@@ -76,13 +77,14 @@ class SimBridgeNode(Node):
         self._pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
         self._pub_description = self.create_publisher(String, "robot_description", DESCRIPTION_QOS)
+        self._pub_command = self.create_publisher(TwistStamped, "period_command", STATE_QOS)
         self._pub_description.publish(String(data=urdf_from_model(self.physics.model, UrdfConfig(
             robot=self.config.robot, base_link=self.config.base_frame, imu_link=self.config.imu_frame), robot)))
         self.guard = MessageGuard(self)
         # Taken serialized: the efforts come every physics step, and float64_array reads them from the bytes.
         self.guard.subscribe(Float64MultiArray, "joint_efforts", self._on_efforts, COMMAND_QOS, raw_handler=True)
-        if self.commanded:
-            self.guard.subscribe(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
+        # Taken in any task: the decision node follows the command the sim publishes for each period.
+        self.guard.subscribe(Twist, "cmd_vel", self._on_cmd_vel, CMD_VEL_QOS)
         self.create_service(Trigger, "reset", self._on_reset)
         self._make_messages()
         cfg = self.config
@@ -149,6 +151,8 @@ class SimBridgeNode(Node):
         self._odom_msg.header.frame_id = cfg.odom_frame
         self._odom_msg.child_frame_id = cfg.base_frame
         self._clock_msg = Clock()
+        self._command_msg = TwistStamped()
+        self._command_msg.header.frame_id = cfg.base_frame
         self._terms_msg = Float64MultiArray()
         labels = TASKS[self.config.task].term_labels
         self._terms_msg.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(labels), stride=len(labels))]
@@ -184,6 +188,12 @@ class SimBridgeNode(Node):
         wx, wy, wz = p.data.qvel[3:6].tolist()
         twist.angular.x, twist.angular.y, twist.angular.z = wx, wy, wz
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = sec, nanosec
+        if self.step % self.steps_per_decision == 0:
+            # First: the decision node of this step's state acts on the command the reward scores for the period.
+            cmd = self._command_msg
+            cmd.header.stamp.sec, cmd.header.stamp.nanosec = sec, nanosec
+            cmd.twist.linear.x, cmd.twist.angular.z = self._period_command
+            self._pub_command.publish(cmd)
         self._pub_imu.publish(imu)
         self._last_publish_wall = time.perf_counter()
         self._pub_joints.publish(js)
@@ -199,19 +209,20 @@ class SimBridgeNode(Node):
         self._pub_terms.publish(msg)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
-        take_cmd_vel(self.get_logger(), self.command_input, msg)
+        take_cmd_vel(self.get_logger(), self.command_input, msg, self.step * self.robot.physics_dt_s)
 
     # ----------------------------------------------------------------- episodes and stepping
     def _start_episode(self) -> None:
         physics_seed, _push_seed = draw_episode_seeds(self._rng)
         self.physics.reset(physics_seed)
         self.episode += 1
+        self.command_input.restart_clock(self.step * self.robot.physics_dt_s)
         self.step = 0
         self.finished = False
         self.episode_return = 0.0
         self._period_start = sample_physics(self.physics)
         self._heading.reset(self._period_start.yaw_rad)
-        self._period_command = self.command_input.current(time.perf_counter())
+        self._period_command = self.command_input.current(0.0)
         self._next_status_step = max(1, round(self.config.status_period_s / self.robot.physics_dt_s))
         now = time.perf_counter()
         self.pacer.stop(now)
@@ -265,9 +276,9 @@ class SimBridgeNode(Node):
                 terms = compute_command_reward(self._period_start, end, c.forward_mps, c.yaw_rate_radps, dt_s,
                                                self.command_reward_config, self.reward_config,
                                                self._heading.update(c, end.yaw_rad, dt_s))
-                self._period_command = self.command_input.current(time.perf_counter())
             else:
                 terms = compute_reward(self._period_start, end, self.reward_config)
+            self._period_command = self.command_input.current(self.step * self.robot.physics_dt_s)
             self._period_start = end
             fell = self._fallen()
             truncated = not fell and self.step >= self.max_steps

@@ -88,7 +88,7 @@ class SimNodeConfig:
     task: str = "forward"
     """Reward: forward (the paper's, forward progress) or command (velocity tracking of cmd_vel instead of forward progress; reward_terms then holds r_track_forward first and r_track_yaw last)."""
     cmd_timeout_s: float = 0.5
-    """task command: a cmd_vel older than this (wall s) counts as a stop command."""
+    """A cmd_vel taken this much sim time (s) before a period's first step, or none at all, is a stop for the period: in the command task's reward and for the decision node (period_command)."""
     odom_frame: str = "odom"
     """frame_id of the odometry (world-fixed, the start pose's frame)."""
     base_frame: str = "base_link"
