@@ -342,11 +342,17 @@ JOINT_VALUE_LIMIT = 1e6
 more is no state of a joint, and would overflow the PD law's arithmetic into NaN efforts."""
 
 
+_JOINT_LIMIT_SQUARED = JOINT_VALUE_LIMIT ** 2
+
+
 def check_joint_values(*arrays: np.ndarray) -> None:
     """MessageRejected (non_finite, out_of_range) unless every value is finite and their root sum of squares is at most
     JOINT_VALUE_LIMIT."""
     # One dot product per array: NaN and inf fail the comparison too, and this runs for every 500 Hz state.
-    if not sum(float(values @ values) for values in arrays) <= JOINT_VALUE_LIMIT ** 2:
+    total = 0.0
+    for values in arrays:
+        total += float(values @ values)
+    if not total <= _JOINT_LIMIT_SQUARED:
         if all(np.all(np.isfinite(values)) for values in arrays):
             raise MessageRejected("out_of_range", f"joint values beyond {JOINT_VALUE_LIMIT:g} (root sum of squares)")
         raise MessageRejected("non_finite", "a joint value is not finite")
@@ -412,7 +418,9 @@ class JointStates:
         check_joint_values."""
         state = self.reader.read(data)
         if state is not None:
-            check_joint_values(state[2], state[3])
+            q, qd = state[2], state[3]
+            if not float(q @ q + qd @ qd) <= _JOINT_LIMIT_SQUARED:
+                check_joint_values(q, qd)
             return state
         self.deserialized += 1
         msg = deserialize(data, JointState)

@@ -271,13 +271,15 @@ class DecisionNode(Node):
             o, w = msg.orientation, msg.angular_velocity
             imu = msg.header.stamp.sec, msg.header.stamp.nanosec, np.array([o.w, o.x, o.y, o.z, w.x, w.y, w.z])
         sec, nanosec, values = imu
-        if not np.isfinite(values).all():
-            raise MessageRejected("non_finite", "an orientation or angular velocity that is not finite")
-        if not 0.25 < float(values[:4] @ values[:4]) < 2.25:
-            raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
-        if not float(values[4:] @ values[4:]) <= JOINT_VALUE_LIMIT ** 2:
-            raise MessageRejected("out_of_range", f"an angular velocity beyond {JOINT_VALUE_LIMIT:g} rad/s")
         quat, gyro = values[:4], values[4:]
+        norm2, speed2 = float(quat @ quat), float(gyro @ gyro)
+        # One pass for the 500 Hz messages: NaN and inf fail these comparisons too.
+        if not (0.25 < norm2 < 2.25 and speed2 <= JOINT_VALUE_LIMIT ** 2):
+            if not np.isfinite(values).all():
+                raise MessageRejected("non_finite", "an orientation or angular velocity that is not finite")
+            if not 0.25 < norm2 < 2.25:
+                raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
+            raise MessageRejected("out_of_range", f"an angular velocity beyond {JOINT_VALUE_LIMIT:g} rad/s")
         step = stamp_step(sec, nanosec, self.robot.physics_dt_ns)
         if len(self._imu) > 8:
             self._imu.clear()
