@@ -100,7 +100,7 @@ COMMANDS: dict[str, Run | Skip] = {
     "dog-video --policy runs/NAME/policy.safetensors --out gait.gif":
         Run("{bin}/dog-video --policy {run}/policy.safetensors --out {tmp}/gait.gif --seconds 0.3 --width 64 "
             "--height 48", "video"),
-    "python: from dog_learning import checkpoint as ckpt": Run("python-block", "api_block"),
+    "python: from dqn_decision.contract import PolicyContractError, policy_contract": Run("python-block", "api_block"),
     # docs/ros_nodes.md
     "ros_ws/run_dog.sh": Skip(COVERED_BY_MULTIPROCESS),
     "ros_ws/run_dog.sh --lockstep": Skip(COVERED_BY_MULTIPROCESS),
@@ -439,13 +439,13 @@ def test_api_block_runs(tmp_path):
     from dog_learning import checkpoint as ckpt
     from dog_learning.env import EnvConfig
 
-    assert COMMANDS["python: from dog_learning import checkpoint as ckpt"].check == "api_block"
+    assert COMMANDS["python: from dqn_decision.contract import PolicyContractError, policy_contract"].check == "api_block"
     env_config = EnvConfig(observation="extended")
     scope = {"path_or_None": None, "env_config": env_config, "preset_name_or_None": None,
              "obs": np.zeros(56, dtype=np.float32), "obs_size": 56, "n_actions": 12, "reward": 0.3,
              "next_obs": np.zeros(56, dtype=np.float32), "terminated": False, "truncated": True,
              "path": tmp_path / "p.safetensors", "contract": ckpt.policy_contract(env_config, "tuned"), "folder": tmp_path}
-    exec(_python_block("from dog_learning import checkpoint as ckpt"), scope)
+    exec(_python_block("from dqn_decision.contract import PolicyContractError, policy_contract"), scope)
     assert 0 <= scope["action"] < 12 and scope["action"] == scope["policy"](scope["obs"])
     assert (tmp_path / "p.safetensors").is_file() and ckpt.load_policy(tmp_path / "p.safetensors")
 

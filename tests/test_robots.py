@@ -194,3 +194,29 @@ def test_a_run_checkpointed_before_the_packages_were_split_resumes_exactly(tmp_p
                          (run / "policy.safetensors", want / "policy.safetensors")):
         a, b = load_file(str(ours)), load_file(str(theirs))
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in b), ours.name
+
+
+def test_the_papers_dog_defaults_are_its_specs():
+    """The config dataclasses' defaults are the default robot's spec; EnvConfig.for_robot builds another robot's."""
+    from dog_learning.env import EnvConfig
+    from joint_executor.node_config import ExecutorNodeConfig, gain_ranges
+    from sim_bridge.node_config import EpisodeConfig
+
+    assert EnvConfig.for_robot() == EnvConfig() == EnvConfig.for_robot("bionic_dog")
+    config, episode = EnvConfig(), EpisodeConfig()
+    assert (config.fall_height_m, episode.fall_height_m, config.fall_angle_rad) == (0.40, 0.40, 0.7)
+    assert (config.reward.stride_min_m, config.reward.stride_max_m) == BIONIC_DOG.stride_band_m == (0.08, 0.15)
+    assert (config.pd.kp_nm_per_rad, config.pd.kd_nms_per_rad, config.pd.torque_limit_nm) == (300.0, 8.0, 80.0)
+    assert config.trot.stance_height_m == 0.70 - 0.025 and config.decision_period_s == ExecutorNodeConfig().decision_period_s
+    assert gain_ranges() == {"kp_nm_per_rad": (200.0, 600.0), "kd_nms_per_rad": (2.0, 12.0), "torque_limit_nm": (40.0, 80.0)}
+
+
+def test_another_robot_gets_its_own_defaults(tmp_path):
+    from dog_learning.env import BionicDogEnv, EnvConfig
+
+    path = _custom_robot(tmp_path, fall_height_m=0.35, stride_band_m=[0.05, 0.1], pd_kp_nm_per_rad=250.0,
+                         payload_kg=[0.0, 1.0])
+    config = EnvConfig.for_robot(str(path), episode_s=2.0)
+    assert (config.fall_height_m, config.reward.stride_min_m, config.pd.kp_nm_per_rad) == (0.35, 0.05, 250.0)
+    assert config.randomization.payload_kg == (0.0, 1.0) and config.episode_s == 2.0
+    assert BionicDogEnv(config).pd.kp[0] == 250.0

@@ -1,4 +1,4 @@
-"""Decision: gait action sets, the Gymnasium env, the DQN agent and trainer, and the dqn_decision ROS 2 node."""
+"""Learning: the Gymnasium env (BionicDog-v0), vector envs, the DQN agent and trainer, evaluation, reports and export."""
 
 from gymnasium.envs.registration import register
 

@@ -84,7 +84,7 @@ PRESETS: dict[str, DQNConfig] = {
         exploration_fraction=1.0, loss="mse", max_grad_norm=0.0, double_dqn=False, dueling=False, n_step=1,
         bootstrap_timeouts=False,
     ),
-    # Measured on this robot (docs/dqn.md): Huber, lr 1e-3, Double DQN, target every 5 episodes, ε decayed over the
+    # Measured on this robot (docs/training.md): Huber, lr 1e-3, Double DQN, target every 5 episodes, ε decayed over the
     # first half, timeouts bootstrapped, γ 0.97 with 3-step returns (fewer falls), one update per 2 decisions.
     "tuned": DQNConfig(),
 }

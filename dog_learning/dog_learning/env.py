@@ -10,7 +10,7 @@ import numpy as np
 
 from joint_executor.pd import PDController, PDGains
 from dog_common.command import STOP, CommandLimits
-from dog_common.robots import DEFAULT_ROBOT
+from dog_common.robots import DEFAULT_ROBOT, get_robot
 from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen, quat_to_rpy
@@ -90,6 +90,22 @@ class EnvConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+    @classmethod
+    def for_robot(cls, robot: str = DEFAULT_ROBOT, **overrides) -> "EnvConfig":
+        """The env of `robot` with the spec's own defaults (decision period, PD gains, fall rule, stride band,
+        randomization scales, stance height), `overrides` on top; EnvConfig() is for_robot() of the paper's dog."""
+        spec = get_robot(robot)
+        g = spec.geometry
+        defaults = {
+            "robot": robot, "decision_period_s": spec.decision_period_s, "fall_height_m": spec.fall_height_m,
+            "fall_angle_rad": spec.fall_angle_rad,
+            "pd": PDGains(spec.pd_kp_nm_per_rad, spec.pd_kd_nms_per_rad, spec.torque_limit_nm),
+            "reward": RewardConfig(stride_min_m=spec.stride_band_m[0], stride_max_m=spec.stride_band_m[1]),
+            "randomization": RandomizationRanges(payload_kg=spec.payload_kg, com_offset_m=spec.com_offset_m),
+            "trot": TrotConfig(stance_height_m=g.home_torso_height_m - g.foot_radius_m),
+        }
+        return cls(**{**defaults, **overrides})
 
     @classmethod
     def from_controller(cls, controller: ControllerConfig, **overrides) -> "EnvConfig":

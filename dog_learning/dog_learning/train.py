@@ -214,8 +214,8 @@ def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
     if config.task == "command" and config.stride_band_m:
         raise ValueError("stride_band_m belongs to the forward task's reward; the command task has its own")
     if config.task == "command":
-        return EnvConfig(task="command", action_set="steering", observation="command", episode_s=config.episode_s,
-                         steering=SteeringConfig(turn_gait=config.turn_gait), **ground)
+        return EnvConfig.for_robot(task="command", action_set="steering", observation="command", episode_s=config.episode_s,
+                                   steering=SteeringConfig(turn_gait=config.turn_gait), **ground)
     if config.gait not in ("trot", "walk"):
         raise ValueError(f"gait must be trot or walk, got {config.gait!r}")
     gait = {"trot": WALK_TROT, "actions": WALK_ACTIONS} if config.gait == "walk" else {}
@@ -227,7 +227,8 @@ def env_config_for_training(config: TrainConfig, dqn: DQNConfig) -> EnvConfig:
         if len(config.stride_band_m) != 2:
             raise ValueError(f"stride_band_m must be MIN MAX, got {config.stride_band_m!r}")
         gait["reward"] = RewardConfig(stride_min_m=config.stride_band_m[0], stride_max_m=config.stride_band_m[1])
-    return EnvConfig(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s, **ground, **gait)
+    return EnvConfig.for_robot(action_set=config.action_set, observation=dqn.observation, episode_s=config.episode_s,
+                               **ground, **gait)
 
 
 def train(config: TrainConfig, dqn: DQNConfig | None = None, log=print) -> TrainResult:

@@ -203,11 +203,11 @@ class SteeringConfig:
     """The steering action set: the command mapped to left and right strides, corrected by the policy's choice."""
 
     speed_at_zero_stride_mps: float = 0.19
-    """Open-loop map: the trot's forward speed when it marches in place (m/s; measured, see the README)."""
+    """Open-loop map: the trot's forward speed when it marches in place (m/s; measured, docs/velocity_commands.md)."""
     speed_per_stride_mps_per_m: float = 3.63
-    """Open-loop map: extra forward speed per metre of stride (measured, see the README)."""
+    """Open-loop map: extra forward speed per metre of stride (measured, docs/velocity_commands.md)."""
     yaw_rate_per_difference_radps_per_m: float = 4.0
-    """Open-loop map: yaw rate per metre of (right − left)/2 stride while walking (measured, see the README)."""
+    """Open-loop map: yaw rate per metre of (right − left)/2 stride while walking (measured, docs/velocity_commands.md)."""
     max_difference_walking_m: float = 0.03
     """Open-loop map: the largest (right − left)/2 stride it asks for while walking (more rolled the dog over)."""
     max_difference_in_place_m: float = 0.1
@@ -233,7 +233,7 @@ class SteeringConfig:
     swing_change: float = 0.25
     """Largest change of the toe-lift scale (0 = feet down, 1 = the trot's lift) between two decisions."""
     turn_gait: str = "trot"
-    """Gait of turn commands: trot (the strides' difference; at most ~0.15 rad/s, and it rolls over) or bound (front feet together, then hind feet: ~0.4 rad/s, varying from seed to seed; the dog stands between the gaits; see the README)."""
+    """Gait of turn commands: trot (the strides' difference; at most ~0.15 rad/s, and it rolls over) or bound (front feet together, then hind feet: ~0.4 rad/s, varying from seed to seed; the dog stands between the gaits; docs/velocity_commands.md)."""
     turn_min_yaw_rate_radps: float = 0.05
     """turn_gait bound: yaw-rate commands at least this large (either way) walk the bound; smaller ones trot."""
     bound_frequency_hz: float = 3.5
@@ -245,7 +245,7 @@ class SteeringConfig:
     bound_stride_m: float = 0.1
     """Bound: the stride of both sides before the turn's difference, whatever the forward command (about 0.5 m/s)."""
     bound_yaw_rate_per_difference_radps_per_m: float = 7.0
-    """Open-loop map: the bound's yaw rate per metre of (right − left)/2 stride (measured, see the README)."""
+    """Open-loop map: the bound's yaw rate per metre of (right − left)/2 stride (measured, docs/velocity_commands.md)."""
     bound_max_difference_m: float = 0.1
     """Open-loop map: the largest (right − left)/2 stride of the bound."""
     bound_turn_correction_m: float = 0.03

@@ -23,9 +23,9 @@ class InvalidCommand(ValueError):
 class PDGains:
     """Gains and limit of the joint PD law, the same for all 12 joints unless given per joint."""
 
-    kp_nm_per_rad: float | tuple[float, ...] = 300.0
+    kp_nm_per_rad: float | tuple[float, ...] = BIONIC_DOG.pd_kp_nm_per_rad
     """Proportional gain (N·m/rad), one value or 12."""
-    kd_nms_per_rad: float | tuple[float, ...] = 8.0
+    kd_nms_per_rad: float | tuple[float, ...] = BIONIC_DOG.pd_kd_nms_per_rad
     """Derivative gain (N·m·s/rad), one value or 12."""
     torque_limit_nm: float | tuple[float, ...] = BIONIC_DOG.torque_limit_nm
     """Effort clamp (N·m), one value or 12."""

@@ -9,6 +9,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from dog_common.robots import BIONIC_DOG
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -28,9 +30,9 @@ class RewardConfig:
     """Slope of the roll/pitch reward inside the threshold."""
     angle_penalty: float = -1.0
     """Roll/pitch term when |Δθ| exceeds the threshold."""
-    stride_min_m: float = 0.08
+    stride_min_m: float = BIONIC_DOG.stride_band_m[0]
     """Lower end of the rewarded stride band."""
-    stride_max_m: float = 0.15
+    stride_max_m: float = BIONIC_DOG.stride_band_m[1]
     """Upper end of the rewarded stride band."""
     stride_scale: float = 6.0
     """r_step = stride_scale · Δq inside the band."""
