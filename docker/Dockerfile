@@ -27,9 +27,12 @@ RUN python3 -m venv --system-site-packages /opt/dog-venv \
     && /opt/dog-venv/bin/pip install --no-cache-dir --index-url https://download.pytorch.org/whl/cpu torch==2.13.0
 
 WORKDIR /ws
+COPY dog_common src/dog_common
 COPY sim_bridge src/sim_bridge
 COPY joint_executor src/joint_executor
+COPY dog_tools src/dog_tools
 COPY dqn_decision src/dqn_decision
+COPY dog_learning src/dog_learning
 COPY ros_ws/run_dog.sh ros_ws/run_dog.sh
 COPY ros_ws/config ros_ws/config
 

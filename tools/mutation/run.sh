@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # `make mutation`: mutmut over the pure cores, then bench/results/mutation.md with the score per module.
 #
-# mutmut runs in a staging copy (build/mutation: the three import packages side by side, the tests, this folder's
+# mutmut runs in a staging copy (build/mutation: the six import packages side by side, the tests, this folder's
 # setup.cfg), at nice 19 with one child process, so that it can share the machine with other work. Each run starts
 # from a fresh copy. MUTATION_ARGS is passed to `mutmut run` (e.g. a mutant-name glob to run a subset).
 set -euo pipefail
@@ -13,7 +13,7 @@ STAGE=build/mutation
 "$PY" -m pip install -q -r requirements-mutation.txt 2>&1 | { grep -v "is ignored: it is neither" || true; }
 rm -rf "$STAGE"
 mkdir -p "$STAGE"
-for pkg in sim_bridge joint_executor dqn_decision; do
+for pkg in dog_common sim_bridge joint_executor dog_tools dqn_decision dog_learning; do
   cp -r "$pkg/$pkg" "$STAGE/$pkg"
 done
 cp -r tests "$STAGE/tests"
