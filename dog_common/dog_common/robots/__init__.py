@@ -31,10 +31,3 @@ def get_robot(name: str | RobotSpec = DEFAULT_ROBOT) -> RobotSpec:
         return load_spec_file(Path(name).resolve())
     raise ValueError(f"unknown robot {name!r}: one of {tuple(ROBOTS)} or a spec file (.yaml)")
 
-
-def robot_choice(name: str) -> str:
-    """`name` if it names a robot (registry name or spec file), else ValueError; for config validation."""
-    get_robot(name)
-    return name
-
-

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
@@ -83,8 +83,6 @@ class RobotSpec:
     """Largest torso centre-of-mass shift in x and y when the dynamics are randomized."""
     paper_joint_names: tuple[str, ...] = ()
     """The paper's joint-major order of the same joints, where the robot is the paper's (else empty)."""
-    extra: dict = field(default_factory=dict, compare=False, hash=False)
-    """Further settings of this robot's own (free form; not read by the core)."""
 
     def __post_init__(self) -> None:
         if self.leg_layout not in LEG_LAYOUTS:
