@@ -489,6 +489,8 @@ def test_readme_layout_table_lists_every_module():
                if f.name != "__init__.py" or f.parent != ROOT / p / p}
     missing = sorted(m for m in modules if m not in listed and f"{m.rsplit('/', 1)[0]}/" not in listed)
     assert not missing, f"modules the README's layout table does not list: {missing}"
+    gone = sorted(m for m in listed if not (ROOT / m.split("/", 1)[0] / m.split("/", 1)[0] / m.split("/", 1)[1]).exists())
+    assert not gone, f"the README's layout table lists what is not there: {gone}"
     assert {m.split("/")[0] for m in listed} == set(PACKAGES)
 
 
