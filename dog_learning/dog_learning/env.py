@@ -20,7 +20,7 @@ from sim_bridge.randomization import (DynamicsApplier, EpisodeDynamics, LatencyB
                                       check_components, draw_dynamics)
 from sim_bridge.terrain import TerrainConfig
 
-from dqn_decision.actions import ActionSetConfig, SteeringConfig, make_action_set
+from dqn_decision.actions import make_action_set
 from dqn_decision.controller import CONTROLLER_FIELDS, ControllerConfig
 from dqn_decision.command import CommandSampler, CommandSampling, HeadingReference, command_at
 from dqn_decision.gait import TrotConfig
@@ -34,19 +34,9 @@ _EPISODE = EpisodeConfig()
 
 
 @dataclass(frozen=True)
-class EnvConfig:
-    """Task and timing of one episode; shared by the env, the trainer and the nodes."""
+class EnvConfig(ControllerConfig):
+    """The controller (ControllerConfig's fields) and the episode around it; shared by the env, the trainer and the nodes."""
 
-    robot: str = DEFAULT_ROBOT
-    """Robot: a name in dog_common.robots.ROBOTS (bionic_dog: the paper's dog) or a robot spec file (.yaml beside its MJCF)."""
-    task: str = "forward"
-    """forward: walk ahead (the paper's reward); command: follow velocity commands (steering actions, command observation, tracking reward)."""
-    action_set: str = "phase_stride"
-    """Discrete action set: phase_stride (rates × strides over a trot generator), paper (12 poses) or steering (command task)."""
-    observation: str = "paper"
-    """Observation: paper ([a_t, a_{t−1}], 24-D), extended (adds IMU, joint states, gait phase) or command (adds the command)."""
-    decision_period_s: float = _EPISODE.decision_period_s
-    """Time between two decisions (targets are held in between)."""
     episode_s: float = _EPISODE.episode_s
     """Episode length; reaching it truncates the episode."""
     fall_height_m: float = _EPISODE.fall_height_m
@@ -69,17 +59,13 @@ class EnvConfig:
     """How long each push lasts."""
     push_interval_s: float = 2.0
     """Mean time between pushes."""
-    pd: PDGains = field(default_factory=PDGains)
     reward: RewardConfig = field(default_factory=RewardConfig)
-    trot: TrotConfig = field(default_factory=TrotConfig)
-    actions: ActionSetConfig = field(default_factory=ActionSetConfig)
-    steering: SteeringConfig = field(default_factory=SteeringConfig)
     command_limits: CommandLimits = field(default_factory=CommandLimits)
     command_sampling: CommandSampling = field(default_factory=CommandSampling)
     command_reward: CommandRewardConfig = field(default_factory=CommandRewardConfig)
 
     def __post_init__(self) -> None:
-        self.controller
+        super().__post_init__()
         for name in ("episode_s", "fall_height_m", "fall_angle_rad", "push_duration_s", "push_interval_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
