@@ -26,12 +26,15 @@ class PatrolNodeConfig:
     """cmd_vel messages per wall second (teleop convention: 10)."""
     stop_for_s: float = 1.0
     """At the end, publish the stop command for this long (wall seconds), then exit 0."""
+    odom_timeout_s: float = 0.5
+    """Odometry not advancing for this long (wall seconds) stops the patrol: one stop command, then silence until it moves."""
     executor: str = "single"
     """rclpy executor: events or single."""
 
     def __post_init__(self) -> None:
         check_positive("rate_hz", self.rate_hz)
         check_positive("stop_for_s", self.stop_for_s, allow_zero=True)
+        check_positive("odom_timeout_s", self.odom_timeout_s)
         check_choice("executor", self.executor, EXECUTORS)
 
 
@@ -56,6 +59,11 @@ class PatrolNode(Node):
         self.pose: tuple[float, float, float] | None = None
         self.start: tuple[float, float, float] | None = None
         self.last_stamp = -1.0
+        self.odom_wall = 0.0
+        """perf_counter() when the odometry last advanced."""
+        self.odom_stale = False
+        self.stale_stops = 0
+        """Times the patrol stopped the dog because the odometry stalled."""
         self.stopped_at: float | None = None
         self.done = False
         self.laps_logged = 0
@@ -71,7 +79,13 @@ class PatrolNode(Node):
         if self.pose is not None and stamp < self.last_stamp:
             self.get_logger().warning("odom went back in time (a new episode): the patrol starts again from here")
             self.follower, self.stopped_at = None, None
+        elif self.pose is not None and stamp == self.last_stamp:
+            return  # a repeat is no news of the dog: it must not keep a stalled patrol going
         self.last_stamp = stamp
+        self.odom_wall = time.perf_counter()
+        if self.odom_stale:
+            self.odom_stale = False
+            self.get_logger().info("odometry is back: the patrol goes on")
         yaw = float(quat_to_rpy(o.w, o.x, o.y, o.z)[2])
         self.pose = (p.x, p.y, yaw)
         if self.follower is None:
@@ -82,6 +96,17 @@ class PatrolNode(Node):
 
     def _tick(self) -> None:
         if self.follower is None or self.pose is None:
+            return
+        age_s = time.perf_counter() - self.odom_wall
+        if age_s > self.config.odom_timeout_s and not self.follower.done:
+            # The pursuit would repeat its last command from the last pose, and so keep cmd_vel's timeout from stopping
+            # a dog no one sees: stop it once, then leave cmd_vel silent.
+            if not self.odom_stale:
+                self.odom_stale = True
+                self.stale_stops += 1
+                self._pub.publish(Twist())
+                self.get_logger().warning(f"no new odometry for {age_s:.2f} s (odom_timeout_s "
+                                          f"{self.config.odom_timeout_s}): stopped the dog, waiting for odometry")
             return
         command = self.follower.command(*self.pose)
         lap = int(self.follower.progress_m // (4 * self.patrol.side_m))
