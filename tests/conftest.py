@@ -12,6 +12,7 @@ WALL_CLOCK_FILES = frozenset({
     "test_realtime_stack.py", "test_realtime_nodes.py", "test_netns.py", "test_record_soak.py", "test_ros_multiprocess.py",
     "test_ros_nodes.py", "test_ros_harness.py", "test_decision_tracking.py", "test_bag.py", "test_viewer.py",
     "test_ros2_cli.py", "test_resubscribe.py", "test_layout.py", "test_patrol_safety.py",
+    "test_run_dog_supervision.py",
 })
 """Test files that pace nodes by the wall clock (realtime mode, kills, `ros2` calls, recording, the live view) or start
 node processes (the decision node's imports)."""
