@@ -24,7 +24,7 @@ class ExportConfig:
     """What to export and where."""
 
     policy: str = ""
-    """Policy or training checkpoint (.safetensors) to export; empty = the shipped policy."""
+    """Policy or training checkpoint (.safetensors) to export, or a shipped policy's name (shipped, robust, careful, command); empty = the shipped policy."""
     out: str = "policy.onnx"
     """ONNX file to write; the contract goes beside it as NAME.contract.json."""
     opset: int = 18
@@ -79,17 +79,42 @@ def onnx_bytes(policy: ckpt.GreedyPolicy, opset: int = ExportConfig.opset) -> by
     return buffer.getvalue()
 
 
+def policy_source(name: str) -> Path:
+    """The file of --policy: a shipped policy's name, a path, or empty for the shipped policy."""
+    return ckpt.named_policy_path(name) or (Path(name) if name else ckpt.default_policy_path())
+
+
+def check_sizes(blob: bytes, document: dict, source) -> None:
+    """CheckpointError unless the exported model's input and output are as wide as its contract's observation and actions."""
+    import onnxruntime
+
+    session = onnxruntime.InferenceSession(blob, providers=["CPUExecutionProvider"])
+    inputs, outputs = session.get_inputs()[0].shape[-1], session.get_outputs()[0].shape[-1]
+    contract = document["contract"]
+    layout = sum(block["size"] for block in document["observation_layout"])
+    if not inputs == contract["observation_size"] == layout:
+        raise ckpt.CheckpointError(
+            f"{source}: the network takes {inputs} inputs, its contract says observation_size "
+            f"{contract['observation_size']} and observation {contract['observation']!r} (robot {contract['robot']!r}) "
+            f"has {layout}; not exported")
+    if not outputs == contract["n_actions"] == len(document["action_table"]):
+        raise ckpt.CheckpointError(
+            f"{source}: the network gives {outputs} Q-values, its contract says n_actions {contract['n_actions']} and "
+            f"action set {contract['action_set']!r} has {len(document['action_table'])}; not exported")
+
+
 def export(config: ExportConfig) -> tuple[Path, Path]:
     """Write the ONNX file and its contract; returns both paths."""
-    source = Path(config.policy) if config.policy else ckpt.default_policy_path()
+    source = policy_source(config.policy)
     policy = ckpt.load_policy(source)
     out = Path(config.out)
     if out.suffix != ".onnx":
         raise ValueError(f"--out {out}: the file name must end in .onnx")
-    out.parent.mkdir(parents=True, exist_ok=True)
     blob = onnx_bytes(policy, config.opset)
-    ckpt.write_atomic(out, blob)
     document = contract_document(policy.contract, blob, out.name, str(source))
+    check_sizes(blob, document, source)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ckpt.write_atomic(out, blob)
     ckpt.write_atomic(contract_path(out), (strict_json.dumps(document, indent=1) + "\n").encode())
     return out, contract_path(out)
 

@@ -32,7 +32,7 @@ class ReportConfig:
     """Settings of dog-report."""
 
     policy: str = ""
-    """Policy for the gait figures (default: the run's final policy.safetensors)."""
+    """Policy for the gait figures: a file or a shipped policy's name (shipped, robust, careful, command); default: the run's final policy.safetensors."""
     episode_s: float = 10.0
     """Length of the greedy episode drawn in the gait figures (s)."""
     seed: int = 0
@@ -233,7 +233,7 @@ def report(run_dir, config: ReportConfig = ReportConfig()) -> Path:
     if len(metrics["episode"]) == 0:
         raise SystemExit(f"dog-report: {run / 'metrics.csv'} has no complete episode")
     learning_figures(metrics, out, config.window)
-    policy = ckpt.load_policy(config.policy or run / ckpt.POLICY_FILE)
+    policy = ckpt.load_policy(ckpt.named_policy_path(config.policy) or config.policy or run / ckpt.POLICY_FILE)
     env_cfg = ckpt.env_config_for(policy.contract, episode_s=config.episode_s)
     dqn_row = run_episodes(lambda env: policy, env_cfg, 1, config.seed, keep_recordings=True)[0]
     trot_row = run_episodes(OpenLoopTrot, env_cfg, 1, config.seed, keep_recordings=True)[0]
@@ -269,7 +269,11 @@ def main(argv: list[str] | None = None) -> int:
     add_dataclass_flags(parser, ReportConfig)
     args = parser.parse_args(argv)
     config = ReportConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(ReportConfig)})
-    out = report(args.run_dir, config)
+    try:
+        out = report(args.run_dir, config)
+    except ckpt.CheckpointError as exc:
+        print(f"dog-report: {exc}", file=sys.stderr)
+        return 2
     print((out / "summary.md").read_text())
     print(f"figures in {out}")
     return 0

@@ -7,6 +7,7 @@ import dataclasses
 import os
 import shutil
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -98,7 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     add_dataclass_flags(parser, VideoConfig)
     args = parser.parse_args(argv)
     config = VideoConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(VideoConfig)})
-    frames, fps = render_frames(config)
+    try:
+        frames, fps = render_frames(config)
+    except ckpt.CheckpointError as exc:
+        print(f"dog-video: {exc}", file=sys.stderr)
+        return 2
     write_video(frames, fps, Path(config.out))
     print(f"{len(frames)} frames at {fps:g} fps -> {config.out}")
     return 0

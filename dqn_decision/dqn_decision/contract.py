@@ -56,21 +56,30 @@ class PolicyContract:
 
     @classmethod
     def from_json(cls, data: dict) -> "PolicyContract":
+        if not isinstance(data, dict):
+            raise CheckpointError(f"contract must be a JSON object, got {type(data).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
         missing = names - set(data) - {"preset", "task", "steering", "robot"}
         if missing:
             raise CheckpointError(f"contract lacks {sorted(missing)}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k in names}
-        if isinstance(values.get("trot"), dict):
+        for key in ("actions", "trot", "steering"):
+            # null is kept, so that a comparison with an expected contract lists it (check_contract refuses it then)
+            if values.get(key) is not None and not isinstance(values[key], dict):
+                raise CheckpointError(f"contract {key} must be a JSON object, got {type(values[key]).__name__}")
+        if isinstance(values["trot"], dict):
             values["trot"] = {"gait": "trot", **values["trot"]}  # contracts written before gaits were selectable
         return cls(**values)
 
     def __post_init__(self) -> None:
         # Contracts written before the roll reflexes and the heading loop: filled with the settings that reproduce them.
         if isinstance(self.actions, dict):
-            object.__setattr__(self, "actions", {**_asdict_json(ActionSetConfig(**_tuples(self.actions))), **self.actions})
+            object.__setattr__(self, "actions", {**_asdict_json(_config(ActionSetConfig, self.actions, "actions")),
+                                                 **self.actions})
+        if isinstance(self.trot, dict):
+            _config(TrotConfig, self.trot, "trot")
         if isinstance(self.steering, dict):
-            full = SteeringConfig(**_tuples({**LEGACY_STEERING, **self.steering}))
+            full = _config(SteeringConfig, {**LEGACY_STEERING, **self.steering}, "steering")
             object.__setattr__(self, "steering", {**_asdict_json(full), **self.steering})
 
     def mismatches(self, expected: "PolicyContract") -> list[str]:
@@ -87,6 +96,18 @@ class PolicyContract:
 
 def _tuples(values: dict) -> dict:
     return {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+
+
+def _config(cls, values: dict, key: str):
+    """`cls(**values)` for the contract's `key`; CheckpointError naming what does not fit."""
+    unknown = sorted(set(values) - {f.name for f in dataclasses.fields(cls)})
+    if unknown:
+        raise CheckpointError(f"contract {key} has unknown key{'s' if len(unknown) > 1 else ''} "
+                              f"{', '.join(map(repr, unknown))} (not a field of {cls.__name__})")
+    try:
+        return cls(**_tuples(values))
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(f"contract {key}: {exc}") from None
 
 
 def _asdict_json(config) -> dict:
@@ -143,11 +164,17 @@ def controller_config_for(contract: PolicyContract, **overrides) -> ControllerCo
 
 def check_contract(meta: dict, expected: PolicyContract | None, where) -> PolicyContract:
     """The contract in a policy file's metadata; PolicyContractError when it differs from `expected`."""
-    contract = PolicyContract.from_json(meta.get("contract") or {})
+    try:
+        contract = PolicyContract.from_json(meta.get("contract") or {})
+    except CheckpointError as exc:
+        raise CheckpointError(f"{where}: {exc}") from None
     if expected is not None and contract.robot != expected.robot:
         raise PolicyContractError(f"{where}: the policy drives robot {contract.robot!r}, not {expected.robot!r}")
     if expected is not None:
         problems = contract.mismatches(expected)
         if problems:
             raise PolicyContractError(f"{where}: policy contract mismatch: " + "; ".join(problems))
+    for key in ("actions", "trot"):
+        if not isinstance(getattr(contract, key), dict):
+            raise CheckpointError(f"{where}: contract {key} must be a JSON object, got null")
     return contract

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dog_common.robots import get_robot
+
 from .contract import CheckpointError, PolicyContract, check_contract
 from .observation import observation_layout
 
@@ -28,12 +30,23 @@ def contract_path(onnx_path) -> Path:
 
 
 def action_table(contract: PolicyContract) -> list[dict]:
-    """What each output index asks for, decoded by the contract's action set."""
-    from .actions import ActionSetConfig, make_action_set
-    from .gait import TrotConfig
+    """What each output index asks for, decoded by the contract's action set (and its own steering settings)."""
+    from .actions import SteeringActions, make_action_set
+    from .contract import controller_config_for
 
-    actions = ActionSetConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in contract.actions.items()})
-    action_set = make_action_set(contract.action_set, TrotConfig(**contract.trot), actions, contract.decision_period_s)
+    c = controller_config_for(contract)
+    action_set = make_action_set(c.action_set, c.trot, c.actions, c.decision_period_s, c.steering, c.spec)
+    if isinstance(action_set, SteeringActions):
+        s = action_set.config
+        rows = []
+        for i in range(action_set.n):
+            stride, turn = action_set.decode(i)
+            row = {"index": i, "stride_correction": stride, "turn_correction": turn,
+                   "stride_correction_m": stride * s.stride_correction_m, "turn_correction_m": turn * s.turn_correction_m}
+            if s.turn_gait == "bound":
+                row["bound_turn_correction_m"] = turn * s.bound_turn_correction_m
+            rows.append(row)
+        return rows
     if hasattr(action_set, "decode"):
         return [dict(zip(("index", "phase_rate", "stride_m"), (i, *action_set.decode(i)))) for i in range(action_set.n)]
     return [{"index": i, "pose_phase": i / action_set.n, "joint_targets_rad": action_set.poses[i].tolist()}
@@ -48,7 +61,7 @@ def contract_document(contract: PolicyContract, onnx_bytes: bytes, onnx_name: st
         "input": {"name": INPUT_NAME, "dtype": "float32", "shape": ["batch", contract.observation_size]},
         "output": {"name": OUTPUT_NAME, "dtype": "float32", "shape": ["batch", contract.n_actions],
                    "meaning": "Q-value of each action; the greedy action is the argmax"},
-        "observation_layout": observation_layout(contract.observation),
+        "observation_layout": observation_layout(contract.observation, get_robot(contract.robot)),
         "action_table": action_table(contract),
         "contract": contract.to_json(),
     }
