@@ -73,7 +73,7 @@ def test_stalled_odometry_stops_the_patrol_then_it_goes_on():
         moving = [g for g in after if g[1] != 0.0]
         zero_s = after[-1][0] - stopped_s
         assert len(after) - len(moving) == 1, "one stop command, then silence"
-        assert timeout_s <= zero_s <= timeout_s + 0.1, f"stop {zero_s:.3f} s after the odometry's last message"
+        assert timeout_s <= zero_s <= timeout_s + 0.05, f"stop {zero_s:.3f} s after the odometry's last message"
         assert patrol.stale_stops == 1 and patrol.odom_stale
 
         quiet_s = time.perf_counter()
@@ -102,6 +102,7 @@ def test_the_walking_dog_stops_when_the_sims_odometry_dies(capfd):
     0.05 m/s within odom_timeout_s + cmd_timeout_s + 1.0 s of wall time, and stay there.
     """
     from geometry_msgs.msg import Twist
+    from rclpy.node import Node
     from rclpy.parameter import Parameter
 
     from dog_common.ros_common import COMMAND_QOS
@@ -112,14 +113,17 @@ def test_the_walking_dog_stops_when_the_sims_odometry_dies(capfd):
     with InProcessDog(sim={"mode": "realtime", "auto_reset": False, "episode_s": 120.0, "task": "command",
                            "cmd_timeout_s": cmd_timeout_s},
                       executor={"mode": "realtime"},
-                      decision={"policy": "command", "cmd_timeout_s": cmd_timeout_s}) as dog:
+                      decision={"policy": "command", "cmd_timeout_s": cmd_timeout_s},
+                      probe=False) as dog:  # the probe's subscriptions to every state message slow the sim below realtime
         patrol = PatrolNode(namespace=dog.namespace, context=dog.context, parameter_overrides=[
             Parameter("odom_timeout_s", value=odom_timeout_s), Parameter("side_m", value=20.0)])
-        dog.spinner.add_node(patrol)
-        dog.nodes.append(patrol)
+        listener = Node("cmd_vel_listener", namespace=dog.namespace, context=dog.context)
         commands: list[tuple[float, float]] = []
-        dog.probe.node.create_subscription(Twist, "cmd_vel", lambda m: commands.append((time.perf_counter(), m.linear.x)),
-                                           COMMAND_QOS)
+        listener.create_subscription(Twist, "cmd_vel", lambda m: commands.append((time.perf_counter(), m.linear.x)),
+                                     COMMAND_QOS)
+        dog.spinner.add_node(patrol)
+        dog.nodes.append(patrol)  # destroyed with the dog
+        dog.spinner.add_node(listener)
         sim = dog.sim
         track: list[tuple[float, float, float, float]] = []  # wall s, sim s, x, y
 
@@ -157,7 +161,8 @@ def test_the_walking_dog_stops_when_the_sims_odometry_dies(capfd):
         sent = [t - killed_wall for t, _ in commands if t > killed_wall]
         assert patrol.stale_stops == 1 and [x for t, x in commands if t > killed_wall][-1] == 0.0
         assert sim.falls == 0
+        wall_s, sim_s = track[after[-1]][0] - killed_wall, track[after[-1]][1] - killed_sim
     assert "no new odometry for" in capfd.readouterr().err
     with capfd.disabled():
         print(f"\nodometry killed: stop command after {sent[-1]:.2f} s, the dog below 0.05 m/s after {below:.2f} s "
-              f"(bound {bound_s} s), {len(sent)} cmd_vel after the kill")
+              f"(bound {bound_s} s), {len(sent)} cmd_vel after the kill; sim {sim_s:.2f} s in {wall_s:.2f} wall-s")

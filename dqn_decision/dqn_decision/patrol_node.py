@@ -55,6 +55,8 @@ class PatrolNode(Node):
         self._pub = self.create_publisher(Twist, "cmd_vel", COMMAND_QOS)
         self.create_subscription(Odometry, "odom", self._on_odom, STATE_QOS)
         self.create_timer(1.0 / self.config.rate_hz, self._tick)
+        # Checked more often than cmd_vel is sent, so that the stop comes within 20 ms of odom_timeout_s.
+        self.create_timer(min(0.02, 1.0 / self.config.rate_hz), self._check_odom)
         self.follower: PurePursuit | None = None
         self.pose: tuple[float, float, float] | None = None
         self.start: tuple[float, float, float] | None = None
@@ -94,19 +96,26 @@ class PatrolNode(Node):
             self.laps_logged = 0
             self.get_logger().info(f"start pose x {p.x:.2f} m, y {p.y:.2f} m, yaw {yaw:+.2f} rad")
 
-    def _tick(self) -> None:
-        if self.follower is None or self.pose is None:
-            return
+    def _check_odom(self) -> bool:
+        """Whether the odometry is stale; the first time it is, publish the stop command."""
+        if self.odom_stale:
+            return True
+        if self.follower is None or self.follower.done:
+            return False
         age_s = time.perf_counter() - self.odom_wall
-        if age_s > self.config.odom_timeout_s and not self.follower.done:
-            # The pursuit would repeat its last command from the last pose, and so keep cmd_vel's timeout from stopping
-            # a dog no one sees: stop it once, then leave cmd_vel silent.
-            if not self.odom_stale:
-                self.odom_stale = True
-                self.stale_stops += 1
-                self._pub.publish(Twist())
-                self.get_logger().warning(f"no new odometry for {age_s:.2f} s (odom_timeout_s "
-                                          f"{self.config.odom_timeout_s}): stopped the dog, waiting for odometry")
+        if age_s <= self.config.odom_timeout_s:
+            return False
+        # The pursuit would repeat its last command from the last pose, and so keep cmd_vel's timeout from stopping
+        # a dog no one sees: stop it once, then leave cmd_vel silent.
+        self.odom_stale = True
+        self.stale_stops += 1
+        self._pub.publish(Twist())
+        self.get_logger().warning(f"no new odometry for {age_s:.2f} s (odom_timeout_s {self.config.odom_timeout_s}): "
+                                  "stopped the dog, waiting for odometry")
+        return True
+
+    def _tick(self) -> None:
+        if self.follower is None or self.pose is None or self._check_odom():
             return
         command = self.follower.command(*self.pose)
         lap = int(self.follower.progress_m // (4 * self.patrol.side_m))
