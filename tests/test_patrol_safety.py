@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
 import pytest
 
 from test_ros_harness import InProcessDog, next_domain_id, unique_namespace
