@@ -90,7 +90,7 @@ def test_a_policy_for_another_robot_is_refused(tmp_path):
     assert mine.robot == "my_dog" and mine.joint_names == BIONIC_DOG.joint_names
     with pytest.raises(PolicyContractError, match=r"policy_robust.safetensors: the policy drives robot 'bionic_dog', not 'my_dog'$"):
         load_policy(named_policy_path("robust"), expected=mine)
-    with pytest.raises(PolicyContractError, match=r"the policy drives robot 'bionic_dog', not 'my_dog' \(parameter robot\)$"):
+    with pytest.raises(PolicyContractError, match=r"command.safetensors \(parameter robot\): the policy drives robot 'bionic_dog', not 'my_dog'$"):
         resolve_policy(DecisionNodeConfig(policy="command"), ControllerConfig(robot=str(path)))
 
 
@@ -220,3 +220,38 @@ def test_another_robot_gets_its_own_defaults(tmp_path):
     assert (config.fall_height_m, config.reward.stride_min_m, config.pd.kp_nm_per_rad) == (0.35, 0.05, 250.0)
     assert config.randomization.payload_kg == (0.0, 1.0) and config.episode_s == 2.0
     assert BionicDogEnv(config).pd.kp[0] == 250.0
+
+
+def test_a_users_robot_through_the_command_line(tmp_path):
+    """dog-urdf, dog-train, dog-eval and dog-export with --robot SPEC.yaml; a policy for another robot is refused."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    spec = _custom_robot(tmp_path)
+    bin_dir = Path(sys.executable).parent
+
+    def run(*args):
+        return subprocess.run([str(bin_dir / args[0]), *args[1:]], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+
+    urdf = run("dog-urdf", "--robot", str(spec), "-o", str(tmp_path / "my.urdf"))
+    assert urdf.returncode == 0, urdf.stderr
+    assert 'link name="fl_toe"' in (tmp_path / "my.urdf").read_text()
+    train = run("dog-train", "--robot", str(spec), "--preset", "tuned", "--episodes", "1", "--seed", "0", "--out",
+                str(tmp_path / "run"), "--episode-s", "0.5", "--no-progress", "--no-tensorboard")
+    assert train.returncode == 0, train.stderr[-2000:]
+    policy = tmp_path / "run" / "policy.safetensors"
+    assert json.loads(policy.with_suffix(".json").read_text())["contract"]["robot"] == "my_dog"
+    ok = run("dog-eval", "--robot", str(spec), "--policy", str(policy), "--episodes", "1", "--episode-s", "0.5", "--json")
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert json.loads(ok.stdout[ok.stdout.index("{"):])["config"]["robot"] == str(spec)
+    unnamed = run("dog-eval", "--policy", str(policy), "--episodes", "1", "--episode-s", "0.5")
+    assert unnamed.returncode == 2 and "drives robot 'my_dog', which is not a bundled robot: name its spec file" in unnamed.stderr
+    assert "Traceback" not in unnamed.stderr
+    for command in (["dog-eval", "--episodes", "1", "--episode-s", "0.5"], ["dog-export", "--out", str(tmp_path / "p.onnx")]):
+        refused = run(*command, "--robot", str(spec), "--policy", "shipped")
+        assert refused.returncode == 2 and "the policy drives robot 'bionic_dog', not 'my_dog'" in refused.stderr, refused.stderr
+        assert "Traceback" not in refused.stderr
+    exported = run("dog-export", "--robot", str(spec), "--policy", str(policy), "--out", str(tmp_path / "mine.onnx"))
+    assert exported.returncode == 0, exported.stderr

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dqn_decision.contract import (CheckpointError, PolicyContract, PolicyContractError, check_contract,  # noqa: F401
-                                   controller_config_for, policy_contract)
+                                   check_robot, controller_config_for, policy_contract)
 from dqn_decision.controller import CONTROLLER_FIELDS
 from dqn_decision.network import GreedyPolicy  # noqa: F401
 from dqn_decision.policy import (POLICY_FILE, SHIPPED_POLICIES, default_policy_path, load_pair, load_policy,  # noqa: F401
@@ -24,8 +24,10 @@ from dqn_decision.policy import (POLICY_FILE, SHIPPED_POLICIES, default_policy_p
 from .env import EnvConfig
 
 
-def env_config_for(contract: PolicyContract, **overrides) -> EnvConfig:
-    """An EnvConfig that satisfies `contract` (episode length, pushes etc. from `overrides`)."""
+def env_config_for(contract: PolicyContract, robot: str = "", **overrides) -> EnvConfig:
+    """An EnvConfig that satisfies `contract` (episode length, pushes etc. from `overrides`) on `robot` (a name or a
+    spec file of the contract's robot; empty = its name)."""
+    overrides["robot"] = check_robot(contract, robot)
     controller = controller_config_for(contract, **{k: v for k, v in overrides.items() if k in CONTROLLER_FIELDS})
     return EnvConfig.from_controller(controller, **{k: v for k, v in overrides.items() if k not in CONTROLLER_FIELDS})
 

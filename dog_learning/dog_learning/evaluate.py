@@ -29,6 +29,8 @@ class EvalConfig:
 
     policy: str = ""
     """Policy file (.safetensors), a run folder to evaluate each of its policy snapshots, or a shipped policy's name (shipped, robust, careful, command); empty = the shipped policy."""
+    robot: str = ""
+    """Robot the policy drives: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml); empty = the one its contract names (another is refused)."""
     episodes: int = 20
     """Evaluation episodes per policy."""
     seed: int = 0
@@ -126,7 +128,7 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def env_config(policy, config: EvalConfig):
-    return ckpt.env_config_for(policy.contract, episode_s=config.episode_s, terrain=config.terrain,
+    return ckpt.env_config_for(policy.contract, config.robot, episode_s=config.episode_s, terrain=config.terrain,
                                terrain_difficulty=config.terrain_difficulty, randomize=("all",) if config.randomize else (),
                                **_push(config))
 
@@ -189,7 +191,7 @@ def evaluate_commands(policy, config: EvalConfig) -> dict:
     if policy.contract.task != "command":
         raise SystemExit("dog-eval: --commands needs a command-following policy (task command); this one walks forward only")
     duration = schedule_duration_s(FIXED_SCHEDULE) if config.commands == "fixed" else config.episode_s
-    env_cfg = ckpt.env_config_for(policy.contract, **{**_push(config), "episode_s": duration})
+    env_cfg = ckpt.env_config_for(policy.contract, config.robot, **{**_push(config), "episode_s": duration})
     dqn = run_command_episodes(lambda env: policy, env_cfg, config)
     base = run_command_episodes(OpenLoopTrot, env_cfg, config) if config.baseline else None
     return {"dqn": dqn, "baseline": base}
@@ -265,6 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     for i, path in enumerate(files):
         try:
             policy = ckpt.load_policy(path)
+            ckpt.check_robot(policy.contract, config.robot, _display(path))
         except ckpt.CheckpointError as exc:
             print(f"dog-eval: {exc}", file=sys.stderr)
             return 2
@@ -308,11 +311,11 @@ def _main_matrix(config: EvalConfig) -> int:
     try:
         policy = ckpt.load_policy(files[0])
         matrix_cells = matrix.cells(config.matrix_terrains, config.matrix_difficulties, config.push_force_n)
+        base = ckpt.env_config_for(policy.contract, config.robot, episode_s=config.episode_s,
+                                   push_duration_s=config.push_duration_s, push_interval_s=config.push_interval_s)
     except (ckpt.CheckpointError, ValueError) as exc:
         print(f"dog-eval: {exc}", file=sys.stderr)
         return 2
-    base = ckpt.env_config_for(policy.contract, episode_s=config.episode_s, push_duration_s=config.push_duration_s,
-                               push_interval_s=config.push_interval_s)
     title = (f"{_display(files[0])}: {config.episodes} episodes of {config.episode_s:g} s per cell, seed {config.seed}; "
              "baseline = the policy's gait generator played open-loop")
     if not config.json:

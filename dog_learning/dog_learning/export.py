@@ -25,6 +25,8 @@ class ExportConfig:
 
     policy: str = ""
     """Policy or training checkpoint (.safetensors) to export, or a shipped policy's name (shipped, robust, careful, command); empty = the shipped policy."""
+    robot: str = ""
+    """Robot the policy drives: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml); empty = the one its contract names (another is refused)."""
     out: str = "policy.onnx"
     """ONNX file to write; the contract goes beside it as NAME.contract.json."""
     opset: int = 18
@@ -107,11 +109,12 @@ def export(config: ExportConfig) -> tuple[Path, Path]:
     """Write the ONNX file and its contract; returns both paths."""
     source = policy_source(config.policy)
     policy = ckpt.load_policy(source)
+    robot = ckpt.check_robot(policy.contract, config.robot, str(source))
     out = Path(config.out)
     if out.suffix != ".onnx":
         raise ValueError(f"--out {out}: the file name must end in .onnx")
     blob = onnx_bytes(policy, config.opset)
-    document = contract_document(policy.contract, blob, out.name, str(source))
+    document = contract_document(policy.contract, blob, out.name, str(source), robot)
     check_sizes(blob, document, source)
     out.parent.mkdir(parents=True, exist_ok=True)
     ckpt.write_atomic(out, blob)

@@ -33,6 +33,8 @@ class ReportConfig:
 
     policy: str = ""
     """Policy for the gait figures: a file or a shipped policy's name (shipped, robust, careful, command); default: the run's final policy.safetensors."""
+    robot: str = ""
+    """Robot the policy drives: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml); empty = the one its contract names (another is refused)."""
     episode_s: float = 10.0
     """Length of the greedy episode drawn in the gait figures (s)."""
     seed: int = 0
@@ -234,7 +236,7 @@ def report(run_dir, config: ReportConfig = ReportConfig()) -> Path:
         raise SystemExit(f"dog-report: {run / 'metrics.csv'} has no complete episode")
     learning_figures(metrics, out, config.window)
     policy = ckpt.load_policy(ckpt.named_policy_path(config.policy) or config.policy or run / ckpt.POLICY_FILE)
-    env_cfg = ckpt.env_config_for(policy.contract, episode_s=config.episode_s)
+    env_cfg = ckpt.env_config_for(policy.contract, config.robot, episode_s=config.episode_s)
     dqn_row = run_episodes(lambda env: policy, env_cfg, 1, config.seed, keep_recordings=True)[0]
     trot_row = run_episodes(OpenLoopTrot, env_cfg, 1, config.seed, keep_recordings=True)[0]
     gait_figures(dqn_row["recording"], trot_row["recording"], out)

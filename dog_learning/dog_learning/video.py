@@ -24,6 +24,8 @@ class VideoConfig:
 
     policy: str = ""
     """Policy file or a shipped policy's name (shipped, robust, careful, command; default: shipped); 'trot' renders the open-loop trot."""
+    robot: str = ""
+    """Robot the policy drives: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml); empty = the one its contract names (another is refused)."""
     out: str = "gait.gif"
     """Output file: .gif, or .mp4 (needs ffmpeg on PATH)."""
     seconds: float = 10.0
@@ -52,10 +54,10 @@ def render_frames(config: VideoConfig) -> tuple[list, float]:
     ground = {"terrain": config.terrain, "terrain_difficulty": config.terrain_difficulty,
               "randomize": ("all",) if config.randomize else ()}
     if config.policy == "trot":
-        policy, env_cfg = None, EnvConfig(episode_s=config.seconds, **ground)
+        policy, env_cfg = None, EnvConfig.for_robot(config.robot or EnvConfig.robot, episode_s=config.seconds, **ground)
     else:
         policy = ckpt.load_policy(ckpt.named_policy_path(config.policy) or config.policy or None)
-        env_cfg = ckpt.env_config_for(policy.contract, episode_s=config.seconds, **ground)
+        env_cfg = ckpt.env_config_for(policy.contract, config.robot, episode_s=config.seconds, **ground)
     env = BionicDogEnv(env_cfg)
     act = OpenLoopTrot(env) if policy is None else policy
     renderer = mujoco.Renderer(env.physics.model, height=config.height, width=config.width)

@@ -162,6 +162,25 @@ def controller_config_for(contract: PolicyContract, **overrides) -> ControllerCo
     )
 
 
+def check_robot(contract: PolicyContract, robot: str = "", where="") -> str:
+    """The robot to run `contract`'s policy on: `robot` (a name or a spec file), or the contract's own when empty;
+    PolicyContractError when `robot` is another than the one the policy drives."""
+    if not robot:
+        try:
+            get_robot(contract.robot)
+        except ValueError:
+            raise PolicyContractError(f"{where}{': ' if where else ''}the policy drives robot {contract.robot!r}, which is "
+                                      "not a bundled robot: name its spec file (robot / --robot)") from None
+        return contract.robot
+    try:
+        name = get_robot(robot).name
+    except ValueError as exc:
+        raise PolicyContractError(f"{where}{': ' if where else ''}{exc}") from None
+    if name != contract.robot:
+        raise PolicyContractError(f"{where}{': ' if where else ''}the policy drives robot {contract.robot!r}, not {name!r}")
+    return robot
+
+
 def check_contract(meta: dict, expected: PolicyContract | None, where) -> PolicyContract:
     """The contract in a policy file's metadata; PolicyContractError when it differs from `expected`."""
     try:

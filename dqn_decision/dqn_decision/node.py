@@ -26,7 +26,7 @@ from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QO
 from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, stamp_to_step
 
 from .actions import SteeringConfig, make_action_set
-from .contract import PolicyContractError, controller_config_for, policy_contract
+from .contract import PolicyContractError, check_robot, controller_config_for, policy_contract
 from .controller import ControllerConfig
 from .policy import load_policy, named_policy_path
 from .node_config import AUTO, DecisionNodeConfig
@@ -57,9 +57,7 @@ def resolve_policy(config: DecisionNodeConfig, base: ControllerConfig):
     path = named_policy_path(config.policy) or Path(config.policy)
     policy = load_policy(path)
     have = policy.contract
-    robot = get_robot(base.robot).name
-    if have.robot != robot:
-        raise PolicyContractError(f"{path}: the policy drives robot {have.robot!r}, not {robot!r} (parameter robot)")
+    check_robot(have, base.robot, f"{path} (parameter robot)")
     if have.task == "command":
         env_config = controller_config_for(have, robot=base.robot)
         for name in ("observation", "action_set"):

@@ -29,12 +29,12 @@ def contract_path(onnx_path) -> Path:
     return Path(onnx_path).with_suffix(".contract.json")
 
 
-def action_table(contract: PolicyContract) -> list[dict]:
+def action_table(contract: PolicyContract, robot: str = "") -> list[dict]:
     """What each output index asks for, decoded by the contract's action set (and its own steering settings)."""
     from .actions import SteeringActions, make_action_set
     from .contract import controller_config_for
 
-    c = controller_config_for(contract)
+    c = controller_config_for(contract, robot=robot or contract.robot)
     action_set = make_action_set(c.action_set, c.trot, c.actions, c.decision_period_s, c.steering, c.spec)
     if isinstance(action_set, SteeringActions):
         s = action_set.config
@@ -53,16 +53,16 @@ def action_table(contract: PolicyContract) -> list[dict]:
             for i in range(action_set.n)]
 
 
-def contract_document(contract: PolicyContract, onnx_bytes: bytes, onnx_name: str, source: str) -> dict:
-    """The JSON contract of an exported policy."""
+def contract_document(contract: PolicyContract, onnx_bytes: bytes, onnx_name: str, source: str, robot: str = "") -> dict:
+    """The JSON contract of an exported policy (`robot`: a name or spec file of the contract's robot; empty = its name)."""
     return {
         "format": FORMAT, "version": VERSION, "onnx_file": onnx_name, "onnx_sha256": hashlib.sha256(onnx_bytes).hexdigest(),
         "source": source,
         "input": {"name": INPUT_NAME, "dtype": "float32", "shape": ["batch", contract.observation_size]},
         "output": {"name": OUTPUT_NAME, "dtype": "float32", "shape": ["batch", contract.n_actions],
                    "meaning": "Q-value of each action; the greedy action is the argmax"},
-        "observation_layout": observation_layout(contract.observation, get_robot(contract.robot)),
-        "action_table": action_table(contract),
+        "observation_layout": observation_layout(contract.observation, get_robot(robot or contract.robot)),
+        "action_table": action_table(contract, robot),
         "contract": contract.to_json(),
     }
 
