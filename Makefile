@@ -3,7 +3,7 @@ PY := .venv/bin/python
 export MUJOCO_GL ?= osmesa
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv demo test soak bench mutation clean
+.PHONY: venv demo test soak fuzz bench mutation clean
 
 venv:
 	@bash tools/setup_venv.sh
@@ -26,6 +26,10 @@ test: venv
 soak: venv
 	DOG_SOAK=1 $(PY) -m pytest -q tests/test_realtime_stack.py tests/test_netns.py tests/test_record_soak.py \
 		tests/test_train.py::test_the_tuned_run_reproduces_the_shipped_policy_bit_for_bit
+
+# The property tests (hypothesis) with 10,000 generated cases each instead of make test's few hundred.
+fuzz: venv
+	DOG_HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q -m fuzz tests
 
 bench: venv
 	$(PY) bench/run_all.py

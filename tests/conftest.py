@@ -4,9 +4,16 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+settings.register_profile("test", max_examples=200, deadline=None, derandomize=True, database=None)
+settings.register_profile("fuzz", max_examples=10_000, deadline=None, database=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("DOG_HYPOTHESIS_PROFILE", "test"))
+"""Property tests: a few hundred fixed cases in `make test`, 10,000 random ones each in `make fuzz`."""
 
 WALL_CLOCK_FILES = frozenset({
     "test_realtime_stack.py", "test_realtime_nodes.py", "test_netns.py", "test_record_soak.py", "test_ros_multiprocess.py",

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 from dog_common import robot, strict_json
-from dog_tools.bag import BagError, decoded
+from dog_tools.bag import BagError, BagReader
+from dog_tools.scene import joint_positions, odometry_pose
 from dog_common.attitude import quat_to_rpy
 
 from dog_common.flags import add_dataclass_flags
@@ -38,24 +39,42 @@ def _stamp_ns(header) -> int:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def episodes_from_bag(bag, namespace: str = "/dog") -> list[dict]:
-    """Each episode in the bag: sim times with both a torso pose and joint angles, and whether it ended in a fall."""
+def _warn(text: str) -> None:
+    print(f"dog-report: warning: {text}", file=sys.stderr)
+
+
+def episodes_from_bag(bag, namespace: str = "/dog", warn=_warn) -> list[dict]:
+    """Each episode in the bag: sim times with both a torso pose and joint angles (matched by joint name), and whether
+    it ended in a fall. Damage to the bag and unusable messages (NaN, joints missing) are skipped and `warn`ed about."""
     ns = namespace.rstrip("/")
     odom, joints, terms = f"{ns}/odom", f"{ns}/joint_states", f"{ns}/reward_terms"
     streams: dict[str, list[dict]] = {odom: [], joints: [], terms: []}
     last: dict[str, int] = {}
-    for topic, _, msg in decoded(bag, list(streams)):
-        if topic == terms:
-            stamp, value = int(msg.layout.data_offset), len(msg.data) > 5 and msg.data[5] > 0.5  # tag: the period's step
-        elif topic == odom:
-            p, q = msg.pose.pose.position, msg.pose.pose.orientation
-            stamp, value = _stamp_ns(msg.header), (p.x, p.y, p.z, q.w, q.x, q.y, q.z)
-        else:
-            stamp, value = _stamp_ns(msg.header), tuple(msg.position)
+    reader = BagReader(bag)
+    refused: dict[str, list] = {}
+    """topic → [count, first reason] of the messages skipped."""
+    for topic, _, msg in reader.decoded(list(streams)):
+        try:
+            if topic == terms:
+                stamp, value = int(msg.layout.data_offset), len(msg.data) > 5 and msg.data[5] > 0.5  # tag: the period's step
+            elif topic == odom:
+                position, orientation = odometry_pose(msg)
+                stamp, value = _stamp_ns(msg.header), position + orientation
+            else:
+                stamp, value = _stamp_ns(msg.header), tuple(float(v) for v in joint_positions(msg.name, msg.position))
+        except ValueError as exc:
+            refused.setdefault(topic, [0, str(exc)])[0] += 1
+            continue
         if topic not in last or stamp < last[topic]:
             streams[topic].append({})  # a new episode: the sim's clock started again
         last[topic] = stamp
         streams[topic][-1][stamp] = value
+    if reader.report():
+        warn(f"{bag}: {reader.report()}")
+    if reader.undecodable:
+        warn(f"{bag}: {reader.undecodable} messages that do not decode skipped")
+    for topic, (count, why) in refused.items():
+        warn(f"{count} messages on {topic} skipped (the first: {why})")
     episodes = []
     for i, (poses, angles) in enumerate(zip(streams[odom], streams[joints])):
         stamps = sorted(set(poses) & set(angles))

@@ -1,11 +1,13 @@
-"""rosbag2 folders with MCAP storage: raw CDR with schemas written by `mcap`, read back (after a crash too), repaired, decoded."""
+"""rosbag2 folders with MCAP storage: raw CDR with schemas written by `mcap`, read back (every complete message of a
+file cut short or damaged, and what was lost), repaired, decoded."""
 
 from __future__ import annotations
 
 import os
 import re
+import struct
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
@@ -87,6 +89,15 @@ def message_definition(type_name: str) -> str:
 
 
 # --------------------------------------------------------------------- writing
+_MESSAGE_RECORD = 9 + 22
+"""Opcode, length and a Message record's fixed fields (channel, sequence, log and publish times)."""
+_INDEX_ENTRY = 16
+_INDEX_RECORD = 9 + 2 + 4
+_CHUNK_RECORD = 9 + 8 + 8 + 8 + 4 + 4 + 8
+MAX_CHUNK_SIZE_BYTES = 64 * 2**20
+"""The largest chunk a writer collects: well within what a reader takes in (MAX_RECORD_BYTES)."""
+
+
 @dataclass
 class TopicRecord:
     """One topic of a bag: its type, QoS, channel and count."""
@@ -101,13 +112,18 @@ class TopicRecord:
 
 @dataclass
 class BagStats:
-    """What a writer has written so far."""
+    """What a writer has written so far (to the bag, or to one of its files)."""
 
     messages: int = 0
     bytes_in: int = 0
     start_ns: int = 0
     end_ns: int = 0
-    per_topic: dict = field(default_factory=dict)
+
+    def add(self, size: int, log_time_ns: int) -> None:
+        self.messages += 1
+        self.bytes_in += size
+        self.start_ns = log_time_ns if self.messages == 1 else min(self.start_ns, log_time_ns)
+        self.end_ns = log_time_ns if self.messages == 1 else max(self.end_ns, log_time_ns)
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -119,69 +135,92 @@ def _atomic_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-class BagWriter:
-    """Writes a rosbag2 folder: `NAME_0.mcap` (chunked, each chunk on disk once closed) and `metadata.yaml`."""
+def _compressed_bound(size: int) -> int:
+    """The most an lz4 or zstd frame of `size` bytes takes (incompressible data is stored raw, a few bytes a block)."""
+    return size + 32 + 4 * (size // 65536 + 1)
 
-    def __init__(self, folder, compression: str = "lz4", chunk_size_bytes: int = 512 * 1024, file_name: str = "") -> None:
+
+class McapFileWriter:
+    """One chunked MCAP file of a bag, with the bytes it would hold if closed now (the open chunk counted)."""
+
+    def __init__(self, path: Path, compression: str, chunk_size_bytes: int) -> None:
         from mcap.writer import CompressionType, Writer
 
-        if compression not in COMPRESSIONS:
-            raise BagError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
-        if chunk_size_bytes < 1024:
-            raise BagError("the chunk size must be at least 1 KB")
-        self.folder = Path(folder)
-        if self.folder.exists() and (not self.folder.is_dir() or any(self.folder.iterdir())):
-            raise BagError(f"{self.folder}: exists and is not an empty folder (a bag is never overwritten)")
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.file = self.folder / (file_name or f"{self.folder.name}_0.mcap")
-        self._stream = open(self.file, "wb")
+        self.path = path
+        self.compression = compression
+        self._stream = open(path, "xb")
         kind = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD}[compression]
         self._mcap = Writer(self._stream, chunk_size=chunk_size_bytes, compression=kind)
         self._mcap.start(profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}
-        self.topics: dict[str, TopicRecord] = {}
+        self._channels: dict[str, int] = {}
         self.stats = BagStats()
         self.closed = False
-        self.write_metadata()
+        self._written = self._stream.tell()
+        self._open_bytes = 0
+        self._open_channels: set[int] = set()
+        self._open_messages = 0
 
-    def add_topic(self, name: str, type_name: str, offered_qos_yaml: str = "", type_hash: str = "") -> TopicRecord:
-        """Register a topic (its schema once per type); messages on it can then be written."""
-        if name in self.topics:
-            return self.topics[name]
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._mcap.register_schema(type_name, SCHEMA_ENCODING,
-                                                                   message_definition(type_name).encode())
-        meta = {"offered_qos_profiles": offered_qos_yaml, "topic_type_hash": type_hash}
-        channel = self._mcap.register_channel(name, MESSAGE_ENCODING, self._schemas[type_name], meta)
-        record = TopicRecord(name, type_name, offered_qos_yaml, type_hash, channel)
-        self.topics[name] = record
-        return record
+    def _added(self, record_bytes: int, channel: int | None = None) -> None:
+        # The mcap writer closes a chunk inside the call that overflows it (the new record included): the file grows.
+        if self._stream.tell() != self._written:
+            self._written, self._open_bytes, self._open_messages = self._stream.tell(), 0, 0
+            self._open_channels.clear()
+            return
+        self._open_bytes += record_bytes
+        if channel is not None:
+            self._open_channels.add(channel)
+            self._open_messages += 1
 
-    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """Append one serialized message."""
-        record = self.topics[topic]
-        self._mcap.add_message(record.channel_id, log_time_ns, data, log_time_ns if publish_time_ns is None else publish_time_ns,
-                               sequence=record.count)
-        record.count += 1
-        st = self.stats
-        st.messages += 1
-        st.bytes_in += len(data)
-        st.start_ns = log_time_ns if st.messages == 1 else min(st.start_ns, log_time_ns)
-        st.end_ns = max(st.end_ns, log_time_ns)
+    def channel(self, topic: TopicRecord, schema=None) -> int:
+        """The channel id of `topic` in this file (its schema and channel registered on first use); `schema`: an mcap
+        Schema record to copy (a repair) instead of the installed definition (None with no type: no schema)."""
+        if topic.name in self._channels:
+            return self._channels[topic.name]
+        if schema is not None or topic.type_name:
+            name = schema.name if schema is not None else topic.type_name
+            if name not in self._schemas:
+                encoding = schema.encoding if schema is not None else SCHEMA_ENCODING
+                definition = schema.data if schema is not None else message_definition(name).encode()
+                self._schemas[name] = self._mcap.register_schema(name, encoding, definition)
+                self._added(9 + 2 + 4 + len(name.encode()) + 4 + len(encoding.encode()) + 4 + len(definition))
+            schema_id = self._schemas[name]
+        else:
+            schema_id = 0
+        meta = {"offered_qos_profiles": topic.offered_qos_yaml, "topic_type_hash": topic.type_hash}
+        channel = self._mcap.register_channel(topic.name, MESSAGE_ENCODING, schema_id, meta)
+        self._added(9 + 2 + 2 + 4 + len(topic.name.encode()) + 4 + len(MESSAGE_ENCODING) + 4
+                    + sum(8 + len(k.encode()) + len(v.encode()) for k, v in meta.items()))
+        self._channels[topic.name] = channel
+        return channel
+
+    def data_bytes(self, extra_message_bytes: int = -1) -> int:
+        """The data section's size once the open chunk is written (with one more message of that many bytes, if >= 0)."""
+        size, messages, channels = self._open_bytes, self._open_messages, len(self._open_channels)
+        if extra_message_bytes >= 0:
+            size, messages, channels = size + _MESSAGE_RECORD + extra_message_bytes, messages + 1, channels + 1
+        if not messages:
+            return self._written
+        body = _compressed_bound(size) if self.compression != "none" else size
+        return (self._written + _CHUNK_RECORD + len(self.compression if self.compression != "none" else "") + body
+                + messages * _INDEX_ENTRY + channels * _INDEX_RECORD)
+
+    def write(self, topic: TopicRecord, data: bytes, log_time_ns: int, publish_time_ns: int, sequence: int) -> None:
+        channel = self.channel(topic)
+        self._mcap.add_message(channel, log_time_ns, data, publish_time_ns, sequence=sequence)
+        self._added(_MESSAGE_RECORD + len(data), channel)
+        self.stats.add(len(data), log_time_ns)
 
     @property
     def file_bytes(self) -> int:
-        """Bytes in the MCAP file so far (written or buffered)."""
-        return self.file.stat().st_size if self.closed else self._stream.tell()
+        return self.path.stat().st_size if self.closed else self._stream.tell()
 
     def flush(self) -> None:
-        """Close the open chunk, put it on disk and rewrite metadata.yaml: what a crash can lose ends here."""
         self._mcap.flush()
         os.fsync(self._stream.fileno())
-        self.write_metadata()
+        self._added(0)
 
     def close(self) -> None:
-        """Finish the MCAP file (summary, footer) and write the final metadata.yaml."""
         if self.closed:
             return
         self._mcap.finish()
@@ -189,23 +228,119 @@ class BagWriter:
         os.fsync(self._stream.fileno())
         self._stream.close()
         self.closed = True
+
+
+class BagWriter:
+    """Writes a rosbag2 folder: `NAME_0.mcap` (chunked, each chunk on disk once closed; NAME_1.mcap... when split)
+    and `metadata.yaml`."""
+
+    def __init__(self, folder, compression: str = "lz4", chunk_size_bytes: int = 512 * 1024, split_bytes: int = 0, split_duration_ns: int = 0) -> None:
+        if compression not in COMPRESSIONS:
+            raise BagError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
+        if not 1024 <= chunk_size_bytes <= MAX_CHUNK_SIZE_BYTES:
+            raise BagError(f"the chunk size must be between 1 KB and {MAX_CHUNK_SIZE_BYTES // 2**20} MiB")
+        if split_bytes < 0 or split_duration_ns < 0:
+            raise BagError("split sizes and durations must be >= 0")
+        self.folder = Path(folder)
+        if self.folder.exists() and (not self.folder.is_dir() or any(self.folder.iterdir())):
+            raise BagError(f"{self.folder}: exists and is not an empty folder (a bag is never overwritten)")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.compression = compression
+        self.chunk_size_bytes = chunk_size_bytes
+        self.split_bytes = split_bytes
+        self.split_duration_ns = split_duration_ns
+        self.topics: dict[str, TopicRecord] = {}
+        self.stats = BagStats()
+        self.files: list[McapFileWriter] = []
+        self.closed = False
+        self._open_file()
+        self.write_metadata()
+
+    def _open_file(self) -> None:
+        name = f"{self.folder.name}_{len(self.files)}.mcap"
+        self.files.append(McapFileWriter(self.folder / name, self.compression, self.chunk_size_bytes))
+
+    @property
+    def current(self) -> McapFileWriter:
+        return self.files[-1]
+
+    @property
+    def file(self) -> Path:
+        """The MCAP file being written."""
+        return self.current.path
+
+    def add_topic(self, name: str, type_name: str, offered_qos_yaml: str = "", type_hash: str = "") -> TopicRecord:
+        """Register a topic (its schema once per type); messages on it can then be written."""
+        if name in self.topics:
+            return self.topics[name]
+        record = TopicRecord(name, type_name, offered_qos_yaml, type_hash)
+        record.channel_id = self.current.channel(record)
+        self.topics[name] = record
+        return record
+
+    def bytes_after(self, size: int) -> int:
+        """What the bag's data would take with one more message of `size` bytes (every file, open chunks counted)."""
+        return sum(f.data_bytes() for f in self.files[:-1]) + self.current.data_bytes(size)
+
+    def _split_due(self, size: int, log_time_ns: int) -> bool:
+        st = self.current.stats
+        if not st.messages:
+            return False
+        if self.split_bytes and self.current.data_bytes(size) > self.split_bytes:
+            return True
+        return bool(self.split_duration_ns) and log_time_ns - st.start_ns >= self.split_duration_ns
+
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Append one serialized message (in a new file first when a split is due)."""
+        record = self.topics[topic]
+        if self._split_due(len(data), log_time_ns):
+            self.current.close()
+            self._open_file()
+            self.write_metadata()
+        self.current.write(record, data, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
+                           record.count)
+        record.count += 1
+        self.stats.add(len(data), log_time_ns)
+
+    @property
+    def file_bytes(self) -> int:
+        """Bytes in the MCAP files so far (written or buffered; the open chunk not counted, see bytes_after)."""
+        return sum(f.file_bytes for f in self.files)
+
+    def flush(self) -> None:
+        """Close the open chunk, put it on disk and rewrite metadata.yaml: what a crash can lose ends here."""
+        self.current.flush()
+        self.write_metadata()
+
+    def close(self) -> None:
+        """Finish the MCAP file (summary, footer) and write the final metadata.yaml."""
+        if self.closed:
+            return
+        self.current.close()
+        self.closed = True
         self.write_metadata()
 
     def write_metadata(self) -> None:
-        _atomic_text(self.folder / METADATA_FILE, metadata_yaml(self.file.name, list(self.topics.values()), self.stats))
+        files = [(f.path.name, f.stats) for f in self.files]
+        _atomic_text(self.folder / METADATA_FILE, metadata_yaml(files, list(self.topics.values()), self.stats))
 
 
-def metadata_yaml(file_name: str, topics: list[TopicRecord], stats: BagStats) -> str:
-    """rosbag2's metadata.yaml for one MCAP file."""
+def _times(stats: BagStats) -> tuple[dict, dict]:
+    start = stats.start_ns if stats.messages else 0
+    duration = stats.end_ns - stats.start_ns if stats.messages else 0
+    return {"nanoseconds_since_epoch": start}, {"nanoseconds": duration}
+
+
+def metadata_yaml(files: list[tuple[str, BagStats]], topics: list[TopicRecord], stats: BagStats) -> str:
+    """rosbag2's metadata.yaml of a bag: (name, stats) of each MCAP file, the topics, and the whole bag's stats."""
     import yaml
 
-    duration = max(stats.end_ns - stats.start_ns, 0) if stats.messages else 0
-    start = stats.start_ns if stats.messages else 0
+    start, duration = _times(stats)
     info = {
         "version": BAG_VERSION,
         "storage_identifier": "mcap",
-        "duration": {"nanoseconds": duration},
-        "starting_time": {"nanoseconds_since_epoch": start},
+        "duration": duration,
+        "starting_time": start,
         "message_count": stats.messages,
         "topics_with_message_count": [
             {"topic_metadata": {"name": t.name, "type": t.type_name, "serialization_format": MESSAGE_ENCODING,
@@ -213,16 +348,138 @@ def metadata_yaml(file_name: str, topics: list[TopicRecord], stats: BagStats) ->
              "message_count": t.count} for t in topics],
         "compression_format": "",
         "compression_mode": "",
-        "relative_file_paths": [file_name],
-        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
-                   "duration": {"nanoseconds": duration}, "message_count": stats.messages}],
+        "relative_file_paths": [name for name, _ in files],
+        "files": [{"path": name, "starting_time": _times(st)[0], "duration": _times(st)[1], "message_count": st.messages}
+                  for name, st in files],
         "custom_data": {},
         "ros_distro": ROS_DISTRO,
     }
     return yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
 
 
+# --------------------------------------------------------------------- metadata.yaml
+_RELIABILITY = {"system_default": 0, "reliable": 1, "best_effort": 2, "unknown": 3, "best_available": 4}
+_DURABILITY = {"system_default": 0, "transient_local": 1, "volatile": 2, "unknown": 3, "best_available": 4}
+
+
+@dataclass(frozen=True)
+class TopicMetadata:
+    """One topic as metadata.yaml describes it."""
+
+    name: str
+    type_name: str
+    offered_qos_yaml: str
+    offered_qos: tuple
+    """The publishers' QoS profiles (dicts, reliability and durability as rmw's integers)."""
+    type_hash: str
+    message_count: int
+
+
+def _policy(value, names: dict, what: str) -> int:
+    if isinstance(value, bool):
+        raise ValueError(f"{what} {value!r} is neither an integer nor one of {sorted(names)}")
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str) and value.strip().lower() in names:
+        return names[value.strip().lower()]
+    raise ValueError(f"{what} {value!r} is neither an integer nor one of {sorted(names)}")
+
+
+def offered_qos_profiles(value) -> tuple:
+    """The QoS profiles of a topic_metadata's offered_qos_profiles (a YAML string, as Jazzy writes it, or a list)."""
+    import yaml
+
+    if value is None or value == "":
+        return ()
+    if isinstance(value, str):
+        try:
+            value = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"offered_qos_profiles is not YAML ({_first_line(exc)})") from None
+        if value is None:
+            return ()
+    if not isinstance(value, list):
+        raise ValueError(f"offered_qos_profiles is a {type(value).__name__}, not a list of QoS profiles")
+    profiles = []
+    for i, profile in enumerate(value):
+        if not isinstance(profile, dict):
+            raise ValueError(f"offered_qos_profiles[{i}] is a {type(profile).__name__}, not a QoS profile")
+        profile = dict(profile)
+        for key, names in (("reliability", _RELIABILITY), ("durability", _DURABILITY)):
+            if key in profile:
+                profile[key] = _policy(profile[key], names, f"offered_qos_profiles[{i}].{key}")
+        profiles.append(profile)
+    return tuple(profiles)
+
+
+def _first_line(exc) -> str:
+    return " ".join(str(exc).split())[:200]
+
+
+def read_metadata(folder) -> dict:
+    """The rosbag2_bagfile_information of a bag folder, checked: BagError names what is wrong in a malformed one."""
+    import yaml
+
+    path = Path(folder) / METADATA_FILE
+    if not path.is_file():
+        raise BagError(f"{folder}: no {METADATA_FILE} (not a rosbag2 folder)")
+    try:
+        doc = yaml.safe_load(path.read_bytes())
+    except yaml.YAMLError as exc:
+        raise BagError(f"{path}: not YAML ({_first_line(exc)})") from None
+    except RecursionError:
+        raise BagError(f"{path}: not rosbag2 metadata (nested too deep)") from None
+    except OSError as exc:
+        raise BagError(f"{path}: {exc.strerror}") from None
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{path}: not rosbag2 metadata (no rosbag2_bagfile_information mapping)")
+    try:
+        metadata_topics(info)
+    except ValueError as exc:
+        raise BagError(f"{path}: {exc}") from None
+    return info
+
+
+def metadata_topics(info: dict) -> dict[str, TopicMetadata]:
+    """name → TopicMetadata of each topic in a rosbag2_bagfile_information; ValueError for a malformed entry."""
+    entries = info.get("topics_with_message_count") or []
+    if not isinstance(entries, list):
+        raise ValueError(f"topics_with_message_count is a {type(entries).__name__}, not a list")
+    topics = {}
+    for i, entry in enumerate(entries):
+        meta = entry.get("topic_metadata") if isinstance(entry, dict) else None
+        if not isinstance(meta, dict):
+            raise ValueError(f"topics_with_message_count[{i}] has no topic_metadata mapping")
+        name, type_name = meta.get("name"), meta.get("type")
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"topics_with_message_count[{i}] has no topic name")
+        if not isinstance(type_name, str) or not type_name:
+            raise ValueError(f"topic {name}: no message type")
+        try:
+            qos = offered_qos_profiles(meta.get("offered_qos_profiles"))
+        except ValueError as exc:
+            raise ValueError(f"topic {name}: {exc}") from None
+        count = entry.get("message_count", 0)
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ValueError(f"topic {name}: message_count {count!r} is not a count")
+        raw = meta.get("offered_qos_profiles")
+        type_hash = meta.get("type_description_hash", "")
+        topics[name] = TopicMetadata(name, type_name, raw if isinstance(raw, str) else "", qos,
+                                     type_hash if isinstance(type_hash, str) else "", count)
+    return topics
+
+
 # --------------------------------------------------------------------- reading
+MAGIC = b"\x89MCAP0\r\n"
+MAX_RECORD_BYTES = 256 * 2**20
+"""The largest record, or decompressed chunk, a reader takes in: a corrupt length beyond it is damage, never an
+allocation (and no read asks for more than the file holds)."""
+_READ_PIECE = 1 << 20
+_HEAD = struct.Struct("<BQ")
+_MESSAGE_FIELDS = struct.Struct("<HIQQ")
+
+
 @dataclass(frozen=True)
 class BagMessage:
     """One message as stored: topic, type, receive time and CDR bytes."""
@@ -231,120 +488,463 @@ class BagMessage:
     type_name: str
     log_time_ns: int
     data: bytes
+    publish_time_ns: int = 0
+
+
+@dataclass(frozen=True)
+class Damage:
+    """A stretch of a bag file that could not be read: where, how long, the messages known lost there, and why."""
+
+    file: str
+    offset: int
+    length: int
+    messages: int
+    """Messages known to be lost (those of a chunk that fails its CRC); what a cut chunk held past the cut is unknown."""
+    reason: str
+
+    def __str__(self) -> str:
+        lost = f", {self.messages} messages lost" if self.messages else ""
+        return f"{self.file}: {self.reason} (bytes {self.offset}..{self.offset + self.length}{lost})"
+
+
+def _natural(path: Path):
+    stem, _, index = path.stem.rpartition("_")
+    return (stem, int(index)) if index.isdigit() else (path.stem, -1)
+
+
+def mcap_files(folder) -> list[Path]:
+    """The MCAP files of a bag folder in recording order (NAME_0, NAME_1, ...), or the .mcap file itself."""
+    path = Path(folder)
+    if path.is_file() and path.suffix == ".mcap":
+        return [path]
+    if not path.is_dir():
+        raise BagError(f"{path}: no such bag (a rosbag2 folder or an .mcap file)")
+    files = sorted((p for p in path.glob("*.mcap") if p.is_file()), key=_natural)
+    if not files:
+        raise BagError(f"{path}: no .mcap file in this folder (not an MCAP rosbag2 bag)")
+    return files
 
 
 def mcap_file(folder) -> Path:
-    """The MCAP file of a bag folder (or the file itself); BagError when there is none."""
-    path = Path(folder)
-    if path.is_file() and path.suffix == ".mcap":
-        return path
-    if not path.is_dir():
-        raise BagError(f"{path}: no such bag (a rosbag2 folder or an .mcap file)")
-    files = sorted(path.glob("*.mcap"))
-    if not files:
-        raise BagError(f"{path}: no .mcap file in this folder (not an MCAP rosbag2 bag)")
-    return files[0]
+    """The first MCAP file of a bag folder (or the file itself); BagError when there is none."""
+    return mcap_files(folder)[0]
+
+
+def _decompress(compression: str, data: bytes, limit: int) -> bytes:
+    """At most `limit` bytes of a chunk's data, in pieces (never an allocation of what the chunk claims); a cut frame
+    gives what its complete blocks hold."""
+    if compression == "":
+        return bytes(data[:limit])
+    out, total = [], 0
+    if compression == "lz4":
+        import lz4.frame
+
+        decoder, pending = lz4.frame.LZ4FrameDecompressor(), bytes(data)
+        while total < limit and not decoder.eof:
+            piece = decoder.decompress(pending, max_length=min(_READ_PIECE, limit - total))
+            pending = b""
+            if not piece:
+                break
+            out.append(piece)
+            total += len(piece)
+    else:
+        import io
+
+        import zstandard
+
+        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data)) as reader:
+            while total < limit:
+                piece = reader.read(min(_READ_PIECE, limit - total))
+                if not piece:
+                    break
+                out.append(piece)
+                total += len(piece)
+    return b"".join(out)
+
+
+def _decompress_errors() -> tuple:
+    import zstandard
+
+    return (RuntimeError, zstandard.ZstdError, ValueError, EOFError)
 
 
 class BagReader:
-    """Messages of a bag in file order, with the schema of every channel; tolerates a file cut short by a crash."""
+    """Messages of a bag in file order, with the schema of every channel; recovers every complete message of a file
+    cut short or damaged, and says in `damage` what it could not read."""
 
     def __init__(self, folder) -> None:
-        self.path = mcap_file(folder)
+        self.paths = mcap_files(folder)
+        self.path = self.paths[0]
         self.complete = False
-        """True once the file's footer was read (False: the recorder did not finish it)."""
+        """True once every file's footer was read (False: the recorder did not finish it)."""
         self.channels: dict[int, tuple[str, str, dict]] = {}
-        """channel id → (topic, type name, channel metadata)."""
+        """channel id → (topic, type name, channel metadata), of the file being read."""
         self.schemas: dict[int, object] = {}
+        self.damage: list[Damage] = []
+        self.read = 0
+        """Messages read so far (all topics)."""
+        self.orphans = 0
+        """Messages on a channel the file never declared (lost with the chunk that did): skipped."""
+        self.undecodable = 0
+        """Messages (or whole topics' messages) that decoded() could not decode: skipped."""
+        self.compression = ""
+        """The first chunk's compression (none, lz4 or zstd)."""
+        self._topics: dict[str, str] = {}
+        self._schema_of: dict[int, int] = {}
 
-    def messages(self, topics=None) -> Iterator[BagMessage]:
-        """Every complete message on `topics` (all when None), in the order it was written."""
-        from mcap.exceptions import EndOfFile, InvalidMagic, McapError
-        from mcap.records import Channel, Footer, Message, Schema
-        from mcap.stream_reader import StreamReader
+    # ----------------------------------------------------------------- results
+    @property
+    def lost(self) -> int:
+        """Messages known to be lost (damaged chunks, undeclared channels)."""
+        return sum(d.messages for d in self.damage) + self.orphans
 
-        wanted = None if topics is None else set(topics)
-        try:
-            stream = open(self.path, "rb")
-        except OSError as exc:
-            raise BagError(f"{self.path}: {exc.strerror}") from None
-        with stream:
-            reader = StreamReader(stream, record_size_limit=1 << 30)
-            try:
-                for record in reader.records:
-                    if isinstance(record, Message):
-                        topic, type_name, _ = self.channels[record.channel_id]
-                        if wanted is None or topic in wanted:
-                            yield BagMessage(topic, type_name, record.log_time, record.data)
-                    elif isinstance(record, Schema):
-                        self.schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        schema = self.schemas.get(record.schema_id)
-                        self.channels[record.id] = (record.topic, schema.name if schema else "", dict(record.metadata))
-                    elif isinstance(record, Footer):
-                        self.complete = True
-            except InvalidMagic:
-                if stream.tell() <= 8:
-                    raise BagError(f"{self.path}: not an MCAP file") from None
-                return  # the end magic is missing: cut short
-            except (EndOfFile, McapError, ValueError, KeyError, EOFError):
-                return  # the last record is incomplete: the file ends at the previous one
+    def report(self) -> str:
+        """What was dropped, one line (empty when every byte was read)."""
+        if not self.damage and not self.orphans:
+            return ""
+        parts = [str(d) for d in self.damage[:3]] + ([f"{len(self.damage) - 3} more"] if len(self.damage) > 3 else [])
+        if self.orphans:
+            parts.append(f"{self.orphans} messages on undeclared channels skipped")
+        return f"damaged bag: {self.read} messages recovered, {self.lost} known lost; " + "; ".join(parts)
+
+    def schema_of(self, channel_id: int):
+        """The mcap Schema record of a channel of the file being read (None: none, or lost)."""
+        return self.schemas.get(self._schema_of.get(channel_id, 0))
 
     def topics(self) -> dict[str, str]:
         """topic → type of every channel seen so far (all of them once messages() has run to the end)."""
-        return {topic: type_name for topic, type_name, _ in self.channels.values()}
+        return dict(self._topics)
+
+    # ----------------------------------------------------------------- reading
+    def messages(self, topics=None) -> Iterator[BagMessage]:
+        """Every complete message on `topics` (all when None), in the order it was written."""
+        wanted = None if topics is None else set(topics)
+        self.damage, self.read, self.orphans, self.complete = [], 0, 0, False
+        finished = 0
+        for path in self.paths:
+            self.channels, self.schemas, self._schema_of = {}, {}, {}
+            try:
+                stream = open(path, "rb")
+            except OSError as exc:
+                raise BagError(f"{path}: {exc.strerror}") from None
+            with stream:
+                size = os.fstat(stream.fileno()).st_size
+                self._file, self._finished = path.name, False
+                for channel_id, log_time, publish_time, data in self._file_messages(stream, size):
+                    channel = self.channels.get(channel_id)
+                    if channel is None:
+                        self.orphans += 1
+                        continue
+                    self.read += 1
+                    if wanted is None or channel[0] in wanted:
+                        yield BagMessage(channel[0], channel[1], log_time, data, publish_time)
+                finished += self._finished
+        self.complete = finished == len(self.paths)
+
+    def _lose(self, offset: int, length: int, reason: str, messages: int = 0) -> None:
+        self.damage.append(Damage(self._file, offset, length, messages, reason))
+
+    def _file_messages(self, stream, size: int):
+        """(channel, log time, publish time, data) of each message of one file; schemas and channels as they come."""
+        import io
+
+        from mcap.data_stream import ReadDataStream
+        from mcap.exceptions import McapError
+        from mcap.opcode import Opcode
+        from mcap.records import Statistics
+
+        head = stream.read(len(MAGIC))
+        if head != MAGIC:
+            if len(head) < len(MAGIC) and MAGIC.startswith(head):
+                self._lose(0, len(head), "cut inside the file's magic")
+                return
+            raise BagError(f"{self._file}: not an MCAP file")
+        pos, summary, statistics = len(MAGIC), False, None
+        self._parsed = 0
+        while pos < size:
+            if size - pos < _HEAD.size:
+                self._lose(pos, size - pos, "cut inside a record's opcode and length" + (" (index only)" if summary else ""))
+                return
+            opcode, length = _HEAD.unpack(stream.read(_HEAD.size))
+            body, left = pos + _HEAD.size, size - pos - _HEAD.size
+            if opcode == Opcode.FOOTER:
+                end = body + length + len(MAGIC)
+                stream.seek(min(body + length, size))
+                if end == size and stream.read(len(MAGIC)) == MAGIC:
+                    self._finished = True
+                    if statistics is not None and statistics.message_count != self._parsed:
+                        self._lose(pos, 0, f"the summary counts {statistics.message_count} messages, the data section "
+                                   f"holds {self._parsed}", max(0, statistics.message_count - self._parsed))
+                elif end < size:
+                    self._lose(pos, size - pos, "a footer before the end of the file: corrupt, the rest is unread")
+                else:
+                    self._lose(pos, size - pos, "cut inside the footer or the closing magic (index only)")
+                return
+            if length > left:
+                if length > MAX_RECORD_BYTES:
+                    self._lose(pos, size - pos, f"a record claims {length} bytes: corrupt, the rest is unreadable")
+                elif opcode == Opcode.CHUNK and not summary:
+                    yield from self._chunk(pos, stream.read(left), length)  # its complete messages, then the loss
+                else:
+                    what = "an index record (index only)" if summary else f"a {_name(opcode)} record"
+                    self._lose(pos, size - pos, f"cut inside {what}")
+                return
+            if summary and opcode in (Opcode.MESSAGE, Opcode.CHUNK):
+                self._lose(pos, _HEAD.size + length, f"a {_name(opcode)} record in the summary section: corrupt")
+                stream.seek(body + length)
+            elif not summary and opcode in (Opcode.CHUNK, Opcode.MESSAGE, Opcode.SCHEMA, Opcode.CHANNEL):
+                if length > MAX_RECORD_BYTES:
+                    self._lose(pos, size - pos, f"a record claims {length} bytes: corrupt, the rest is unreadable")
+                    return
+                data = stream.read(length)  # at most MAX_RECORD_BYTES, and there in the file
+                if opcode == Opcode.CHUNK:
+                    yield from self._chunk(pos, data, length)
+                else:
+                    yield from self._records([(opcode, memoryview(data))], pos)
+            elif opcode == Opcode.STATISTICS and length <= 1 << 20:
+                try:
+                    statistics = Statistics.read(ReadDataStream(io.BytesIO(stream.read(length))))
+                except (McapError, struct.error, ValueError):
+                    self._lose(pos, _HEAD.size + length, "a statistics record that does not parse (index only)")
+            else:
+                stream.seek(body + length)  # header, indexes, summary repeats: what reading needs is in the data section
+            summary = summary or opcode == Opcode.DATA_END
+            pos = body + length
+
+    def _chunk(self, pos: int, body: bytes, length: int):
+        import io
+        import zlib
+
+        from mcap.data_stream import ReadDataStream
+        from mcap.exceptions import McapError
+        from mcap.records import Chunk
+
+        cut = len(body) < length
+        span = _HEAD.size + len(body)
+        try:
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
+        except (McapError, struct.error, ValueError):
+            self._lose(pos, span, "a chunk cut or corrupt inside its header")
+            return
+        header = _CHUNK_RECORD - _HEAD.size + len(chunk.compression.encode())
+        if not cut and struct.unpack_from("<Q", body, header - 8)[0] != length - header:
+            self._lose(pos, span, "a chunk whose lengths do not agree: corrupt")
+            return
+        if chunk.compression not in ("", "lz4", "zstd"):
+            self._lose(pos, span, f"a chunk compressed with unknown {chunk.compression[:20]!r}")
+            return
+        if chunk.uncompressed_size > MAX_RECORD_BYTES:
+            self._lose(pos, span, f"a chunk claims {chunk.uncompressed_size} bytes uncompressed: corrupt")
+            return
+        self.compression = self.compression or (chunk.compression or "none")
+        try:
+            raw = _decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
+        except _decompress_errors() as exc:
+            self._lose(pos, span, f"a chunk that does not decompress ({_first_line(exc)[:80]})")
+            return
+        if not cut and (len(raw) != chunk.uncompressed_size
+                        or (chunk.uncompressed_crc and zlib.crc32(raw) != chunk.uncompressed_crc)):
+            lost = sum(1 for opcode, _ in _framed(raw) if opcode == 5)
+            self._parsed += lost
+            self._lose(pos, span, "a chunk that fails its CRC: its messages are dropped", lost)
+            return
+        before = self.read
+        yield from self._records(_framed(raw), pos)
+        if cut:
+            self._lose(pos, span, f"cut inside a chunk ({self.read - before} complete messages recovered from it, "
+                       f"{len(raw)} of its {chunk.uncompressed_size} bytes decompressed)")
+
+    def _records(self, items, pos: int):
+        """Schemas, channels (kept) and messages (yielded) of (opcode, body) records: a chunk's, or one top-level."""
+        import io
+
+        from mcap.data_stream import ReadDataStream
+        from mcap.exceptions import McapError
+        from mcap.records import Channel, Schema
+
+        for kind, body in items:
+            if kind == 5:
+                self._parsed += 1
+                if len(body) < _MESSAGE_FIELDS.size:
+                    self._lose(pos, len(body), "a message record too short: corrupt", 1)
+                    continue
+                channel, _, log_time, publish_time = _MESSAGE_FIELDS.unpack_from(body)
+                yield channel, log_time, publish_time, bytes(body[_MESSAGE_FIELDS.size:])
+            elif kind in (3, 4):
+                try:
+                    record = (Schema if kind == 3 else Channel).read(ReadDataStream(io.BytesIO(body)))
+                except (McapError, struct.error, ValueError):
+                    self._lose(pos, len(body), f"a {'schema' if kind == 3 else 'channel'} record that does not parse")
+                    continue
+                if kind == 3:
+                    self.schemas[record.id] = record
+                else:
+                    schema = self.schemas.get(record.schema_id)
+                    type_name = schema.name if schema is not None else ""
+                    self.channels[record.id] = (record.topic, type_name, dict(record.metadata))
+                    self._schema_of[record.id] = record.schema_id
+                    self._topics[record.topic] = type_name
+
+    # ----------------------------------------------------------------- decoding
+    def decoded(self, topics=None) -> Iterator[tuple[str, int, object]]:
+        """(topic, receive time ns, decoded message) for each message on `topics`, decoded by mcap_ros2 from the
+        schemas; a message (or a topic's schema) that does not decode is counted in `undecodable` and skipped."""
+        from mcap_ros2.decoder import DecoderFactory
+
+        factory = DecoderFactory()
+        decoders: dict[str, object] = {}
+        self.undecodable = 0
+        for message in self.messages(topics):
+            decode = decoders.get(message.topic)
+            if decode is None:
+                channel = next((i for i, c in self.channels.items() if c[0] == message.topic), -1)
+                schema = self.schema_of(channel)
+                try:
+                    decode = factory.decoder_for(MESSAGE_ENCODING, schema) if schema is not None else False
+                except Exception:  # mcap_ros2 raises what its .msg parser hits on a damaged schema
+                    decode = False
+                decoders[message.topic] = decode
+            if decode is False:
+                self.undecodable += 1
+                continue
+            try:
+                value = decode(message.data)
+            except Exception:  # the CDR decoder raises whatever its reads hit on damaged bytes
+                self.undecodable += 1
+                continue
+            yield message.topic, message.log_time_ns, value
 
 
-def read_metadata(folder) -> dict:
-    """The rosbag2_bagfile_information of a bag folder."""
-    import yaml
+def _name(opcode: int) -> str:
+    from mcap.opcode import Opcode
 
-    path = Path(folder) / METADATA_FILE
-    if not path.is_file():
-        raise BagError(f"{folder}: no {METADATA_FILE} (not a rosbag2 folder)")
     try:
-        info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
-    except (yaml.YAMLError, KeyError, TypeError) as exc:
-        raise BagError(f"{path}: not rosbag2 metadata ({exc})") from None
-    return info
+        return Opcode(opcode).name.lower().replace("_", " ")
+    except ValueError:
+        return f"unknown (opcode {opcode})"
 
 
-def repair(folder) -> int:
-    """Rewrite a bag cut short by a crash (its complete messages, a summary, a footer, metadata.yaml); returns the count kept."""
-    folder = Path(folder)
-    source = mcap_file(folder)
-    info = read_metadata(folder) if (folder / METADATA_FILE).is_file() else {"topics_with_message_count": []}
-    qos = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in info.get("topics_with_message_count", [])}
-    reader = BagReader(source)
-    staging = folder.parent / f".{folder.name}.repair"
-    writer = BagWriter(staging, file_name=f"{folder.name}_0.mcap")
-    for message in reader.messages():
-        if message.topic not in writer.topics:
-            meta = qos.get(message.topic, {})
-            writer.add_topic(message.topic, message.type_name, meta.get("offered_qos_profiles", ""),
-                             meta.get("type_description_hash", ""))
-        writer.write(message.topic, message.data, message.log_time_ns)
-    writer.close()
-    os.replace(writer.file, folder / writer.file.name)
-    if source.name != writer.file.name:
-        source.unlink()
-    os.replace(staging / METADATA_FILE, folder / METADATA_FILE)
-    staging.rmdir()
-    return writer.stats.messages
+def _framed(data):
+    """(opcode, body) of each complete record in a chunk's data; stops at the first that does not fit."""
+    view, at, end = memoryview(data), 0, len(data)
+    while end - at >= _HEAD.size:
+        opcode, length = _HEAD.unpack_from(view, at)
+        if length > end - at - _HEAD.size:
+            return
+        yield opcode, view[at + _HEAD.size:at + _HEAD.size + length]
+        at += _HEAD.size + length
 
 
 def decoded(folder, topics) -> Iterator[tuple[str, int, object]]:
-    """(topic, receive time ns, decoded message) for each message on `topics`, decoded by mcap_ros2 from the schemas."""
-    from mcap_ros2.decoder import DecoderFactory
+    """(topic, receive time ns, decoded message) for each message on `topics` (BagReader.decoded)."""
+    yield from BagReader(folder).decoded(topics)
 
-    factory = DecoderFactory()
-    reader = BagReader(folder)
-    decoders = {}
-    for message in reader.messages(topics):
-        decode = decoders.get(message.topic)
-        if decode is None:
-            channel = next(c for c in reader.channels.values() if c[0] == message.topic)
-            schema = next(s for s in reader.schemas.values() if s.name == channel[1])
-            decode = decoders[message.topic] = factory.decoder_for(MESSAGE_ENCODING, schema)
-        yield message.topic, message.log_time_ns, decode(message.data)
 
+# --------------------------------------------------------------------- repair
+@dataclass(frozen=True)
+class RepairReport:
+    """What a repair kept and dropped."""
+
+    kept: int
+    lost: int
+    """Messages known to be lost (damaged chunks, undeclared channels); what a cut chunk held past the cut is unknown."""
+    rewritten: tuple[str, ...]
+    """The MCAP files rewritten (the others were sound and are untouched)."""
+    damage: tuple[Damage, ...]
+    note: str = ""
+
+    def __str__(self) -> str:
+        files = ", ".join(self.rewritten) if self.rewritten else "none (every file was sound)"
+        text = f"{self.kept} messages kept, {self.lost} known lost; files rewritten: {files}"
+        if self.damage:
+            text += "; dropped: " + "; ".join(str(d) for d in self.damage[:3])
+            text += f"; {len(self.damage) - 3} more" if len(self.damage) > 3 else ""
+        return text + (f"; {self.note}" if self.note else "")
+
+
+_STAGING_SUFFIXES = (".mcap", ".yaml", ".tmp")
+
+
+def _clear_staging(staging: Path) -> None:
+    import shutil
+
+    if not staging.exists():
+        return
+    entries = list(staging.iterdir()) if staging.is_dir() else [staging]
+    if not staging.is_dir() or any(not e.is_file() or e.suffix not in _STAGING_SUFFIXES for e in entries):
+        raise BagError(f"{staging} exists and is not what a repair leaves: move it away first")
+    shutil.rmtree(staging)  # left by a repair that was killed: only a repair writes there
+
+
+def repair(folder) -> RepairReport:
+    """Rewrite each MCAP file of a bag that was cut short or damaged (its complete messages, a summary, a footer) and
+    metadata.yaml. A sound bag keeps its files; a failed repair leaves the bag as it was and nothing beside it."""
+    import shutil
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise BagError(f"{folder}: no such bag folder")
+    sources = mcap_files(folder)
+    note, known = "", {}
+    if (folder / METADATA_FILE).is_file():
+        try:
+            known = metadata_topics(read_metadata(folder))
+        except BagError as exc:
+            note = f"{exc}: rebuilt from the MCAP files"
+    staging = folder.parent / f".{folder.name}.repair"
+    _clear_staging(staging)
+    staging.mkdir()
+    try:
+        topics: dict[str, TopicRecord] = {}
+        total, files, rewritten, damage, lost = BagStats(), [], [], [], 0
+        for source in sources:
+            stats, sound, reader = _rewrite(source, staging / source.name, topics, known)
+            files.append((source.name, stats))
+            damage += reader.damage
+            lost += reader.lost
+            if not sound:
+                rewritten.append(source.name)
+            total.messages += stats.messages
+            total.bytes_in += stats.bytes_in
+            if stats.messages:
+                total.start_ns = stats.start_ns if total.messages == stats.messages else min(total.start_ns, stats.start_ns)
+                total.end_ns = max(total.end_ns, stats.end_ns)
+        for name in rewritten:
+            os.replace(staging / name, folder / name)
+        _atomic_text(folder / METADATA_FILE, metadata_yaml(files, list(topics.values()), total))
+        stale = folder / f".{METADATA_FILE}.tmp"
+        if stale.exists():
+            stale.unlink()
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return RepairReport(total.messages, lost, tuple(rewritten), tuple(damage), note)
+
+
+def _rewrite(source: Path, target: Path, topics: dict, known: dict) -> tuple[BagStats, bool, BagReader]:
+    """Read `source`; write its complete messages to `target` unless it is sound. (stats, sound, reader)."""
+    reader = BagReader(source)
+    messages = list(reader.messages())
+    sound = reader.complete and not reader.damage and not reader.orphans
+    for topic, type_name, meta in reader.channels.values():
+        if topic not in topics:
+            info = known.get(topic)
+            topics[topic] = TopicRecord(topic, type_name or (info.type_name if info else ""),
+                                        meta.get("offered_qos_profiles", "") or (info.offered_qos_yaml if info else ""),
+                                        meta.get("topic_type_hash", "") or (info.type_hash if info else ""))
+    stats = BagStats()
+    if not sound:
+        out = McapFileWriter(target, reader.compression or "lz4", 512 * 1024)
+        try:
+            for channel_id, (topic, _, _) in reader.channels.items():
+                schema = reader.schema_of(channel_id)
+                out.channel(topics[topic], schema)
+            sequence: dict[str, int] = {}
+            for m in messages:
+                out.write(topics[m.topic], m.data, m.log_time_ns, m.publish_time_ns, sequence.get(m.topic, 0))
+                sequence[m.topic] = sequence.get(m.topic, 0) + 1
+        finally:
+            out.close()
+    for m in messages:
+        stats.add(len(m.data), m.log_time_ns)
+        topics[m.topic].count += 1
+    return stats, sound, reader

@@ -12,7 +12,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from .bag import BagError, BagReader, read_metadata
+from .bag import BagError, BagReader, metadata_topics, read_metadata
 from dog_common.flags import add_dataclass_flags
 from .record_node import message_class
 from dog_common.ros_common import CLOCK_QOS, run_node
@@ -31,6 +31,8 @@ class PlayConfig:
     """Start again from the beginning at the end of the bag."""
     topics: tuple[str, ...] = ()
     """Play only these topics (empty = all)."""
+    start_offset: float = 0.0
+    """Start this many seconds (bag time) after the bag's first message, on every pass."""
     clock_hz: float = 0.0
     """Publish /clock from the bag's time at this rate (0 = no; the bag's own /clock, if recorded, is played as is)."""
     delay_s: float = 0.0
@@ -45,16 +47,14 @@ class PlayConfig:
             raise ValueError("give the bag to play")
         if not self.rate > 0:
             raise ValueError("rate must be > 0")
-        if self.clock_hz < 0 or self.delay_s < 0 or self.queue_depth < 1:
-            raise ValueError("clock_hz and delay_s must be >= 0, queue_depth >= 1")
+        if self.clock_hz < 0 or self.delay_s < 0 or self.queue_depth < 1 or not self.start_offset >= 0:
+            raise ValueError("clock_hz, delay_s and start_offset must be >= 0, queue_depth >= 1")
         check_choice("executor", self.executor, ("events", "single"))
 
 
-def recorded_qos(offered_yaml: str, depth: int) -> QoSProfile:
-    """The QoS to replay a topic with: reliable and transient-local when every recorded publisher offered it."""
-    import yaml
-
-    profiles = yaml.safe_load(offered_yaml) if offered_yaml else []
+def recorded_qos(profiles, depth: int) -> QoSProfile:
+    """The QoS to replay a topic with (`profiles`: bag.offered_qos_profiles): reliable and transient-local when every
+    recorded publisher offered it."""
     reliable = bool(profiles) and all(int(p.get("reliability", 0)) == int(ReliabilityPolicy.RELIABLE) for p in profiles)
     latched = bool(profiles) and all(int(p.get("durability", 0)) == int(DurabilityPolicy.TRANSIENT_LOCAL) for p in profiles)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
@@ -68,9 +68,9 @@ class PlayerNode(Node):
     def __init__(self, config: PlayConfig, **kwargs) -> None:
         super().__init__("dog_play", **kwargs)
         self.config = config
-        info = read_metadata(config.bag) if not str(config.bag).endswith(".mcap") else {"topics_with_message_count": []}
-        offered = {t["topic_metadata"]["name"]: t["topic_metadata"].get("offered_qos_profiles", "")
-                   for t in info.get("topics_with_message_count", [])}
+        offered = {name: t.offered_qos for name, t in bag_topics(config.bag).items()}
+        self.report = ""
+        """What the bag's damage dropped (empty for a sound bag)."""
         self._topics = self._scan(config)
         if not self._topics:
             raise BagError(f"{config.bag}: no messages to play" + (f" on {list(config.topics)}" if config.topics else ""))
@@ -80,7 +80,7 @@ class PlayerNode(Node):
                 cls = message_class(type_name)
             except (ImportError, AttributeError, ValueError):
                 raise BagError(f"{topic}: message type {type_name} is not installed here") from None
-            self._outputs[topic] = self.create_publisher(cls, topic, recorded_qos(offered.get(topic, ""), config.queue_depth))
+            self._outputs[topic] = self.create_publisher(cls, topic, recorded_qos(offered.get(topic, ()), config.queue_depth))
         self._clock = self.create_publisher(Clock, "/clock", CLOCK_QOS) if config.clock_hz else None
         self.done = False
         self.published = 0
@@ -91,21 +91,29 @@ class PlayerNode(Node):
         self._next_clock = self._start_wall
         self._rewind()
 
-    @staticmethod
-    def _scan(config: PlayConfig) -> dict[str, tuple[str, int]]:
-        """topic → (type, first time) of what will be played; reads the bag once (the first time is the bag's start)."""
+    def _scan(self, config: PlayConfig) -> dict[str, tuple[str, int]]:
+        """topic → (type, first time) of what will be played; reads the bag once (and says what its damage dropped)."""
         reader = BagReader(config.bag)
-        topics = {}
-        first = None
+        topics, first, last = {}, None, None
         for message in reader.messages(config.topics or None):
-            first = message.log_time_ns if first is None else first
             topics.setdefault(message.topic, (message.type_name, message.log_time_ns))
+            first = message.log_time_ns if first is None else first
+            last = message.log_time_ns
+        if topics and (last - first) < config.start_offset * 1e9:
+            raise BagError(f"--start-offset {config.start_offset:g} s is past the end of {config.bag} "
+                           f"({(last - first) / 1e9:.3f} s long)")
+        self.report = reader.report()
+        if self.report:
+            self.get_logger().warning(f"{config.bag}: {self.report}; playing what was recovered")
         return topics
 
     def _rewind(self) -> None:
         self._messages = BagReader(self.config.bag).messages(self.config.topics or None)
         self._next = next(self._messages, None)
-        self._bag_start_ns = self._next.log_time_ns if self._next is not None else 0
+        first = self._next.log_time_ns if self._next is not None else 0
+        self._bag_start_ns = first + int(self.config.start_offset * 1e9)
+        while self._next is not None and self._next.log_time_ns < self._bag_start_ns:
+            self._next = next(self._messages, None)
 
     def bag_time_ns(self, now: float) -> int:
         """The bag time that plays at monotonic time `now`."""
@@ -142,15 +150,26 @@ class PlayerNode(Node):
         return max(0.0, wait)
 
 
+def bag_topics(bag) -> dict:
+    """name → bag.TopicMetadata of a bag folder's metadata.yaml ({} for a bare .mcap file); BagError if malformed."""
+    if str(bag).endswith(".mcap"):
+        return {}
+    return metadata_topics(read_metadata(bag))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="dog-play", description=__doc__)
     parser.add_argument("bag", help="bag folder (or .mcap file) to play")
     add_dataclass_flags(parser, PlayConfig, skip=("bag",))
+    hands = parser.add_argument_group("ros2 bag play's spellings")
+    hands.add_argument("-r", dest="rate", type=float, default=argparse.SUPPRESS, metavar="RATE", help="= --rate")
+    hands.add_argument("-l", dest="loop", action="store_true", default=argparse.SUPPRESS, help="= --loop")
     args = parser.parse_args(argv)
     try:
         config = PlayConfig(**{f.name: tuple(getattr(args, f.name)) if f.name == "topics" else getattr(args, f.name)
                                for f in dataclasses.fields(PlayConfig)})
-        BagReader(config.bag)  # a missing bag is refused before ROS starts
+        BagReader(config.bag)  # a missing bag, or a malformed metadata.yaml, is refused before ROS starts
+        bag_topics(config.bag)
     except (BagError, ValueError) as exc:
         print(f"dog-play: {exc}", file=sys.stderr)
         return 2
@@ -158,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     def finished(node) -> None:
         print(f"dog-play: published {node.published} messages from {config.bag}"
               + (f" ({node.loops} passes)" if config.loop else ""), file=sys.stderr)
+        if node.report:
+            print(f"dog-play: warning: {node.report}", file=sys.stderr)
 
     return run_node("dog-play", lambda: PlayerNode(config), finished)
 

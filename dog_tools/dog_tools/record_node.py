@@ -14,7 +14,7 @@ from functools import partial
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .bag import COMPRESSIONS, BagError, BagWriter, repair
+from .bag import COMPRESSIONS, MAX_CHUNK_SIZE_BYTES, BagError, BagWriter, message_definition, repair
 from dog_common.flags import add_dataclass_flags
 from dog_common.ros_common import run_node
 from dog_common.params import check_choice
@@ -27,9 +27,13 @@ class RecordConfig:
     output: str = ""
     """Bag folder to create (must not exist or be empty); empty = dog_YYYYmmdd_HHMMSS in the working folder."""
     topics: tuple[str, ...] = ()
-    """Topics to record (absolute names); empty = every topic under --namespace plus /clock."""
+    """Topics to record (absolute names; also as positional arguments); empty = every topic under --namespace plus /clock."""
+    all_topics: bool = False
+    """Record every topic there is (ros2 bag record -a), not only those under --namespace."""
     namespace: str = "/dog"
     """With no --topics: record the topics under this namespace."""
+    storage: str = "mcap"
+    """Storage format (ros2 bag record -s): mcap, the only one written."""
     compression: str = "lz4"
     """Chunk compression: none, lz4 or zstd."""
     chunk_size_kb: int = 512
@@ -39,7 +43,11 @@ class RecordConfig:
     max_duration_s: float = 0.0
     """Stop after this many wall seconds of recording (0 = no limit)."""
     max_size_mb: float = 0.0
-    """Stop once the MCAP file is this large (0 = no limit)."""
+    """Stop before the bag's data would pass this size (MB, the open chunk counted; 0 = no limit); the summary written on close comes on top."""
+    max_bag_size: int = 0
+    """Go on in a new MCAP file (NAME_1.mcap, ...) before a file's data would pass this many bytes (ros2 bag record -b; 0 = one file)."""
+    max_bag_duration: float = 0.0
+    """Go on in a new MCAP file after this many seconds of recording in one (ros2 bag record -d; 0 = one file)."""
     queue_depth: int = 1000
     """Subscription history per topic: how far the recorder can fall behind before the oldest message is lost."""
     discovery_period_s: float = 0.5
@@ -56,14 +64,19 @@ class RecordConfig:
     def __post_init__(self) -> None:
         check_choice("compression", self.compression, COMPRESSIONS)
         check_choice("executor", self.executor, ("events", "single"))
-        if self.chunk_size_kb < 1 or self.queue_depth < 1:
-            raise ValueError("chunk_size_kb and queue_depth must be >= 1")
+        check_choice("storage", self.storage, ("mcap",))
+        if not 1 <= self.chunk_size_kb <= MAX_CHUNK_SIZE_BYTES // 1024 or self.queue_depth < 1:
+            raise ValueError(f"chunk_size_kb must be in 1..{MAX_CHUNK_SIZE_BYTES // 1024} and queue_depth >= 1")
         if not 0 <= self.nice <= 19:
             raise ValueError("nice must be in 0..19")
         if not (self.flush_period_s > 0 and self.discovery_period_s > 0):
             raise ValueError("flush_period_s and discovery_period_s must be > 0")
-        if min(self.max_duration_s, self.max_size_mb, self.progress_period_s, self.scene_hz) < 0:
-            raise ValueError("max_duration_s, max_size_mb, progress_period_s and scene_hz must be >= 0")
+        if min(self.max_duration_s, self.max_size_mb, self.max_bag_size, self.max_bag_duration, self.progress_period_s,
+               self.scene_hz) < 0:
+            raise ValueError("max_duration_s, max_size_mb, max_bag_size, max_bag_duration, progress_period_s and scene_hz "
+                             "must be >= 0")
+        if self.all_topics and self.topics:
+            raise ValueError("give topics or --all-topics (-a), not both")
         for topic in self.topics:
             if not topic.startswith("/"):
                 raise ValueError(f"topic {topic!r}: give absolute names (/dog/joint_states)")
@@ -73,6 +86,17 @@ def message_class(type_name: str):
     """The rclpy message class of `pkg/msg/Type`."""
     package, kind, name = type_name.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+class RecordClock:
+    """Log times for the bag: the wall clock read once at the start, advanced by the monotonic clock (a jump of the
+    system clock while recording moves no message)."""
+
+    def __init__(self) -> None:
+        self._wall_ns, self._start_ns = time.time_ns(), time.monotonic_ns()
+
+    def now_ns(self) -> int:
+        return self._wall_ns + time.monotonic_ns() - self._start_ns
 
 
 def _duration(d) -> dict:
@@ -129,7 +153,14 @@ class RecorderNode(Node):
         super().__init__("dog_record", **kwargs)
         self.config = config
         folder = config.output or time.strftime("dog_%Y%m%d_%H%M%S")
-        self.bag = BagWriter(folder, config.compression, config.chunk_size_kb * 1024)
+        self.bag = BagWriter(folder, config.compression, config.chunk_size_kb * 1024, config.max_bag_size,
+                             int(config.max_bag_duration * 1e9))
+        self.clock = RecordClock()
+        self.skipped_topics: dict[str, str] = {}
+        """topic → why it is not recorded (its type is not installed here, or has no message definition)."""
+        self.dropped = 0
+        """Messages received after --max-size-mb was reached (not written)."""
+        self.scene_errors = 0
         self.done = False
         """A limit was reached: the spin loop ends and the bag is closed."""
         self.stop_reason = ""
@@ -155,6 +186,8 @@ class RecorderNode(Node):
             self.scenes_written = 0
 
     def wanted(self, topic: str) -> bool:
+        if self.config.all_topics:
+            return True
         if self.config.topics:
             return topic in self.config.topics
         return topic == "/clock" or topic.startswith(self.config.namespace.rstrip("/") + "/")
@@ -169,17 +202,30 @@ class RecorderNode(Node):
                 continue  # only subscribers so far: its QoS is not known yet
             try:
                 cls = message_class(types[0])
-            except (ImportError, AttributeError, ValueError):
-                self.get_logger().warning(f"{topic}: type {types[0]} is not installed here; not recorded")
+                message_definition(types[0])
+            except (ImportError, AttributeError, ValueError) as exc:
                 self._recorded[topic] = None
+                self.skipped_topics[topic] = f"{types[0]}: {exc}" if isinstance(exc, BagError) else f"{types[0]} is not installed here"
+                self.get_logger().warning(f"{topic} not recorded: {self.skipped_topics[topic]} "
+                                          f"({len(self.skipped_topics)} topics not recorded so far)")
                 continue
             self.bag.add_topic(topic, types[0], offered_qos_yaml(endpoints), str(endpoints[0].topic_type_hash))
             self._recorded[topic] = self.create_subscription(
                 cls, topic, partial(self._on_message, topic), subscription_qos(endpoints, self.config.queue_depth), raw=True)
 
+    def _write(self, topic: str, data: bytes) -> bool:
+        """Append a message unless it would take the bag past --max-size-mb (then the recording stops)."""
+        limit = self.config.max_size_mb * 1e6
+        if self.done or (limit and self.bag.bytes_after(len(data)) > limit):
+            if not self.done:
+                self.done, self.stop_reason = True, f"the size limit of {self.config.max_size_mb:g} MB"
+            self.dropped += 1
+            return False
+        self.bag.write(topic, data, self.clock.now_ns())
+        return True
+
     def _on_message(self, topic: str, data: bytes) -> None:
-        self.bag.write(topic, data, time.time_ns())
-        if self.scene is not None and topic in self._scene_inputs:
+        if self._write(topic, data) and self.scene is not None and topic in self._scene_inputs:
             self._latest[topic] = data
 
     def write_scene(self) -> None:
@@ -188,20 +234,27 @@ class RecorderNode(Node):
         from rclpy.serialization import deserialize_message, serialize_message
         from sensor_msgs.msg import JointState
 
+        from .scene import odometry_pose, joint_positions
+
         odom_topic, joints_topic = self._scene_inputs
         if odom_topic not in self._latest or joints_topic not in self._latest:
             return
-        odom = deserialize_message(self._latest[odom_topic], Odometry)
-        joints = deserialize_message(self._latest[joints_topic], JointState)
-        if len(joints.position) != len(self.scene.data.qpos) - 7:
+        try:
+            odom = deserialize_message(self._latest[odom_topic], Odometry)
+            joints = deserialize_message(self._latest[joints_topic], JointState)
+            position, orientation = odometry_pose(odom)
+            angles = joint_positions(joints.name, joints.position)
+        except (RuntimeError, ValueError) as exc:  # rclpy's RMWError (a RuntimeError) for bytes that do not deserialize
+            del self._latest[odom_topic], self._latest[joints_topic]  # counted once, not at every scene period
+            self.scene_errors += 1
+            self.get_logger().warning(f"scene skipped: {exc} ({self.scene_errors} so far)", throttle_duration_sec=5.0)
             return
-        p, q = odom.pose.pose.position, odom.pose.pose.orientation
-        self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), joints.position)
+        self.scene.set_state(position, orientation, angles)
         if self._scene_topic not in self.bag.topics:
             self.bag.add_topic(self._scene_topic, "visualization_msgs/msg/MarkerArray")
         markers = scene_markers(self.scene, odom.header.stamp, odom.header.frame_id or "odom")
-        self.bag.write(self._scene_topic, serialize_message(markers), time.time_ns())
-        self.scenes_written += 1
+        if self._write(self._scene_topic, serialize_message(markers)):
+            self.scenes_written += 1
 
     def poll(self) -> float:
         """Discovery, flushing, progress and limits; returns the seconds until the next of them is due."""
@@ -220,8 +273,6 @@ class RecorderNode(Node):
             self._next_progress = now + cfg.progress_period_s
         if cfg.max_duration_s and now - self._start >= cfg.max_duration_s:
             self.done, self.stop_reason = True, f"the duration limit of {cfg.max_duration_s:g} s"
-        if cfg.max_size_mb and self.bag.file_bytes >= cfg.max_size_mb * 1e6:
-            self.done, self.stop_reason = True, f"the size limit of {cfg.max_size_mb:g} MB"
         due = ([self._next_discovery, self._next_flush] + ([self._next_progress] if cfg.progress_period_s else [])
                + ([self._next_scene] if self.scene is not None else []))
         return max(0.0, min(due) - time.monotonic())
@@ -239,23 +290,44 @@ class RecorderNode(Node):
         self.bag.close()
         st = self.bag.stats
         why = f" ({self.stop_reason})" if self.stop_reason else ""
+        files = f" in {len(self.bag.files)} files" if len(self.bag.files) > 1 else ""
         print(("\n" if self._tty else "") + f"dog-record: wrote {self.bag.folder}: {st.messages} messages on "
-              f"{len(self.bag.topics)} topics, {self.bag.file_bytes / 1e6:.2f} MB{why}", file=sys.stderr, flush=True)
+              f"{len(self.bag.topics)} topics, {self.bag.file_bytes / 1e6:.2f} MB{files}{why}", file=sys.stderr, flush=True)
+        if self.skipped_topics:
+            print(f"dog-record: warning: {len(self.skipped_topics)} topics not recorded: "
+                  + "; ".join(f"{t} ({why})" for t, why in sorted(self.skipped_topics.items())), file=sys.stderr, flush=True)
+        if self.scene_errors:
+            print(f"dog-record: warning: {self.scene_errors} scenes skipped (odometry or joint states unusable)",
+                  file=sys.stderr, flush=True)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dog-record", description=__doc__)
+    add_dataclass_flags(parser, RecordConfig)
+    hands = parser.add_argument_group("ros2 bag record's spellings")
+    hands.add_argument("positional_topics", nargs="*", metavar="TOPIC", help="topics to record (as --topics)")
+    hands.add_argument("-o", dest="output", default=argparse.SUPPRESS, metavar="NAME", help="= --output")
+    hands.add_argument("-a", "--all", dest="all_topics", action="store_true", default=argparse.SUPPRESS, help="= --all-topics")
+    hands.add_argument("-d", dest="max_bag_duration", type=float, default=argparse.SUPPRESS, metavar="S",
+                       help="= --max-bag-duration")
+    hands.add_argument("-b", dest="max_bag_size", type=int, default=argparse.SUPPRESS, metavar="BYTES",
+                       help="= --max-bag-size")
+    hands.add_argument("-s", dest="storage", default=argparse.SUPPRESS, metavar="mcap", help="= --storage")
+    parser.add_argument("--repair", metavar="BAG", help="rewrite a bag whose recorder was killed (summary, footer, "
+                        "metadata.yaml) so that every reader opens it, then exit")
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="dog-record", description=__doc__)
-    add_dataclass_flags(parser, RecordConfig)
-    parser.add_argument("--repair", metavar="BAG", help="rewrite a bag whose recorder was killed (summary, footer, "
-                        "metadata.yaml) so that every reader opens it, then exit")
-    args = parser.parse_args(argv)
+    args = _parser().parse_args(argv)
     try:
         if args.repair:
-            kept = repair(args.repair)
-            print(f"dog-record: repaired {args.repair}: {kept} messages", file=sys.stderr)
+            report = repair(args.repair)
+            print(f"dog-record: repaired {args.repair}: {report}", file=sys.stderr)
             return 0
-        config = RecordConfig(**{f.name: getattr(args, f.name) if f.name != "topics" else tuple(args.topics)
-                                 for f in dataclasses.fields(RecordConfig)})
+        values = {f.name: getattr(args, f.name) for f in dataclasses.fields(RecordConfig)}
+        values["topics"] = tuple(args.topics or ()) + tuple(args.positional_topics)
+        config = RecordConfig(**values)
     except (BagError, ValueError, OSError) as exc:
         print(f"dog-record: {exc}", file=sys.stderr)
         return 2

@@ -26,6 +26,38 @@ class Primitive:
     rgba: tuple[float, float, float, float]
 
 
+def joint_positions(names, positions) -> np.ndarray:
+    """The angles of a JointState's (names, positions) in robot.JOINT_NAMES order, matched by name (any order, extra
+    joints ignored); ValueError for missing or repeated names, a length mismatch or a non-finite angle."""
+    names, values = list(names), np.asarray(positions, dtype=np.float64).ravel()
+    if len(names) != len(values):
+        raise ValueError(f"{len(values)} positions for {len(names)} joint names")
+    index = {}
+    for i, name in enumerate(names):
+        if name in index:
+            raise ValueError(f"joint {name!r} named twice")
+        index[name] = i
+    missing = [n for n in robot.JOINT_NAMES if n not in index]
+    if missing:
+        raise ValueError(f"joint states lack {missing}")
+    q = values[[index[n] for n in robot.JOINT_NAMES]]
+    if not np.all(np.isfinite(q)):
+        raise ValueError("a joint angle is not finite")
+    return q
+
+
+def odometry_pose(odom) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """(position, orientation wxyz) of a nav_msgs/Odometry; ValueError when not finite or not a rotation."""
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    position, wxyz = (float(p.x), float(p.y), float(p.z)), (float(q.w), float(q.x), float(q.y), float(q.z))
+    if not all(np.isfinite(position + wxyz)):
+        raise ValueError("the odometry pose is not finite")
+    norm = float(np.linalg.norm(wxyz))
+    if not 0.5 < norm < 1.5:
+        raise ValueError(f"the odometry orientation has norm {norm:.3g}, not a rotation")
+    return position, tuple(v / norm for v in wxyz)
+
+
 def _floats(values) -> tuple:
     return tuple(float(v) for v in values)
 
