@@ -62,8 +62,16 @@ class Peer:
             self.spin(0.05)
         raise AssertionError(f"the recorder never subscribed to {names}")
 
+    @staticmethod
+    def joint_state_bytes(i: int) -> bytes:
+        from rclpy.serialization import serialize_message
+
+        return serialize_message(Peer.joint_state(None, i))
+
     def joint_state(self, i: int):
-        msg = self.types["joint_states"]()
+        from sensor_msgs.msg import JointState
+
+        msg = JointState()
         msg.header.stamp.sec, msg.header.frame_id = i, "base_link"
         msg.name = list(robot.JOINT_NAMES)
         msg.position = [i * 0.001 + j for j in range(12)]
@@ -167,22 +175,57 @@ def test_ctrl_c_closes_the_bag_and_rosbags_reads_it_back_exactly(recorded):
     assert list(first.name) == list(robot.JOINT_NAMES) and list(first.position) == [float(j) for j in range(12)]
 
 
-def test_sigkill_leaves_the_bag_readable_up_to_the_last_flush_and_repairable(tmp_path):
-    from rosbags.highlevel import AnyReader
+def _mcap_messages(path: Path) -> list:
+    """The Message records of an MCAP file, read by the mcap library's stream reader up to where the file ends."""
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f, record_size_limit=None).records:
+                if isinstance(record, Message):
+                    out.append(record)
+        except Exception:  # the stream reader stops with whatever a file cut short makes it raise
+            pass
+    return out
+
+
+def _record_ends(data: bytes, messages) -> list[int]:
+    """Where each message's record ends in an uncompressed MCAP file (its bytes are unique: sequence and times)."""
+    import struct
+
+    ends, at = [], 0
+    for m in messages:
+        record = struct.pack("<BQHIQQ", 5, 22 + len(m.data), m.channel_id, m.sequence, m.log_time, m.publish_time) + m.data
+        at = data.index(record, at)
+        ends.append(at + len(record))
+    return ends
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_sigkill_at_any_moment_leaves_every_flushed_message_readable_and_a_cut_inside_a_record_too(tmp_path, seed):
+    import random
+
+    from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
     from dog_tools.record_node import main as record_main
 
+    rng = random.Random(seed)
     env = isolated_env()
     ns = "/" + unique_namespace()
     bag = tmp_path / "killed"
     peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
     try:
-        rec = _recorder(bag, ns, env, "--flush-period-s", "0.1", "--chunk-size-kb", "4096")  # only flushes write chunks
+        rec = _recorder(bag, ns, env, "--flush-period-s", "0.05", "--chunk-size-kb", "8", "--compression", "none")
         peer.wait_for_subscribers(["joint_states", "reward", "clock"])
-        peer.publish_states(0, 400, 0.0005)
-        peer.spin(0.5)  # several flushes: all 400 are on disk
-        peer.publish_states(400, 100, 0.0)
+        peer.publish_states(0, 200, 0.001)
+        deadline = time.monotonic() + rng.uniform(0.05, 0.5)  # killed while messages come, not after a quiet flush
+        i = 200
+        while time.monotonic() < deadline:
+            peer.publish_states(i, 20, 0.001)
+            i += 20
         rec.kill()
         rec.wait(timeout=10)
     finally:
@@ -192,15 +235,176 @@ def test_sigkill_leaves_the_bag_readable_up_to_the_last_flush_and_repairable(tmp
     reader = BagReader(bag)
     stamps = [int.from_bytes(m.data[4:8], "little") for m in reader.messages([f"{ns}/joint_states"])]
     assert not reader.complete, "a killed recorder writes no footer"
-    assert 400 <= len(stamps) <= 500 and stamps == list(range(len(stamps))), err
-    with pytest.raises(Exception):
+    assert stamps == list(range(len(stamps))) and len(stamps) >= 200 - 10, err
+    info = read_metadata(bag)  # what the last flush wrote: every message it counts is in the file
+    assert info["message_count"] <= reader.read, (info["message_count"], reader.read)
+    assert info["starting_time"]["nanoseconds_since_epoch"] == next(reader.messages()).log_time_ns
+    with pytest.raises(AnyReaderError):
         AnyReader([bag]).open()  # rosbags needs the footer, as ros2 bag needs `reindex`
+    # A kill inside a write leaves a record cut short: cut the file inside its last chunk.
+    path = bag / "killed_0.mcap"
+    data = path.read_bytes()
+    records = _mcap_messages(path)
+    ends = _record_ends(data, records)
+    cut = ends[rng.randrange(len(ends) // 2, len(ends))] - 1  # one byte short of a message: inside its chunk
+    path.write_bytes(data[:cut])
+    kept = [m for m, end in zip(records, ends) if end <= cut]
+    cut_reader = BagReader(bag)
+    got = [(m.log_time_ns, m.data) for m in cut_reader.messages()]
+    assert got == [(m.log_time, m.data) for m in kept], "every message complete before the cut, no more"
+    assert "cut inside" in cut_reader.report()
     assert record_main(["--repair", str(bag)]) == 0
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
-        counts = {c.topic: c.msgcount for c in r.connections}
-        assert counts[f"{ns}/joint_states"] == len(stamps)
+        assert r.message_count == len(kept)
         sec = [r.deserialize(raw, c.msgtype).header.stamp.sec for c, _, raw in r.messages() if c.topic.endswith("states")]
-    assert sec == stamps
+    assert sec == list(range(len(sec)))
+    info = read_metadata(bag)
+    assert info["message_count"] == len(kept)
+    assert info["starting_time"]["nanoseconds_since_epoch"] == min(m.log_time for m in kept)
+    assert info["duration"]["nanoseconds"] == max(m.log_time for m in kept) - min(m.log_time for m in kept)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["killed"], "the repair leaves nothing beside the bag"
+
+
+def _data_section_bytes(path: Path) -> int:
+    """Where an MCAP file's data section ends (its DataEnd record starts): the footer's summary start, less DataEnd."""
+    import struct
+
+    data = path.read_bytes()
+    return struct.unpack_from("<Q", data, len(data) - 8 - 20)[0] - 13
+
+
+def test_max_size_mb_stops_before_the_bag_passes_it_counting_the_open_chunk(tmp_path):
+    env = isolated_env()
+    ns = "/" + unique_namespace()
+    bag = tmp_path / "sized"
+    peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
+    try:
+        # One chunk of 4 MB and a flush every 30 s: the file on disk stays small while the open chunk grows.
+        rec = subprocess.Popen([sys.executable, "-m", "dog_tools.record_node", "-o", str(bag), f"{ns}/joint_states",
+                                "--max-size-mb", "0.05", "--compression", "none", "--chunk-size-kb", "4096",
+                                "--flush-period-s", "30", "--discovery-period-s", "0.1"],
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        peer.wait_for_subscribers(["joint_states"])
+        peer.publish_states(0, 300, 0.001)  # about 90 KB of joint states
+        deadline = time.monotonic() + 20
+        while rec.poll() is None and time.monotonic() < deadline:
+            peer.spin(0.1)
+    finally:
+        peer.close()
+        if rec.poll() is None:
+            rec.send_signal(signal.SIGINT)
+    out, err = rec.communicate(timeout=20)
+    assert rec.returncode == 0 and "the size limit of 0.05 MB" in err, err
+    size = _data_section_bytes(bag / "sized_0.mcap")
+    record = 9 + 22 + len(Peer.joint_state_bytes(0)) + 16 + 15
+    assert 50_000 - record < size <= 50_000, f"data section {size} B for a 50,000 B limit (one message: {record} B)"
+    stamps = [int.from_bytes(m.data[4:8], "little") for m in BagReader(bag).messages()]
+    assert stamps == list(range(len(stamps))), "every message until the limit"
+
+
+def test_queue_depth_is_each_subscriptions_history_and_all_topics_takes_every_topic(tmp_path):
+    import rclpy
+
+    from dog_tools.record_node import RecordConfig, RecorderNode
+
+    env = isolated_env()
+    ns = "/" + unique_namespace()
+    peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        nodes = [RecorderNode(RecordConfig(output=str(tmp_path / name), queue_depth=37, all_topics=everything,
+                                           namespace=ns), context=context)
+                 for name, everything in (("ns", False), ("all", True))]
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not all(f"{ns}/joint_states" in n._recorded for n in nodes):
+            for n in nodes:
+                n.discover()
+            peer.spin(0.05)
+        subscription = nodes[0]._recorded[f"{ns}/joint_states"]
+        assert subscription.qos_profile.depth == 37 and nodes[1]._recorded[f"{ns}/joint_states"].qos_profile.depth == 37
+        assert nodes[1].wanted("/rosout") and nodes[1].wanted("/other/topic") and not nodes[0].wanted("/other/topic")
+        for n in nodes:
+            n.close()
+            n.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        peer.close()
+
+
+def test_recorder_compression_splits_and_an_unknown_type(tmp_path):
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    from std_srvs.srv import SetBool_Event
+
+    env = isolated_env()
+    ns = "/" + unique_namespace()
+    bags = {c: tmp_path / c for c in ("none", "zstd")}
+    peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
+    weird = peer.node.create_publisher(SetBool_Event, "weird", 10)  # a service event type: no .msg definition
+    try:
+        recs = {c: subprocess.Popen([sys.executable, "-m", "dog_tools.record_node", "-o", str(bag), "--namespace", ns,
+                                     "-s", "mcap", "--compression", c, "-b", "20000",
+                                     "--chunk-size-kb", "4", "--discovery-period-s", "0.1", "--progress-period-s", "0"],
+                                    env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                for c, bag in bags.items()}
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not all(
+                len(peer.node.get_subscriptions_info_by_topic(f"{ns}/{t}")) == 2 for t in ("joint_states", "reward", "clock")):
+            weird.publish(SetBool_Event())
+            peer.spin(0.05)
+        peer.publish_states(0, N_STATES, 0.002)
+        weird.publish(SetBool_Event())
+        peer.spin(0.5)
+        for rec in recs.values():
+            rec.send_signal(signal.SIGINT)
+        results = {c: rec.communicate(timeout=20) + (rec.returncode,) for c, rec in recs.items()}
+    finally:
+        peer.close()
+    for compression, bag in bags.items():
+        _, err, rc = results[compression]
+        assert rc == 0, err
+        assert f"1 topics not recorded: {ns}/weird (std_srvs/srv/SetBool_Event" in err, err
+        files = sorted(bag.glob("*.mcap"))
+        assert len(files) >= 3, "-b 20000 splits the bag"
+        kinds = set()
+        for path in files:
+            with open(path, "rb") as f:
+                kinds |= {r.compression for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)}
+        assert kinds == {"" if compression == "none" else compression}
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+            counts = {c.topic: c.msgcount for c in r.connections}
+            stamps = [r.deserialize(raw, c.msgtype).header.stamp.sec for c, _, raw in r.messages()
+                      if c.topic.endswith("joint_states")]
+        assert counts[f"{ns}/joint_states"] == N_STATES == counts[f"{ns}/odom"] and stamps == list(range(N_STATES))
+        assert f"{ns}/weird" not in counts
+
+
+def test_record_and_play_take_ros2_bag_spellings(tmp_path):
+    from dog_tools.play_node import main as play_main
+    from dog_tools.record_node import _parser, main as record_main, record_config
+
+    config = record_config(_parser().parse_args(["-o", "run", "/dog/a", "/dog/b", "-d", "30", "-b", "1000000", "-s", "mcap"]))
+    assert (config.output, config.topics, config.max_bag_duration, config.max_bag_size, config.storage) == (
+        "run", ("/dog/a", "/dog/b"), 30.0, 1_000_000, "mcap")
+    assert record_config(_parser().parse_args(["--topics", "/dog/a", "--", "/dog/b"])).topics == ("/dog/a", "/dog/b")
+    assert record_config(_parser().parse_args(["-a"])).all_topics
+    assert record_config(_parser().parse_args(["--all"])).all_topics
+    assert record_config(_parser().parse_args(["--max-bag-duration", "5", "--max-bag-size", "7"])).max_bag_size == 7
+    assert record_main(["-a", "/dog/a"]) == 2, "all topics or some, not both"
+    assert record_main(["-s", "sqlite3"]) == 2
+    assert record_main(["--chunk-size-kb", "1000000"]) == 2
+    bag = tmp_path / "tiny"
+    writer = BagWriter(bag)
+    writer.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    writer.write("/dog/reward", b"\x00\x01\x00\x00\x00\x00\x00\x00", 10**18)
+    writer.write("/dog/reward", b"\x00\x01\x00\x00\x00\x00\x00\x00", 10**18 + 10**9)
+    writer.close()
+    assert play_main([str(bag), "-r", "0"]) == 2, "-r is --rate"
+    assert play_main([str(bag), "--start-offset", "5"]) == 2, "past the bag's end (1 s long)"
+    assert play_main([str(bag), "--start-offset", "-1"]) == 2
 
 
 def test_duration_limit_and_bad_input(tmp_path):
@@ -291,3 +495,85 @@ def test_replay_keeps_order_spacing_and_rate(recorded):
     assert len(first_pass) >= 10 and 0 <= first_pass[0] - start_ns < 0.2e9
     span_bag_s, span_wall_s = (first_pass[-1] - first_pass[0]) / 1e9, len(first_pass) / 50.0
     assert 1.5 < span_bag_s / span_wall_s < 2.5, (span_bag_s, span_wall_s)
+
+
+def test_a_damaged_bag_plays_what_was_recovered_and_says_what_was_lost(recorded, tmp_path):
+    import shutil
+
+    import rclpy
+
+    from dog_tools.play_node import PlayConfig, PlayerNode
+
+    bag = tmp_path / "damaged"
+    shutil.copytree(recorded["bag"], bag)
+    path = bag / "run1_0.mcap"
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) * 2 // 3])  # cut inside a chunk
+    recovered = BagReader(bag)
+    count = sum(1 for _ in recovered.messages())
+    assert 0 < count and "cut inside a chunk" in recovered.report()
+    env = isolated_env()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        player = PlayerNode(PlayConfig(bag=str(bag), rate=1000.0), context=context)
+        deadline = time.monotonic() + 20
+        while not player.done and time.monotonic() < deadline:
+            time.sleep(min(player.poll(), 0.01))
+        assert player.done and player.published == count and "cut inside a chunk" in player.report
+        skip = PlayerNode(PlayConfig(bag=str(bag), rate=1000.0, start_offset=0.2), context=context)
+        while not skip.done and time.monotonic() < deadline:
+            time.sleep(min(skip.poll(), 0.01))
+        first = next(recovered.messages()).log_time_ns
+        later = sum(1 for m in recovered.messages() if m.log_time_ns >= first + 200_000_000)
+        assert skip.done and skip.published == later < count, "--start-offset skips the bag's first 0.2 s"
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_the_recording_clock_ignores_a_jump_of_the_system_clock(monkeypatch):
+    from dog_tools.record_node import RecordClock
+
+    clock = RecordClock()
+    start = clock.now_ns()
+    real = time.time_ns
+    monkeypatch.setattr(time, "time_ns", lambda: real() - 3600 * 10**9)  # the wall clock set back an hour
+    later = clock.now_ns()
+    assert 0 <= later - start < 10**9, "log times follow the monotonic clock once recording has started"
+
+
+def test_the_recorders_scene_matches_joints_by_name_and_skips_unusable_states(tmp_path):
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from dog_tools.record_node import RecordConfig, RecorderNode
+
+    env = isolated_env()
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        node = RecorderNode(RecordConfig(output=str(tmp_path / "scene"), scene_hz=10.0, namespace="/dog"), context=context)
+        odom = Odometry()
+        odom.pose.pose.position.z, odom.pose.pose.orientation.w = 0.7, 1.0
+        angles = [0.1 * (j + 1) for j in range(12)]
+        names = list(robot.JOINT_NAMES)
+        markers = []
+        for order in (list(range(12)), list(reversed(range(12)))):
+            node._latest = {"/dog/odom": serialize_message(odom), "/dog/joint_states": serialize_message(
+                JointState(name=[names[j] for j in order], position=[angles[j] for j in order]))}
+            node.write_scene()
+            markers.append([(p.position_m, p.orientation_wxyz) for p in node.scene.primitives()])
+        assert node.scenes_written == 2 and markers[0] == markers[1], "the same pose, whatever the joints' order"
+        for bad in (JointState(name=names[:11], position=angles[:11]),
+                    JointState(name=names, position=angles[:11] + [float("nan")])):
+            node._latest = {"/dog/odom": serialize_message(odom), "/dog/joint_states": serialize_message(bad)}
+            node.write_scene()
+        node._latest = {"/dog/odom": b"\x00\x01\x00\x00garbage", "/dog/joint_states": serialize_message(bad)}
+        node.write_scene()
+        assert node.scenes_written == 2 and node.scene_errors == 3
+        node.close()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -32,8 +32,9 @@ def _env_episode(seconds: float, seed: int):
     return env.recorder.arrays(), np.array(qpos)
 
 
-def _write_bag(folder, episodes):
-    """The sim node's messages for each episode: odometry and joint states every step, reward terms every period."""
+def _write_bag(folder, episodes, order=None, nan_steps=()):
+    """The sim node's messages for each episode: odometry and joint states every step, reward terms every period
+    (joints in `order`, indices into JOINT_NAMES, when given; the joint states of `nan_steps` hold a NaN)."""
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
@@ -50,7 +51,11 @@ def _write_bag(folder, episodes):
         for step, q in enumerate(qpos):
             t_ns += 2_000_000
             sec, nanosec = step_to_stamp(step)
-            joints = JointState(name=list(robot.JOINT_NAMES), position=[float(v) for v in q[7:]])
+            index = list(order) if order is not None else list(range(robot.NUM_JOINTS))
+            angles = [float(q[7 + j]) for j in index]
+            if step in nan_steps:
+                angles[3] = float("nan")
+            joints = JointState(name=[robot.JOINT_NAMES[j] for j in index], position=angles)
             odom = Odometry()
             for msg in (joints, odom):
                 msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
@@ -67,12 +72,19 @@ def _write_bag(folder, episodes):
 
 
 @pytest.fixture(scope="module")
-def run_bag(tmp_path_factory):
+def trot_runs():
+    """Two open-loop trot episodes of the env: their gait recordings and qpos."""
     first, first_q = _env_episode(0.4, seed=1)
     second, second_q = _env_episode(1.0, seed=2)
+    return [first, second], [first_q, second_q]
+
+
+@pytest.fixture(scope="module")
+def run_bag(tmp_path_factory, trot_runs):
+    recordings, qpos = trot_runs
     folder = tmp_path_factory.mktemp("bags") / "trot"
-    _write_bag(folder, [first_q, second_q])
-    return folder, [first, second]
+    _write_bag(folder, qpos)
+    return folder, recordings
 
 
 def test_the_bag_gives_back_the_runs_kinematics(run_bag):
@@ -118,3 +130,51 @@ def test_bad_bags_are_refused_clearly(run_bag, tmp_path, capsys):
     assert "no /cat/odom" in capsys.readouterr().err
     assert report_main(["--bag", str(folder), "--episode", "5"]) == 2
     assert "the bag holds 2" in capsys.readouterr().err
+
+
+def test_joint_states_are_matched_by_name_and_a_nan_state_is_skipped_with_a_warning(run_bag, trot_runs, tmp_path):
+    folder, _ = run_bag
+    recordings, qpos = trot_runs
+    shuffled = [5, 0, 11, 3, 8, 1, 10, 2, 7, 4, 9, 6]
+    _write_bag(tmp_path / "shuffled", qpos, order=shuffled, nan_steps=(7,))
+    warnings = []
+    episodes = episodes_from_bag(tmp_path / "shuffled", NS, warn=warnings.append)
+    assert any("2 messages on /dog/joint_states skipped" in w and "not finite" in w for w in warnings), warnings
+    plain = episodes_from_bag(folder, NS, warn=lambda _: None)
+    assert len(episodes) == len(plain) == 2
+    for got, want in zip(episodes, plain):
+        rec, ref = recording(got), recording(want)
+        keep = np.isin(want["stamps_ns"], got["stamps_ns"])
+        assert keep.sum() == len(keep) - 1, "the NaN step is left out"
+        for key in ("time_s", "torso_m", "feet_m", "hips_m"):
+            np.testing.assert_allclose(rec[key], ref[key][keep], atol=1e-12, err_msg=f"{key}: joints matched by name")
+
+
+def test_a_damaged_bag_is_reported_on_what_was_recovered(run_bag, tmp_path, capsys):
+    import shutil
+
+    folder, _ = run_bag
+    bag = tmp_path / "cut"
+    shutil.copytree(folder, bag, ignore=shutil.ignore_patterns("report"))
+    path = next(bag.glob("*.mcap"))
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) * 3 // 4])
+    assert report_main(["--bag", str(bag), "--out", str(tmp_path / "rep")]) == 0
+    err = capsys.readouterr().err
+    assert "dog-report: warning:" in err and "damaged bag" in err and "Traceback" not in err
+    path.write_bytes(data[:200])  # nothing but the header and part of a chunk
+    assert report_main(["--bag", str(bag), "--out", str(tmp_path / "rep2")]) == 2
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_messages_that_do_not_decode_are_skipped_and_counted(tmp_path, capsys):
+    bag = BagWriter(tmp_path / "garbage")
+    bag.add_topic(f"{NS}/odom", "nav_msgs/msg/Odometry")
+    bag.add_topic(f"{NS}/joint_states", "sensor_msgs/msg/JointState")
+    for i in range(5):
+        bag.write(f"{NS}/odom", b"\x00\x01\x00\x00" + bytes([255]) * (8 + i), 10**18 + i)
+        bag.write(f"{NS}/joint_states", b"\x00\x01\x00\x00\xff\xff\xff\x7f", 10**18 + i)
+    bag.close()
+    assert report_main(["--bag", str(tmp_path / "garbage")]) == 2
+    err = capsys.readouterr().err
+    assert "10 messages that do not decode skipped" in err and "no /dog/odom with matching" in err

@@ -318,6 +318,13 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def record_config(args: argparse.Namespace) -> RecordConfig:
+    """The RecordConfig of parsed arguments (--topics and positional topics together)."""
+    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(RecordConfig)}
+    values["topics"] = tuple(args.topics or ()) + tuple(args.positional_topics)
+    return RecordConfig(**values)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -325,9 +332,7 @@ def main(argv: list[str] | None = None) -> int:
             report = repair(args.repair)
             print(f"dog-record: repaired {args.repair}: {report}", file=sys.stderr)
             return 0
-        values = {f.name: getattr(args, f.name) for f in dataclasses.fields(RecordConfig)}
-        values["topics"] = tuple(args.topics or ()) + tuple(args.positional_topics)
-        config = RecordConfig(**values)
+        config = record_config(args)
     except (BagError, ValueError, OSError) as exc:
         print(f"dog-record: {exc}", file=sys.stderr)
         return 2
