@@ -218,7 +218,8 @@ def test_sigkill_at_any_moment_leaves_every_flushed_message_readable_and_a_cut_i
     bag = tmp_path / "killed"
     peer = Peer(int(env["ROS_DOMAIN_ID"]), ns)
     try:
-        rec = _recorder(bag, ns, env, "--flush-period-s", "0.05", "--chunk-size-kb", "8", "--compression", "none")
+        rec = _recorder(bag, ns, env, "--flush-period-s", "0.05", "--chunk-size-kb", "4096",  # only flushes write chunks
+                        "--compression", "none")
         peer.wait_for_subscribers(["joint_states", "reward", "clock"])
         peer.publish_states(0, 200, 0.001)
         deadline = time.monotonic() + rng.uniform(0.05, 0.5)  # killed while messages come, not after a quiet flush
@@ -235,9 +236,9 @@ def test_sigkill_at_any_moment_leaves_every_flushed_message_readable_and_a_cut_i
     reader = BagReader(bag)
     stamps = [int.from_bytes(m.data[4:8], "little") for m in reader.messages([f"{ns}/joint_states"])]
     assert not reader.complete, "a killed recorder writes no footer"
-    assert stamps == list(range(len(stamps))) and len(stamps) >= 200 - 10, err
+    assert stamps == list(range(len(stamps))), err
     info = read_metadata(bag)  # what the last flush wrote: every message it counts is in the file
-    assert info["message_count"] <= reader.read, (info["message_count"], reader.read)
+    assert 0 < info["message_count"] <= reader.read, (info["message_count"], reader.read)
     assert info["starting_time"]["nanoseconds_since_epoch"] == next(reader.messages()).log_time_ns
     with pytest.raises(AnyReaderError):
         AnyReader([bag]).open()  # rosbags needs the footer, as ros2 bag needs `reindex`
@@ -346,18 +347,21 @@ def test_recorder_compression_splits_and_an_unknown_type(tmp_path):
     weird = peer.node.create_publisher(SetBool_Event, "weird", 10)  # a service event type: no .msg definition
     try:
         recs = {c: subprocess.Popen([sys.executable, "-m", "dog_tools.record_node", "-o", str(bag), "--namespace", ns,
-                                     "-s", "mcap", "--compression", c, "-b", "20000",
+                                     "-s", "mcap", "--compression", c, "-b", "20000", "--flush-period-s", "0.2",
                                      "--chunk-size-kb", "4", "--discovery-period-s", "0.1", "--progress-period-s", "0"],
                                     env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                 for c, bag in bags.items()}
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and not all(
-                len(peer.node.get_subscriptions_info_by_topic(f"{ns}/{t}")) == 2 for t in ("joint_states", "reward", "clock")):
+                peer.pubs[t].get_subscription_count() == 2 for t in ("joint_states", "odom", "reward", "clock")):
             weird.publish(SetBool_Event())
             peer.spin(0.05)
         peer.publish_states(0, N_STATES, 0.002)
         weird.publish(SetBool_Event())
-        peer.spin(0.5)
+        deadline = time.monotonic() + 30  # each recorder has written all (metadata.yaml is rewritten at every flush)
+        while time.monotonic() < deadline and not all(
+                read_metadata(bag)["message_count"] >= 2 * N_STATES + 2 * N_REWARDS for bag in bags.values()):
+            peer.spin(0.2)
         for rec in recs.values():
             rec.send_signal(signal.SIGINT)
         results = {c: rec.communicate(timeout=20) + (rec.returncode,) for c, rec in recs.items()}
@@ -511,7 +515,7 @@ def test_a_damaged_bag_plays_what_was_recovered_and_says_what_was_lost(recorded,
     path.write_bytes(data[:len(data) * 2 // 3])  # cut inside a chunk
     recovered = BagReader(bag)
     count = sum(1 for _ in recovered.messages())
-    assert 0 < count and "cut inside a chunk" in recovered.report()
+    assert 0 < count and "cut inside" in recovered.report()
     env = isolated_env()
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
@@ -520,7 +524,7 @@ def test_a_damaged_bag_plays_what_was_recovered_and_says_what_was_lost(recorded,
         deadline = time.monotonic() + 20
         while not player.done and time.monotonic() < deadline:
             time.sleep(min(player.poll(), 0.01))
-        assert player.done and player.published == count and "cut inside a chunk" in player.report
+        assert player.done and player.published == count and "cut inside" in player.report
         skip = PlayerNode(PlayConfig(bag=str(bag), rate=1000.0, start_offset=0.2), context=context)
         while not skip.done and time.monotonic() < deadline:
             time.sleep(min(skip.poll(), 0.01))

@@ -102,10 +102,17 @@ def read_all(path) -> tuple[list[tuple[str, bytes, int]], BagReader]:
     return [(m.topic, m.data, m.log_time_ns) for m in reader.messages()], reader
 
 
+class SmallBags(dict):
+    """compression → (mcap file, its bytes, the messages sent)."""
+
+    def __repr__(self) -> str:
+        return f"SmallBags({sorted(self)})"
+
+
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
     """One small bag per compression: (mcap file, its bytes, the messages sent)."""
-    out = {}
+    out = SmallBags()
     for compression in COMPRESSIONS:
         folder = tmp_path_factory.mktemp("small") / compression
         sent = write_small_bag(folder, compression)
@@ -230,9 +237,11 @@ def test_property_hostile_sizes_are_damage_not_allocations(bags, cut_file, compr
 
 
 def test_a_corrupt_chunk_length_allocates_nothing_like_it(bags, cut_file):
+    from dog_tools.bag import MAX_RECORD_BYTES
+
     path, data, sent = bags["lz4"]
     first_chunk = min(b for b in record_starts(path) if data[b] == 6)
-    for claimed in (300 * 2**20, 2**62):
+    for claimed in (200 * 2**20, 300 * 2**20, 2**62):
         damaged = bytearray(data)
         struct.pack_into("<Q", damaged, first_chunk + 1, claimed)
         tracemalloc.start()
@@ -242,7 +251,19 @@ def test_a_corrupt_chunk_length_allocates_nothing_like_it(bags, cut_file):
         finally:
             tracemalloc.stop()
         assert peak < 8 * 2**20, f"a chunk claiming {claimed} bytes: {peak / 2**20:.0f} MiB allocated"
-        assert got == [] and reader.report(), "nothing before the first chunk; the damage is said"
+        assert got == sent[:len(got)] and reader.report(), "the damage is said"
+        if claimed > MAX_RECORD_BYTES:
+            assert got == [], "a length no record can have: nothing after it is read"
+
+
+def test_an_index_record_turned_into_a_message_is_caught_by_the_summary_count(bags, cut_file):
+    path, data, sent = bags["none"]
+    index = next(b for b in record_starts(path) if data[b] == 7)  # a message index after a chunk: no CRC covers it
+    damaged = bytearray(data)
+    damaged[index] = 5
+    got, reader = read_all(_write(cut_file, bytes(damaged)))
+    assert len(got) == len(sent) + 1, "its bytes parse as a message on a real channel"
+    assert f"the summary counts {len(sent)} messages, the data section holds {len(sent) + 1}" in reader.report()
 
 
 def test_a_chunk_claiming_a_huge_uncompressed_size_is_dropped_and_the_rest_read(bags, cut_file):

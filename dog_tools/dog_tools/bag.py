@@ -3,6 +3,7 @@ file cut short or damaged, and what was lost), repaired, decoded."""
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import struct
@@ -65,6 +66,7 @@ def _field_types(text: str, package: str) -> list[tuple[str, str]]:
     return out
 
 
+@functools.lru_cache(maxsize=None)
 def message_definition(type_name: str) -> str:
     """The ros2msg schema of `type_name` (pkg/msg/Type): its .msg text, then each type it uses, as rosbag2 writes it."""
     parts = type_name.split("/")
