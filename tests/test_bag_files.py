@@ -511,6 +511,32 @@ def test_a_repair_killed_midway_does_not_block_the_next(tmp_path):
     assert (staging / "notes").is_dir()
 
 
+@pytest.mark.fuzz
+@given(compression=st.sampled_from(COMPRESSIONS), cut=st.floats(0.0, 1.0),
+       flips=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(1, 255)), max_size=3))
+def test_property_repair_of_any_damage_keeps_what_the_reader_recovers(bags, tmp_path_factory, compression, cut, flips):
+    import shutil
+
+    path, data, sent = bags[compression]
+    damaged = bytearray(data[:int(cut * len(data))])
+    for where, xor in flips:
+        if damaged:
+            damaged[min(int(where * len(damaged)), len(damaged) - 1)] ^= xor
+    folder = tmp_path_factory.getbasetemp() / "repair_fuzz" / "bag"
+    shutil.rmtree(folder.parent, ignore_errors=True)
+    folder.mkdir(parents=True)
+    (folder / "bag_0.mcap").write_bytes(bytes(damaged))
+    try:
+        before, _ = read_all(folder)
+        report = repair(folder)
+    except BagError as exc:
+        assert "not an MCAP file" in str(exc)
+        return
+    after, reader = read_all(folder)
+    assert after == before and report.kept == len(before) and reader.complete and reader.report() == ""
+    assert sorted(p.name for p in folder.parent.iterdir()) == ["bag"]
+
+
 def test_dog_record_repair_of_bad_bags_is_a_clear_error(tmp_path, capsys):
     from dog_tools.record_node import main as record_main
 

@@ -142,6 +142,10 @@ def _compressed_bound(size: int) -> int:
     return size + 32 + 4 * (size // 65536 + 1)
 
 
+_NO_SCHEMA = object()
+"""A channel written without a schema (schema id 0), as in the file repaired."""
+
+
 class McapFileWriter:
     """One chunked MCAP file of a bag, with the bytes it would hold if closed now (the open chunk counted)."""
 
@@ -176,10 +180,12 @@ class McapFileWriter:
 
     def channel(self, topic: TopicRecord, schema=None) -> int:
         """The channel id of `topic` in this file (its schema and channel registered on first use); `schema`: an mcap
-        Schema record to copy (a repair) instead of the installed definition (None with no type: no schema)."""
+        Schema record to copy (a repair) instead of the installed definition, or _NO_SCHEMA."""
         if topic.name in self._channels:
             return self._channels[topic.name]
-        if schema is not None or topic.type_name:
+        if schema is _NO_SCHEMA:
+            schema_id = 0
+        elif schema is not None or topic.type_name:
             name = schema.name if schema is not None else topic.type_name
             if name not in self._schemas:
                 encoding = schema.encoding if schema is not None else SCHEMA_ENCODING
@@ -398,6 +404,8 @@ def offered_qos_profiles(value) -> tuple:
             value = yaml.safe_load(value)
         except yaml.YAMLError as exc:
             raise ValueError(f"offered_qos_profiles is not YAML ({_first_line(exc)})") from None
+        except RecursionError:
+            raise ValueError("offered_qos_profiles is nested too deep") from None
         if value is None:
             return ()
     if not isinstance(value, list):
@@ -925,24 +933,29 @@ def repair(folder) -> RepairReport:
 def _rewrite(source: Path, target: Path, topics: dict, known: dict) -> tuple[BagStats, bool, BagReader]:
     """Read `source`; write its complete messages to `target` unless it is sound. (stats, sound, reader)."""
     reader = BagReader(source)
-    messages = list(reader.messages())
+    messages, schemas = [], {}
+    for m in reader.messages():
+        messages.append(m)
+        if m.topic not in schemas:  # the schema in force when the topic's first message was read
+            channel = next(i for i, c in reader.channels.items() if c[0] == m.topic)
+            schemas[m.topic] = (reader.channels[channel][2], reader.schema_of(channel))
     sound = reader.complete and not reader.damage and not reader.orphans
-    for topic, type_name, meta in reader.channels.values():
+    for topic, (meta, schema) in schemas.items():
         if topic not in topics:
             info = known.get(topic)
-            topics[topic] = TopicRecord(topic, type_name or (info.type_name if info else ""),
+            topics[topic] = TopicRecord(topic, schema.name if schema is not None else (info.type_name if info else ""),
                                         meta.get("offered_qos_profiles", "") or (info.offered_qos_yaml if info else ""),
                                         meta.get("topic_type_hash", "") or (info.type_hash if info else ""))
     stats = BagStats()
     if not sound:
         out = McapFileWriter(target, reader.compression or "lz4", 512 * 1024)
         try:
-            for channel_id, (topic, _, _) in reader.channels.items():
-                schema = reader.schema_of(channel_id)
-                out.channel(topics[topic], schema)
             sequence: dict[str, int] = {}
             for m in messages:
-                out.write(topics[m.topic], m.data, m.log_time_ns, m.publish_time_ns, sequence.get(m.topic, 0))
+                record = topics[m.topic]
+                if m.topic not in sequence:
+                    out.channel(record, schemas[m.topic][1] or _NO_SCHEMA)
+                out.write(record, m.data, m.log_time_ns, m.publish_time_ns, sequence.get(m.topic, 0))
                 sequence[m.topic] = sequence.get(m.topic, 0) + 1
         finally:
             out.close()
