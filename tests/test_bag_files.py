@@ -256,6 +256,20 @@ def test_a_corrupt_chunk_length_allocates_nothing_like_it(bags, cut_file):
             assert got == [], "a length no record can have: nothing after it is read"
 
 
+@pytest.mark.parametrize("compression", COMPRESSIONS)
+def test_a_length_field_past_what_an_index_holds_is_damage(bags, cut_file, tmp_path, compression):
+    path, data, sent = bags[compression]
+    first_chunk = next(b for b in record_starts(path) if data[b] == 6)
+    name = struct.unpack_from("<I", data, first_chunk + 9 + 28)[0]
+    for i, field in enumerate((first_chunk + 9 + 28, first_chunk + 9 + 32 + name)):  # compression's, data's lengths
+        damaged = bytearray(data)
+        damaged[field + (3 if field == first_chunk + 9 + 28 else 7)] ^= 0x80
+        got, reader = read_all(_write(cut_file, bytes(damaged)))
+        assert got == sent[:len(got)] and "a chunk cut or corrupt inside its header" in reader.report()
+        (tmp_path / f"b{i}").mkdir()
+        assert repair(_write(tmp_path / f"b{i}" / f"b{i}_0.mcap", bytes(damaged)).parent).kept == len(got)
+
+
 def test_an_index_record_turned_into_a_message_is_caught_by_the_summary_count(bags, cut_file):
     path, data, sent = bags["none"]
     index = next(b for b in record_starts(path) if data[b] == 7)  # a message index after a chunk: no CRC covers it

@@ -714,7 +714,7 @@ class BagReader:
             elif opcode == Opcode.STATISTICS and length <= 1 << 20:
                 try:
                     statistics = Statistics.read(ReadDataStream(io.BytesIO(stream.read(length))))
-                except (McapError, struct.error, ValueError):
+                except (McapError, struct.error, ValueError, OverflowError):  # a length past what an index can hold
                     self._lose(pos, _HEAD.size + length, "a statistics record that does not parse (index only)")
             else:
                 stream.seek(body + length)  # header, indexes, summary repeats: what reading needs is in the data section
@@ -733,7 +733,7 @@ class BagReader:
         span = _HEAD.size + len(body)
         try:
             chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
-        except (McapError, struct.error, ValueError):
+        except (McapError, struct.error, ValueError, OverflowError):  # a length past what an index can hold
             self._lose(pos, span, "a chunk cut or corrupt inside its header")
             return
         header = _CHUNK_RECORD - _HEAD.size + len(chunk.compression.encode())
@@ -783,7 +783,7 @@ class BagReader:
             elif kind in (3, 4):
                 try:
                     record = (Schema if kind == 3 else Channel).read(ReadDataStream(io.BytesIO(body)))
-                except (McapError, struct.error, ValueError):
+                except (McapError, struct.error, ValueError, OverflowError):  # a length past what an index can hold
                     self._lose(pos, len(body), f"a {'schema' if kind == 3 else 'channel'} record that does not parse")
                     continue
                 if kind == 3:

@@ -313,8 +313,8 @@ def _parser() -> argparse.ArgumentParser:
     hands.add_argument("-b", dest="max_bag_size", type=int, default=argparse.SUPPRESS, metavar="BYTES",
                        help="= --max-bag-size")
     hands.add_argument("-s", dest="storage", default=argparse.SUPPRESS, metavar="mcap", help="= --storage")
-    parser.add_argument("--repair", metavar="BAG", help="rewrite a bag whose recorder was killed (summary, footer, "
-                        "metadata.yaml) so that every reader opens it, then exit")
+    parser.add_argument("--repair", metavar="BAG", help="rewrite a bag cut short or damaged (every complete message, a "
+                        "summary, a footer, metadata.yaml) so that every reader opens it, say what was lost, then exit")
     return parser
 
 
