@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -23,7 +22,7 @@ from dog_common.flags import add_dataclass_flags
 from dog_common.attitude import quat_to_rpy
 from dog_common.ros_common import DESCRIPTION_QOS, run_node
 from dog_common.params import check_choice
-from .scene import DogScene
+from .scene import DogScene, joint_positions, odometry_pose
 
 FORWARDED = {"joint_states": JointState, "imu": Imu, "odom": Odometry, "reward": Float32, "reward_terms": Float64MultiArray,
              "joint_targets": Float64MultiArray, "joint_efforts": Float64MultiArray}
@@ -126,16 +125,18 @@ class ViewerNode(Node):
         if Odometry in self._latest and JointState in self._latest:
             odom = deserialize_message(self._latest[Odometry], Odometry)
             joints = deserialize_message(self._latest[JointState], JointState)
-            positions = self.scene.joint_positions(joints.name, joints.position)
-            p, q = odom.pose.pose.position, odom.pose.pose.orientation
-            pose = (p.x, p.y, p.z, q.w, q.x, q.y, q.z)
-            if positions is not None and all(math.isfinite(v) for v in pose):
-                self.scene.set_state((p.x, p.y, p.z), (q.w, q.x, q.y, q.z), positions)
-                roll, pitch, yaw = quat_to_rpy(q.w, q.x, q.y, q.z)
+            try:
+                positions = joint_positions(joints.name, joints.position, self.scene.robot)
+                (x, y, z), (qw, qx, qy, qz) = odometry_pose(odom)
+            except ValueError:
+                positions = None
+            if positions is not None:
+                self.scene.set_state((x, y, z), (qw, qx, qy, qz), positions)
+                roll, pitch, yaw = quat_to_rpy(qw, qx, qy, qz)
                 # The odometry's twist is in its child frame (the torso), as REP 105 has it: x is forward.
                 self.attitude_channel.log({
                     "roll_rad": roll, "pitch_rad": pitch, "yaw_rad": yaw,
-                    "forward_speed_mps": odom.twist.twist.linear.x, "height_m": p.z,
+                    "forward_speed_mps": odom.twist.twist.linear.x, "height_m": z,
                     "sim_time_s": odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9}, log_time=stamp_ns)
         self.scene_channel.log(self.scene.update(stamp_ns, terrain=terrain), log_time=stamp_ns)
         self.tf_channel.log(self.scene.frame_transforms(stamp_ns), log_time=stamp_ns)

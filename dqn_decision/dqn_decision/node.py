@@ -18,7 +18,6 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from joint_executor.pd import PDController
-from dog_common.robots import get_robot
 from dog_common.command import CommandInput, CommandLimits
 from dog_common.attitude import quat_to_rpy
 from dog_common.ros_common import (CMD_VEL_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStateReader, as_vector,
