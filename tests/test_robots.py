@@ -111,6 +111,7 @@ def test_shipped_policies_written_before_robots_were_values_are_the_papers_dogs(
     ({"model": "nowhere.xml"}, r"model file .*nowhere\.xml does not exist"),
     ({"physics_dt_s": 0.004}, r"my_dog: the model's timestep 0\.002 is not physics_dt_s 0\.004"),
     ({"torque_limit_nm": 40.0}, r"the model's actuator ranges .* are not ±torque_limit_nm 40\.0"),
+    ({"stance_height_m": 0.6}, r"stance_height_m 0\.6 is not the home keyframe's torso height 0\.7 less the foot radius 0\.025"),
     ({"leg_layout": "roll_pitch_pitch"}, r"roll_pitch_pitch legs need the thigh joint beside the abduction axis"),
 ])
 def test_a_bad_spec_file_is_refused_with_its_path_and_the_reason(tmp_path, edit, message):

@@ -82,14 +82,13 @@ class EnvConfig(ControllerConfig):
         """The env of `robot` with the spec's own defaults (decision period, PD gains, fall rule, stride band,
         randomization scales, stance height), `overrides` on top; EnvConfig() is for_robot() of the paper's dog."""
         spec = get_robot(robot)
-        g = spec.geometry
         defaults = {
             "robot": robot, "decision_period_s": spec.decision_period_s, "fall_height_m": spec.fall_height_m,
             "fall_angle_rad": spec.fall_angle_rad,
             "pd": PDGains(spec.pd_kp_nm_per_rad, spec.pd_kd_nms_per_rad, spec.torque_limit_nm),
             "reward": RewardConfig(stride_min_m=spec.stride_band_m[0], stride_max_m=spec.stride_band_m[1]),
             "randomization": RandomizationRanges(payload_kg=spec.payload_kg, com_offset_m=spec.com_offset_m),
-            "trot": TrotConfig(stance_height_m=g.home_torso_height_m - g.foot_radius_m),
+            "trot": TrotConfig(stance_height_m=spec.stance_height_m),
         }
         return cls(**{**defaults, **overrides})
 

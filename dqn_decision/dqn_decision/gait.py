@@ -31,7 +31,7 @@ class TrotConfig:
     """Peak toe lift during swing."""
     duty_factor: float = 0.5
     """Fraction of the cycle each foot is in stance."""
-    stance_height_m: float = BIONIC_DOG.geometry.home_torso_height_m - BIONIC_DOG.geometry.foot_radius_m
+    stance_height_m: float = BIONIC_DOG.stance_height_m
     """Vertical hip-to-toe-centre distance in stance."""
     foot_x_offset_m: float = 0.0
     """Fore-aft offset of the stride centre from the hip."""

@@ -61,6 +61,9 @@ class RobotSpec:
     ctrlrange); the PD law's default effort clamp."""
     decision_period_s: float = 0.05
     """Default time between two decisions (whole physics steps)."""
+    stance_height_m: float = 0.70 - 0.025
+    """Hip-to-foot-centre height of the gait generator's stance (checked against the home keyframe's torso height
+    less the foot radius)."""
     pd_kp_nm_per_rad: float = 300.0
     """Default proportional gain of the joint PD law."""
     pd_kd_nms_per_rad: float = 8.0
@@ -192,6 +195,10 @@ class RobotGeometry:
         key = model.keyframe(spec.home_keyframe)
         qpos_adr = [int(model.jnt_qposadr[j]) for j in joint_ids]
         foot_geom = model.geom(spec.legs[0].foot_geom)
+        home_torso_height_m, foot_radius_m = float(key.qpos[2]), float(model.geom_size[foot_geom.id][0])
+        if abs(home_torso_height_m - foot_radius_m - spec.stance_height_m) > 1e-9:
+            raise ValueError(f"{spec.name}: stance_height_m {spec.stance_height_m} is not the home keyframe's torso height "
+                             f"{home_torso_height_m} less the foot radius {foot_radius_m}")
         return RobotGeometry(
             hip_offsets_m=_readonly(hips), link_offsets_m=_readonly(links),
             foot_radius_m=float(model.geom_size[foot_geom.id][0]),

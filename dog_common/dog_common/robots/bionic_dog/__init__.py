@@ -17,6 +17,7 @@ SPEC = RobotSpec(
                        foot_site=f"{leg}_foot", foot_geom=f"{leg}_toe") for leg in LEGS),
     leg_layout="pitch_pitch_pitch",
     decision_period_s=0.05,
+    stance_height_m=0.70 - 0.025,
     pd_kp_nm_per_rad=300.0,
     pd_kd_nms_per_rad=8.0,
     fall_height_m=0.40,
