@@ -146,3 +146,47 @@ def test_the_layout_file_shows_the_viewers_channels():
     from dog_tools.viewer_node import ATTITUDE_SCHEMA
 
     assert {p.split(".", 1)[1] for p in paths if p.startswith("/dog/attitude.")} <= set(ATTITUDE_SCHEMA["properties"])
+
+
+def test_the_attitudes_speed_is_the_torsos_forward_speed_and_joints_go_by_name():
+    """The odometry's twist is in the torso frame: heading +y at 0.8 m/s forward shows 0.8, not 0.8·cos(yaw). Joint
+    states in another order pose the scene by name; one with a NaN angle is not drawn."""
+    import math
+
+    from nav_msgs.msg import Odometry
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+
+    from dog_tools.viewer_node import ViewConfig, ViewerNode
+    from test_ros_harness import InProcessDog
+
+    class Log:
+        def __init__(self):
+            self.rows = []
+
+        def log(self, row, log_time=None):
+            self.rows.append(row)
+
+    with InProcessDog(nodes=(), probe=False) as dog:
+        viewer = ViewerNode(ViewConfig(port=0, namespace="/" + dog.namespace), context=dog.context)
+        try:
+            viewer.attitude_channel = log = Log()
+            odom = Odometry()
+            odom.pose.pose.position.z = 0.7
+            odom.pose.pose.orientation.w, odom.pose.pose.orientation.z = math.cos(math.pi / 4), math.sin(math.pi / 4)
+            odom.twist.twist.linear.x = 0.8
+            _, _, home = robot.joint_limits_and_home()
+            angles = home + np.linspace(0.0, 0.11, 12)
+            order = list(reversed(range(12)))
+            joints = JointState(name=[robot.joint_names[i] for i in order], position=[float(angles[i]) for i in order])
+            viewer._latest[Odometry], viewer._latest[JointState] = serialize_message(odom), serialize_message(joints)
+            viewer.send_scene(terrain=False)
+            assert log.rows[-1]["forward_speed_mps"] == pytest.approx(0.8) and log.rows[-1]["yaw_rad"] == pytest.approx(math.pi / 2)
+            np.testing.assert_allclose(viewer.scene.data.qpos[7:], angles, atol=1e-12)
+            joints.position[3] = float("nan")
+            viewer._latest[JointState] = serialize_message(joints)
+            viewer.send_scene(terrain=False)
+            assert len(log.rows) == 1, "a joint state with a NaN angle is not drawn"
+            np.testing.assert_allclose(viewer.scene.data.qpos[7:], angles, atol=1e-12)
+        finally:
+            viewer.destroy_node()
