@@ -106,3 +106,15 @@ def test_online_training_learns_from_the_sims_reward(monkeypatch, tmp_path):
     learner = greedy_stride_terms(+1.0, "reward")
     contrary = greedy_stride_terms(-1.0, "negated")
     assert learner.mean() > contrary.mean() + 0.15, f"stride term per period: {learner.mean():.3f} vs {contrary.mean():.3f}"
+
+
+def test_the_runtime_node_refuses_train_mode_and_names_the_training_node():
+    import subprocess
+    import sys
+
+    from test_ros_harness import isolated_env
+
+    result = subprocess.run([sys.executable, "-m", "dqn_decision.node", "--ros-args", "-p", "mode:=train"],
+                            env=isolated_env(), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stderr
+    assert "run dqn_train (dog_learning.train_node)" in result.stderr and "Traceback" not in result.stderr
