@@ -299,11 +299,6 @@ def callback(node, topic: str):
     return found[0]
 
 
-def recorder_callback(recorder, topic: str, msg_type):
-    """The recorder subscribes as topics appear; this is the callback it makes for one (MessageGuard.subscribe's)."""
-    return recorder.guard.guarded(topic, msg_type, partial(recorder._on_message, topic), raw_handler=True)
-
-
 def check_handler(node, topic: str, call, data: bytes, usable: bool) -> None:
     """The callback takes `data` without raising and counts it exactly when it is not usable."""
     before = node.guard.topic_total(topic)
@@ -439,17 +434,46 @@ def test_viewer(nodes, topic, data):
     node.send_scene(terrain=False)
 
 
+def usable_scene_input(topic: str, data: bytes) -> bool:
+    """What dog-record's scene draws (dog_tools.scene's joint_positions and odometry_pose)."""
+    if topic == "joint_states":
+        msg = deserializes(data, _msgs()[3])
+        if msg is None or len(set(msg.name)) != len(msg.name) or not set(NAMES) <= set(msg.name):
+            return False
+        return len(msg.position) == len(msg.name) and bool(np.all(np.isfinite([msg.position[list(msg.name).index(n)]
+                                                                                 for n in NAMES])))
+    msg = deserializes(data, _msgs()[1])
+    if msg is None:
+        return False
+    p, o = msg.pose.pose.position, msg.pose.pose.orientation
+    pose = np.array([p.x, p.y, p.z, o.w, o.x, o.y, o.z])
+    return bool(np.all(np.isfinite(pose)) and 0.5 < np.linalg.norm(pose[3:]) < 1.5)
+
+
 @pytest.mark.parametrize("topic", ["odom", "joint_states"])
 @given(data=st.data())
 def test_recorder_scene_inputs(nodes, topic, data):
+    """dog-record records every message as it came; its scene draws the usable ones and counts those it cannot draw."""
     node = nodes["recorder"]
-    msg_type = _msgs()[1] if topic == "odom" else _msgs()[3]
+    other = "joint_states" if topic == "odom" else "odom"
+    node._on_message(f"/dog/{other}", _samples_for_scene()[other])
     raw = data.draw(damaged(odometries() if topic == "odom" else joint_states()))
-    usable = usable_odometry(raw) if topic == "odom" else usable_joint_state(raw, need_velocities=False)
-    written = node.bag.stats.messages
-    check_handler(node, f"/dog/{topic}", recorder_callback(node, f"/dog/{topic}", msg_type), raw, usable)
-    assert node.bag.stats.messages == written + 1, "the recorder records every message, usable or not"
+    written, scenes, errors = node.bag.stats.messages, node.scenes_written, node.scene_errors
+    node._on_message(f"/dog/{topic}", raw)  # its subscription callback (raw, as it records)
     node.write_scene()
+    assert node.bag.stats.messages >= written + 1, "the recorder records every message, usable or not"
+    if usable_scene_input(topic, raw):
+        assert (node.scenes_written, node.scene_errors) == (scenes + 1, errors), raw.hex()
+    else:
+        assert (node.scenes_written, node.scene_errors) == (scenes, errors + 1), raw.hex()
+
+
+def _samples_for_scene() -> dict[str, bytes]:
+    _, Odometry, _, JointState, *_ = _msgs()
+    odom = Odometry()
+    odom.pose.pose.orientation.w = 1.0
+    return {"odom": serialize(odom), "joint_states": serialize(JointState(name=list(NAMES), position=[0.1] * 12,
+                                                                          velocity=[0.0] * 12))}
 
 
 # --------------------------------------------------------------------- the readers and the CDR walk

@@ -229,14 +229,20 @@ def test_the_viewer_and_the_recorder_survive_what_they_cannot_draw(tmp_path):
         try:
             assert dog.spin_until(lambda: viewer.scenes_sent > 2 and ns + "/odom" in recorder.bag.topics
                                   and ns + "/joint_states" in recorder.bag.topics, 20.0)
-            for data in (b"\x00\x01garbage", joint_state()[:50]):
+            garbage = [b"\x00\x01garbage", joint_state()[:50]]
+
+            def send() -> bool:
+                data = garbage[stranger.sent.get(ns + "/odom", 0) % 2]
                 stranger.publish(ns + "/odom", Odometry, data)
                 stranger.publish(ns + "/joint_states", JointState, data)
-                dog.spin(0.1)
+                dog.spin(0.03)
+                return recorder.scene_errors >= 1 and stranger.sent[ns + "/odom"] >= 2
+
+            # Until dog-record's scene has drawn between a stranger's message and the sim's next (a resend in 0.1 s).
+            assert dog.spin_until(send, 10.0), "the scenes it could not draw, counted"
             sent, written = viewer.scenes_sent, recorder.scenes_written
             assert dog.spin_until(lambda: viewer.scenes_sent > sent + 3 and recorder.scenes_written > written + 3, 10.0)
-            assert viewer.guard.by_reason(ns + "/odom") == {"undeserializable": 2}
-            assert recorder.guard.by_reason(ns + "/joint_states") == {"undeserializable": 2}
+            assert viewer.guard.by_reason(ns + "/odom") == {"undeserializable": stranger.sent[ns + "/odom"]}
         finally:
             recorder.close()
 
@@ -427,7 +433,7 @@ def test_malformed_messages_on_every_topic_while_walking_lockstep(tmp_path):
             walked = float(np.linalg.norm(sim.physics.torso_position_m[:2] - x0[:2]))
             counts = {name: listener.count(name, "rejected_messages") for name in NODE_TOPICS}
             counts["dog_view: messages"] = listener.count("/dog_view: messages", "rejected_messages")
-            counts["dog_record"] = recorder.guard.total
+            counts["dog_record: scenes skipped"] = recorder.scene_errors
             _report(f"lockstep, {per_topic} per topic, walked {walked:.2f} m in {sim.step * robot.physics_dt_s:.1f} sim-s",
                     stranger.sent, counts)
             assert sim.falls == 0 and walked > 1.0, f"walked {walked:.2f} m, {sim.falls} falls"
@@ -440,7 +446,10 @@ def test_malformed_messages_on_every_topic_while_walking_lockstep(tmp_path):
             for topic in VIEWED:
                 assert viewer.guard.topic_total(f"/{ns}/{topic}") > 0, f"dog-view: nothing counted on {topic}"
             assert counts["dog_view: messages"] == viewer.guard.total
-            assert recorder.guard.topic_total(f"/{ns}/odom") > 0 and recorder.guard.topic_total(f"/{ns}/joint_states") > 0
+            assert recorder.scene_errors > 0 and recorder.scenes_written > 0
+            recorded = {t: r.count for t, r in recorder.bag.topics.items()}
+            assert all(recorded[f"/{ns}/{topic}"] >= stranger.sent[topic] for topic in ("odom", "joint_states", "imu")), \
+                f"dog-record records every message, the stranger's too: {recorded}"
         finally:
             recorder.close()
 
@@ -492,7 +501,7 @@ def test_malformed_messages_on_every_topic_while_walking_realtime(tmp_path):
                 counted = sum(int(v) for k, v in values.items() if k.startswith(f"rejected/{topic}/"))
                 assert 0 < counted <= stranger.sent[topic], f"{name}: {counted} of {stranger.sent[topic]} on {topic}"
         assert counts["dog_view: messages"] > 0
-        assert "rejected so far" in record_log.read_text(), "dog-record warned of what its scene could not take"
+        assert "scene skipped" in record_log.read_text(), "dog-record warned of what its scene could not draw"
     finally:
         watcher.close()
         kill_all([dog, viewer, recorder])

@@ -90,7 +90,7 @@ def test_a_policy_for_another_robot_is_refused(tmp_path):
     assert mine.robot == "my_dog" and mine.joint_names == BIONIC_DOG.joint_names
     with pytest.raises(PolicyContractError, match=r"policy_robust.safetensors: the policy drives robot 'bionic_dog', not 'my_dog'$"):
         load_policy(named_policy_path("robust"), expected=mine)
-    with pytest.raises(PolicyContractError, match=r"the policy drives robot 'bionic_dog', not 'my_dog' \(parameter robot\)$"):
+    with pytest.raises(PolicyContractError, match=r"command.safetensors \(parameter robot\): the policy drives robot 'bionic_dog', not 'my_dog'$"):
         resolve_policy(DecisionNodeConfig(policy="command"), ControllerConfig(robot=str(path)))
 
 
@@ -111,6 +111,7 @@ def test_shipped_policies_written_before_robots_were_values_are_the_papers_dogs(
     ({"model": "nowhere.xml"}, r"model file .*nowhere\.xml does not exist"),
     ({"physics_dt_s": 0.004}, r"my_dog: the model's timestep 0\.002 is not physics_dt_s 0\.004"),
     ({"torque_limit_nm": 40.0}, r"the model's actuator ranges .* are not ±torque_limit_nm 40\.0"),
+    ({"stance_height_m": 0.6}, r"stance_height_m 0\.6 is not the home keyframe's torso height 0\.7 less the foot radius 0\.025"),
     ({"leg_layout": "roll_pitch_pitch"}, r"roll_pitch_pitch legs need the thigh joint beside the abduction axis"),
 ])
 def test_a_bad_spec_file_is_refused_with_its_path_and_the_reason(tmp_path, edit, message):
@@ -194,3 +195,64 @@ def test_a_run_checkpointed_before_the_packages_were_split_resumes_exactly(tmp_p
                          (run / "policy.safetensors", want / "policy.safetensors")):
         a, b = load_file(str(ours)), load_file(str(theirs))
         assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in b), ours.name
+
+
+def test_the_papers_dog_defaults_are_its_specs():
+    """The config dataclasses' defaults are the default robot's spec; EnvConfig.for_robot builds another robot's."""
+    from dog_learning.env import EnvConfig
+    from joint_executor.node_config import ExecutorNodeConfig, gain_ranges
+    from sim_bridge.node_config import EpisodeConfig
+
+    assert EnvConfig.for_robot() == EnvConfig() == EnvConfig.for_robot("bionic_dog")
+    config, episode = EnvConfig(), EpisodeConfig()
+    assert (config.fall_height_m, episode.fall_height_m, config.fall_angle_rad) == (0.40, 0.40, 0.7)
+    assert (config.reward.stride_min_m, config.reward.stride_max_m) == BIONIC_DOG.stride_band_m == (0.08, 0.15)
+    assert (config.pd.kp_nm_per_rad, config.pd.kd_nms_per_rad, config.pd.torque_limit_nm) == (300.0, 8.0, 80.0)
+    assert config.trot.stance_height_m == 0.70 - 0.025 and config.decision_period_s == ExecutorNodeConfig().decision_period_s
+    assert gain_ranges() == {"kp_nm_per_rad": (200.0, 600.0), "kd_nms_per_rad": (2.0, 12.0), "torque_limit_nm": (40.0, 80.0)}
+
+
+def test_another_robot_gets_its_own_defaults(tmp_path):
+    from dog_learning.env import BionicDogEnv, EnvConfig
+
+    path = _custom_robot(tmp_path, fall_height_m=0.35, stride_band_m=[0.05, 0.1], pd_kp_nm_per_rad=250.0,
+                         payload_kg=[0.0, 1.0])
+    config = EnvConfig.for_robot(str(path), episode_s=2.0)
+    assert (config.fall_height_m, config.reward.stride_min_m, config.pd.kp_nm_per_rad) == (0.35, 0.05, 250.0)
+    assert config.randomization.payload_kg == (0.0, 1.0) and config.episode_s == 2.0
+    assert BionicDogEnv(config).pd.kp[0] == 250.0
+
+
+def test_a_users_robot_through_the_command_line(tmp_path):
+    """dog-urdf, dog-train, dog-eval and dog-export with --robot SPEC.yaml; a policy for another robot is refused."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    spec = _custom_robot(tmp_path)
+    bin_dir = Path(sys.executable).parent
+
+    def run(*args):
+        return subprocess.run([str(bin_dir / args[0]), *args[1:]], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+
+    urdf = run("dog-urdf", "--robot", str(spec), "-o", str(tmp_path / "my.urdf"))
+    assert urdf.returncode == 0, urdf.stderr
+    assert 'link name="fl_toe"' in (tmp_path / "my.urdf").read_text()
+    train = run("dog-train", "--robot", str(spec), "--preset", "tuned", "--episodes", "1", "--seed", "0", "--out",
+                str(tmp_path / "run"), "--episode-s", "0.5", "--no-progress", "--no-tensorboard")
+    assert train.returncode == 0, train.stderr[-2000:]
+    policy = tmp_path / "run" / "policy.safetensors"
+    assert json.loads(policy.with_suffix(".json").read_text())["contract"]["robot"] == "my_dog"
+    ok = run("dog-eval", "--robot", str(spec), "--policy", str(policy), "--episodes", "1", "--episode-s", "0.5", "--json")
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert json.loads(ok.stdout[ok.stdout.index("{"):])["config"]["robot"] == str(spec)
+    unnamed = run("dog-eval", "--policy", str(policy), "--episodes", "1", "--episode-s", "0.5")
+    assert unnamed.returncode == 2 and "drives robot 'my_dog', which is not a bundled robot: name its spec file" in unnamed.stderr
+    assert "Traceback" not in unnamed.stderr
+    for command in (["dog-eval", "--episodes", "1", "--episode-s", "0.5"], ["dog-export", "--out", str(tmp_path / "p.onnx")]):
+        refused = run(*command, "--robot", str(spec), "--policy", "shipped")
+        assert refused.returncode == 2 and "the policy drives robot 'bionic_dog', not 'my_dog'" in refused.stderr, refused.stderr
+        assert "Traceback" not in refused.stderr
+    exported = run("dog-export", "--robot", str(spec), "--policy", str(policy), "--out", str(tmp_path / "mine.onnx"))
+    assert exported.returncode == 0, exported.stderr

@@ -10,7 +10,7 @@ import numpy as np
 
 from joint_executor.pd import PDController, PDGains
 from dog_common.command import STOP, CommandLimits
-from dog_common.robots import DEFAULT_ROBOT
+from dog_common.robots import DEFAULT_ROBOT, get_robot
 from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen, quat_to_rpy
@@ -20,7 +20,7 @@ from sim_bridge.randomization import (DynamicsApplier, EpisodeDynamics, LatencyB
                                       check_components, draw_dynamics)
 from sim_bridge.terrain import TerrainConfig
 
-from dqn_decision.actions import ActionSetConfig, SteeringConfig, make_action_set
+from dqn_decision.actions import make_action_set
 from dqn_decision.controller import CONTROLLER_FIELDS, ControllerConfig
 from dqn_decision.command import CommandSampler, CommandSampling, HeadingReference, command_at
 from dqn_decision.gait import TrotConfig
@@ -34,19 +34,9 @@ _EPISODE = EpisodeConfig()
 
 
 @dataclass(frozen=True)
-class EnvConfig:
-    """Task and timing of one episode; shared by the env, the trainer and the nodes."""
+class EnvConfig(ControllerConfig):
+    """The controller (ControllerConfig's fields) and the episode around it; shared by the env, the trainer and the nodes."""
 
-    robot: str = DEFAULT_ROBOT
-    """Robot: a name in dog_common.robots.ROBOTS (bionic_dog: the paper's dog) or a robot spec file (.yaml beside its MJCF)."""
-    task: str = "forward"
-    """forward: walk ahead (the paper's reward); command: follow velocity commands (steering actions, command observation, tracking reward)."""
-    action_set: str = "phase_stride"
-    """Discrete action set: phase_stride (rates × strides over a trot generator), paper (12 poses) or steering (command task)."""
-    observation: str = "paper"
-    """Observation: paper ([a_t, a_{t−1}], 24-D), extended (adds IMU, joint states, gait phase) or command (adds the command)."""
-    decision_period_s: float = _EPISODE.decision_period_s
-    """Time between two decisions (targets are held in between)."""
     episode_s: float = _EPISODE.episode_s
     """Episode length; reaching it truncates the episode."""
     fall_height_m: float = _EPISODE.fall_height_m
@@ -69,17 +59,13 @@ class EnvConfig:
     """How long each push lasts."""
     push_interval_s: float = 2.0
     """Mean time between pushes."""
-    pd: PDGains = field(default_factory=PDGains)
     reward: RewardConfig = field(default_factory=RewardConfig)
-    trot: TrotConfig = field(default_factory=TrotConfig)
-    actions: ActionSetConfig = field(default_factory=ActionSetConfig)
-    steering: SteeringConfig = field(default_factory=SteeringConfig)
     command_limits: CommandLimits = field(default_factory=CommandLimits)
     command_sampling: CommandSampling = field(default_factory=CommandSampling)
     command_reward: CommandRewardConfig = field(default_factory=CommandRewardConfig)
 
     def __post_init__(self) -> None:
-        self.controller
+        super().__post_init__()
         for name in ("episode_s", "fall_height_m", "fall_angle_rad", "push_duration_s", "push_interval_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -90,6 +76,21 @@ class EnvConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+    @classmethod
+    def for_robot(cls, robot: str = DEFAULT_ROBOT, **overrides) -> "EnvConfig":
+        """The env of `robot` with the spec's own defaults (decision period, PD gains, fall rule, stride band,
+        randomization scales, stance height), `overrides` on top; EnvConfig() is for_robot() of the paper's dog."""
+        spec = get_robot(robot)
+        defaults = {
+            "robot": robot, "decision_period_s": spec.decision_period_s, "fall_height_m": spec.fall_height_m,
+            "fall_angle_rad": spec.fall_angle_rad,
+            "pd": PDGains(spec.pd_kp_nm_per_rad, spec.pd_kd_nms_per_rad, spec.torque_limit_nm),
+            "reward": RewardConfig(stride_min_m=spec.stride_band_m[0], stride_max_m=spec.stride_band_m[1]),
+            "randomization": RandomizationRanges(payload_kg=spec.payload_kg, com_offset_m=spec.com_offset_m),
+            "trot": TrotConfig(stance_height_m=spec.stance_height_m),
+        }
+        return cls(**{**defaults, **overrides})
 
     @classmethod
     def from_controller(cls, controller: ControllerConfig, **overrides) -> "EnvConfig":

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import DEFAULT_ROBOT, RobotSpec, get_robot
+from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
 
 DOG_ENTITY = "dog"
 TERRAIN_ENTITY = "terrain"
@@ -24,6 +24,38 @@ class Primitive:
     orientation_wxyz: tuple[float, float, float, float]
     size_m: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
+
+
+def joint_positions(names, positions, robot: RobotSpec = BIONIC_DOG) -> np.ndarray:
+    """The angles of a JointState's (names, positions) in the robot's joint order, matched by name (any order, extra
+    joints ignored); ValueError for missing or repeated names, a length mismatch or a non-finite angle."""
+    names, values = list(names), np.asarray(positions, dtype=np.float64).ravel()
+    if len(names) != len(values):
+        raise ValueError(f"{len(values)} positions for {len(names)} joint names")
+    index = {}
+    for i, name in enumerate(names):
+        if name in index:
+            raise ValueError(f"joint {name!r} named twice")
+        index[name] = i
+    missing = [n for n in robot.joint_names if n not in index]
+    if missing:
+        raise ValueError(f"joint states lack {missing}")
+    q = values[[index[n] for n in robot.joint_names]]
+    if not np.all(np.isfinite(q)):
+        raise ValueError("a joint angle is not finite")
+    return q
+
+
+def odometry_pose(odom) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """(position, orientation wxyz) of a nav_msgs/Odometry; ValueError when not finite or not a rotation."""
+    p, q = odom.pose.pose.position, odom.pose.pose.orientation
+    position, wxyz = (float(p.x), float(p.y), float(p.z)), (float(q.w), float(q.x), float(q.y), float(q.z))
+    if not all(np.isfinite(position + wxyz)):
+        raise ValueError("the odometry pose is not finite")
+    norm = float(np.linalg.norm(wxyz))
+    if not 0.5 < norm < 1.5:
+        raise ValueError(f"the odometry orientation has norm {norm:.3g}, not a rotation")
+    return position, tuple(v / norm for v in wxyz)
 
 
 def _floats(values) -> tuple:
@@ -54,14 +86,6 @@ class DogScene:
                                and int(self.model.geom_type[g]) in (int(kinds.mjGEOM_PLANE), int(kinds.mjGEOM_BOX))]
         mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.keyframe(robot.home_keyframe).id)
         mujoco.mj_kinematics(self.model, self.data)
-
-    def joint_positions(self, names, positions) -> np.ndarray | None:
-        """A JointState's positions in the robot's joint order (matched by name), or None if one is missing or not finite."""
-        index = {name: i for i, name in enumerate(names)}
-        if len(positions) != len(names) or any(name not in index for name in self.robot.joint_names):
-            return None
-        out = np.array([positions[index[name]] for name in self.robot.joint_names], dtype=np.float64)
-        return out if np.all(np.isfinite(out)) else None
 
     def set_state(self, torso_xyz_m, torso_wxyz, joint_positions_rad) -> None:
         """Pose the model: torso position and orientation in the world, joint angles in the robot's joint order."""

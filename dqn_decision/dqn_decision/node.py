@@ -16,7 +16,6 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from joint_executor.pd import PDController
-from dog_common.robots import get_robot
 from dog_common.command import CommandLimits, InvalidCommand, VelocityCommand, validate_command
 from dog_common.attitude import quat_to_rpy
 from dog_common.ros_common import (COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStates, MessageDiagnostics,
@@ -25,7 +24,7 @@ from dog_common.ros_common import (COMMAND_QOS, EVENT_QOS, STATE_QOS, JointState
 from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass
 
 from .actions import SteeringConfig, make_action_set
-from .contract import PolicyContractError, controller_config_for, policy_contract
+from .contract import PolicyContractError, check_robot, controller_config_for, policy_contract
 from .controller import ControllerConfig
 from .policy import load_policy, named_policy_path
 from .node_config import AUTO, DecisionNodeConfig
@@ -56,9 +55,7 @@ def resolve_policy(config: DecisionNodeConfig, base: ControllerConfig):
     path = named_policy_path(config.policy) or Path(config.policy)
     policy = load_policy(path)
     have = policy.contract
-    robot = get_robot(base.robot).name
-    if have.robot != robot:
-        raise PolicyContractError(f"{path}: the policy drives robot {have.robot!r}, not {robot!r} (parameter robot)")
+    check_robot(have, base.robot, f"{path} (parameter robot)")
     if have.task == "command":
         env_config = controller_config_for(have, robot=base.robot)
         for name in ("observation", "action_set"):
