@@ -413,7 +413,7 @@ def test_malformed_messages_on_every_topic_while_walking_lockstep(tmp_path):
         try:
             sim = dog.sim
             assert dog.spin_until(lambda: sim.step >= 1000, 120.0)
-            x0, rng, samples = sim.physics.torso_position_m.copy(), random.Random(0), _samples()
+            rng, samples, track = random.Random(0), _samples(), [sim.physics.torso_position_m[:2].copy()]
             first = sim.step
             for i in range(per_topic):
                 # A round on every topic each decision period of sim time (lockstep runs at the machine's pace), at a
@@ -421,6 +421,7 @@ def test_malformed_messages_on_every_topic_while_walking_lockstep(tmp_path):
                 # in the sim's queue (keep last 1) every time, before the sim takes them.
                 assert dog.spin_until(lambda: sim.step >= first + i * sim.steps_per_decision, 30.0), "sim time stopped"
                 dog.spin(rng.uniform(0.0, 0.004))
+                track.append(sim.physics.torso_position_m[:2].copy())
                 for topic, (msg_type, sample) in samples.items():
                     stranger.publish(topic, msg_type, hostile(topic, msg_type, sample, rng))
             # Some of the stranger's messages are dropped by a subscription's queue (depth 1 for commands, 5 for
@@ -430,13 +431,15 @@ def test_malformed_messages_on_every_topic_while_walking_lockstep(tmp_path):
             assert dog.spin_until(lambda: all(listener.count(f"{name}: messages", "rejected_messages") == node.guard.total
                                               for name, node in nodes.items() if name != "sim_bridge")
                                   and listener.count("sim_bridge: simulation", "rejected_messages") == sim.guard.total, 5.0)
-            walked = float(np.linalg.norm(sim.physics.torso_position_m[:2] - x0[:2]))
+            walked = float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum())
+            flood_s = (sim.step - first) * robot.physics_dt_s
             counts = {name: listener.count(name, "rejected_messages") for name in NODE_TOPICS}
             counts["dog_view: messages"] = listener.count("/dog_view: messages", "rejected_messages")
             counts["dog_record: scenes skipped"] = recorder.scene_errors
-            _report(f"lockstep, {per_topic} per topic, walked {walked:.2f} m in {sim.step * robot.physics_dt_s:.1f} sim-s",
+            _report(f"lockstep, {per_topic} per topic, walked {walked:.2f} m in {flood_s:.1f} sim-s, {sim.falls} falls",
                     stranger.sent, counts)
-            assert sim.falls == 0 and walked > 1.0, f"walked {walked:.2f} m, {sim.falls} falls"
+            # The patrol asks for 0.5 m/s; turning the square's corners, the command policy averages about 0.4.
+            assert sim.falls == 0 and walked > 0.25 * flood_s, f"walked {walked:.2f} m in {flood_s:.1f} sim-s, {sim.falls} falls"
             for name, topics in NODE_TOPICS.items():
                 node = nodes[name.split(":")[0]]
                 for topic in topics:
@@ -471,7 +474,7 @@ def test_malformed_messages_on_every_topic_while_walking_realtime(tmp_path):
         assert watcher.spin_until(lambda: watcher.sim_s > 3.0 and watcher.targets_wall > 0, 60.0), log.read_text()[-2000:]
         # The recorder subscribes to what it finds: start when it has found every topic the stranger sends on.
         watcher.spin(2.0)
-        start_s = watcher.sim_s
+        start_s, rtf_before = watcher.sim_s, watcher.diag("realtime_factor")
         rng, samples = random.Random(1), _samples()
         t0 = time.perf_counter()
         for i in range(per_topic):
@@ -482,19 +485,20 @@ def test_malformed_messages_on_every_topic_while_walking_realtime(tmp_path):
         watcher.spin(2.5)
         text = log.read_text()
         # The stranger's odometry (stamped 0, or not finite) is among the watcher's: the sim's is after start_s.
-        odom = [(x, y) for _, stamp, x, y, _ in watcher.odom if stamp >= start_s and math.isfinite(x + y)]
-        walked = math.hypot(odom[-1][0] - odom[0][0], odom[-1][1] - odom[0][1])
+        odom = np.array([(stamp, x, y) for _, stamp, x, y, _ in watcher.odom if stamp >= start_s and math.isfinite(x + y)])
+        walked, flood_s = float(np.linalg.norm(np.diff(odom[:, 1:], axis=0), axis=1).sum()), odom[-1, 0] - odom[0, 0]
         statuses = {name: watcher.statuses.get(f"/{ns}/{name}", None) for name in NODE_TOPICS}
         counts = {name: int(s.values.get("rejected_messages", 0)) if s else -1 for name, s in statuses.items()}
         view = watcher.statuses.get("/dog_view: messages")
         counts["dog_view: messages"] = int(view.values.get("rejected_messages", 0)) if view else -1
-        _report(f"realtime, {per_topic} per topic in {took:.1f} s, walked {walked:.2f} m in "
-                f"{watcher.sim_s - start_s:.1f} sim-s, {watcher.falls} falls", stranger.sent, counts)
+        _report(f"realtime, {per_topic} per topic in {took:.1f} s, walked {walked:.2f} m in {flood_s:.1f} sim-s, "
+                f"{watcher.falls} falls, {text.count('restarting it in')} restarts, real-time factor {rtf_before:.2f} before, "
+                f"{watcher.diag('realtime_factor'):.2f} after", stranger.sent, counts)
         assert dog.poll() is None and viewer.poll() is None and recorder.poll() is None, "every process runs"
         assert "restarting it in" not in text and "exited with status" not in text, text[-3000:]
         for name in (log, view_log, record_log):
             assert not traceback_lines(name.read_text()), traceback_lines(name.read_text())
-        assert watcher.falls == 0 and walked > 1.0, f"{watcher.falls} falls, walked {walked:.2f} m"
+        assert watcher.falls == 0 and walked > 0.25 * flood_s, f"{watcher.falls} falls, walked {walked:.2f} m in {flood_s:.1f} s"
         for name, topics in NODE_TOPICS.items():
             values = statuses[name].values
             for topic in topics:
