@@ -6,9 +6,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from .robots import BIONIC_DOG
 from .fields import field_docs
-
+from .robots import BIONIC_DOG
 
 EXECUTORS = ("events", "single")
 """rclpy executors a node can be driven by (each through a spin_once loop)."""

@@ -9,15 +9,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from dog_common import strict_json
+from dog_common.attitude import quat_to_rpy
+from dog_common.flags import add_dataclass_flags
 from dog_common.robots import BIONIC_DOG as robot
 from dog_tools.bag import BagError, BagReader
 from dog_tools.scene import joint_positions, odometry_pose
-from dog_common.attitude import quat_to_rpy
 
-from dog_common.flags import add_dataclass_flags
-from .metrics import gait_metrics
 from .figures import LEG, foot_relative, save_figure
+from .metrics import gait_metrics
 
 CONTACT_MARGIN_M = 0.005
 """A toe counts as on the ground when its centre is at most this far above its radius (the bag holds no contacts)."""

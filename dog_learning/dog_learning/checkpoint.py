@@ -18,8 +18,8 @@ from dqn_decision.contract import (CheckpointError, PolicyContract, PolicyContra
                                    check_robot, controller_config_for, policy_contract)
 from dqn_decision.controller import CONTROLLER_FIELDS
 from dqn_decision.network import GreedyPolicy  # noqa: F401
-from dqn_decision.policy import (POLICY_FILE, SHIPPED_POLICIES, default_policy_path, load_pair, load_policy,  # noqa: F401
-                                 named_policy_path, save_pair, sidecar_path, tensors_path, write_atomic)
+from dqn_decision.policy import (POLICY_FILE, SHIPPED_POLICIES, default_policy_path, load_pair,  # noqa: F401
+                                 load_policy, named_policy_path, save_pair, sidecar_path, tensors_path, write_atomic)
 
 from .env import EnvConfig
 

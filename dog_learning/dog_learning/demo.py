@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from dqn_decision.policies import OpenLoopTrot
+
 from .env import BionicDogEnv
 from .metrics import gait_metrics
-from dqn_decision.policies import OpenLoopTrot
 
 
 def main(argv: list[str] | None = None) -> int:

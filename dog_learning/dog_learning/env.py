@@ -8,26 +8,25 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
-from joint_executor.pd import PDController, PDGains
+from dog_common.attitude import has_fallen, quat_to_rpy
 from dog_common.command import STOP, CommandLimits
 from dog_common.robots import DEFAULT_ROBOT, get_robot
+from dqn_decision.actions import make_action_set
+from dqn_decision.command import CommandSampler, CommandSampling, HeadingReference, command_at
+from dqn_decision.controller import CONTROLLER_FIELDS, ControllerConfig
+from dqn_decision.gait import TrotConfig
+from dqn_decision.observation import (JOINT_VELOCITY_SCALE, build_observation, command_features, observation_size,
+                                      sensor_slices)
+from joint_executor.pd import PDController, PDGains
 from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds, episode_rng
 from sim_bridge.physics import DogPhysics, PhysicsConfig, SimulationDiverged
-from dog_common.attitude import has_fallen, quat_to_rpy
-from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, compute_command_reward, compute_reward,
-                               sample_physics)
 from sim_bridge.randomization import (DynamicsApplier, EpisodeDynamics, LatencyBuffer, RandomizationRanges, SensorNoise,
                                       check_components, draw_dynamics)
+from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, compute_command_reward, compute_reward,
+                               sample_physics)
 from sim_bridge.terrain import TerrainConfig
 
-from dqn_decision.actions import make_action_set
-from dqn_decision.controller import CONTROLLER_FIELDS, ControllerConfig
-from dqn_decision.command import CommandSampler, CommandSampling, HeadingReference, command_at
-from dqn_decision.gait import TrotConfig
 from .metrics import GaitRecorder
-from dqn_decision.observation import (JOINT_VELOCITY_SCALE, build_observation, command_features, sensor_slices,
-                          observation_size)
-
 
 _EPISODE = EpisodeConfig()
 """Episode timing and termination defaults, shared with the sim_bridge node."""

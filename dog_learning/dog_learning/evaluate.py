@@ -10,17 +10,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from dog_common import strict_json
 from dog_common.command import VelocityCommand
+from dog_common.flags import add_dataclass_flags
+from dqn_decision.command import FIXED_SCHEDULE, Segment, random_schedule, schedule_duration_s
+from dqn_decision.policies import OpenLoopTrot
 from sim_bridge.terrain import TERRAINS
 
 from . import checkpoint as ckpt
-from .env import BionicDogEnv, EnvConfig
-from dog_common.flags import add_dataclass_flags
-from .metrics import GaitMetrics, gait_metrics
-from dqn_decision.command import FIXED_SCHEDULE, Segment, random_schedule, schedule_duration_s
 from .command_eval import schedule_metrics, summarize_segments, trace_row
-from dqn_decision.policies import OpenLoopTrot
+from .env import BionicDogEnv, EnvConfig
+from .metrics import GaitMetrics, gait_metrics
 
 
 @dataclass(frozen=True)

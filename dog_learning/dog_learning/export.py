@@ -12,11 +12,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from dog_common import strict_json
 
-from . import checkpoint as ckpt
+from dog_common import strict_json
 from dog_common.flags import add_dataclass_flags
 from dqn_decision.onnx_policy import INPUT_NAME, OUTPUT_NAME, contract_document, contract_path
+
+from . import checkpoint as ckpt
 
 
 @dataclass(frozen=True)

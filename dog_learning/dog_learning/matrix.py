@@ -8,11 +8,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dqn_decision.policies import OpenLoopTrot
 from sim_bridge.terrain import TerrainConfig
 
 from .env import BionicDogEnv
 from .metrics import gait_metrics
-from dqn_decision.policies import OpenLoopTrot
 
 UPHILL_GRADE = 0.5
 """A sample counts as uphill where the ground under the torso rises by more than this fraction of the slope's grade."""

@@ -12,14 +12,14 @@ from pathlib import Path
 import numpy as np
 
 from dog_common import strict_json
+from dog_common.flags import add_dataclass_flags
 from dog_common.robots import BIONIC_DOG as robot
+from dqn_decision.policies import OpenLoopTrot
 
 from . import checkpoint as ckpt
 from .evaluate import run_episodes, summarize
-from dog_common.flags import add_dataclass_flags
-from dqn_decision.policies import OpenLoopTrot
-from .train import read_metrics
 from .figures import LEG, foot_relative, save_figure
+from .train import read_metrics
 
 PAPER = {
     "loss_settle_episode": 80, "reward_plateau_episode": 100, "height_m": 0.7, "stride_m": 0.3,

@@ -17,17 +17,15 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from sim_bridge.reward import RewardConfig
+from dog_common.flags import add_dataclass_flags, format_config, overrides_from_args
+from dqn_decision.actions import ActionSetConfig, SteeringConfig
+from dqn_decision.gait import TrotConfig
+from sim_bridge.reward import TASKS, RewardConfig
 
 from . import checkpoint as ckpt
-from dqn_decision.actions import ActionSetConfig, SteeringConfig
 from .agent import DEFAULT_PRESET, PRESETS, DQNAgent, DQNConfig, LearnerState, PreparedStep, preset
-from sim_bridge.reward import TASKS
-
-from .env import EnvConfig
 from .curriculum import CurriculumConfig, TerrainCurriculum
-from dog_common.flags import add_dataclass_flags, format_config, overrides_from_args
-from dqn_decision.gait import TrotConfig
+from .env import EnvConfig
 from .vector import SUM_FIELDS, TERM_COLUMNS, EnvPool, Step  # noqa: F401 (TERM_COLUMNS: re-exported)
 
 METRIC_FIELDS = ("episode", "return", "r_forward", "r_roll", "r_pitch", "r_step", "mean_loss", "epsilon", "steps",

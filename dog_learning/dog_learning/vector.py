@@ -10,8 +10,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .env import BionicDogEnv, EnvConfig
 from dqn_decision.observation import observation_size
+
+from .env import BionicDogEnv, EnvConfig
 
 TERM_COLUMNS = {"forward": {t: t for t in ("r_forward", "r_roll", "r_pitch", "r_step")},
                 "command": {"r_forward": "r_track_forward", "r_roll": "r_roll", "r_pitch": "r_pitch", "r_step": "r_step"}}

@@ -11,11 +11,12 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from dog_common.flags import add_dataclass_flags
+from dqn_decision.policies import OpenLoopTrot
+
 from . import checkpoint as ckpt
 from .env import BionicDogEnv, EnvConfig
 from .evaluate import eval_seed
-from dog_common.flags import add_dataclass_flags
-from dqn_decision.policies import OpenLoopTrot
 
 
 @dataclass(frozen=True)

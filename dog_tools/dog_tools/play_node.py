@@ -12,11 +12,12 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from .bag import BagError, BagReader, metadata_topics, read_metadata
 from dog_common.flags import add_dataclass_flags
-from .record_node import message_class
-from dog_common.ros_common import CLOCK_QOS, run_node
 from dog_common.params import check_choice
+from dog_common.ros_common import CLOCK_QOS, run_node
+
+from .bag import BagError, BagReader, metadata_topics, read_metadata
+from .record_node import message_class
 
 
 @dataclass(frozen=True)

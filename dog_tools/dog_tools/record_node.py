@@ -14,11 +14,12 @@ from functools import partial
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .bag import COMPRESSIONS, MAX_CHUNK_SIZE_BYTES, BagError, BagWriter, message_definition, repair
 from dog_common.flags import add_dataclass_flags
+from dog_common.params import check_choice
 from dog_common.robots import DEFAULT_ROBOT, get_robot
 from dog_common.ros_common import run_node
-from dog_common.params import check_choice
+
+from .bag import COMPRESSIONS, MAX_CHUNK_SIZE_BYTES, BagError, BagWriter, message_definition, repair
 
 
 @dataclass(frozen=True)
@@ -238,7 +239,7 @@ class RecorderNode(Node):
         from rclpy.serialization import deserialize_message, serialize_message
         from sensor_msgs.msg import JointState
 
-        from .scene import odometry_pose, joint_positions
+        from .scene import joint_positions, odometry_pose
 
         odom_topic, joints_topic = self._scene_inputs
         if odom_topic not in self._latest or joints_topic not in self._latest:

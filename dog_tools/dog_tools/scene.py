@@ -158,8 +158,8 @@ class DogScene:
 
     def update(self, stamp_ns: int, terrain: bool = False):
         """A SceneUpdate with the dog entity (and the terrain entity when `terrain`), in frame `frame_id`."""
-        from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity, SceneUpdate,
-                                       SpherePrimitive, Timestamp, Vector3)
+        from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, Pose, Quaternion, SceneEntity,
+                                       SceneUpdate, SpherePrimitive, Timestamp, Vector3)
 
         stamp = Timestamp(sec=int(stamp_ns // 1_000_000_000), nsec=int(stamp_ns % 1_000_000_000))
         entities = []

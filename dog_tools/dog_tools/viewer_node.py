@@ -16,13 +16,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, String
 
-from dog_common.robots import DEFAULT_ROBOT, get_robot
-from .bag import message_definition
-from dog_common.flags import add_dataclass_flags
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import (DESCRIPTION_QOS, JointAngles, MessageDiagnostics, MessageGuard, deserialize, float64_array,
-                                   odometry, read_imu, run_node)
+from dog_common.flags import add_dataclass_flags
 from dog_common.params import check_choice
+from dog_common.robots import DEFAULT_ROBOT, get_robot
+from dog_common.ros_common import (DESCRIPTION_QOS, JointAngles, MessageDiagnostics, MessageGuard, deserialize,
+                                   float64_array, odometry, read_imu, run_node)
+
+from .bag import message_definition
 from .scene import DogScene
 
 FORWARDED = {"joint_states": JointState, "imu": Imu, "odom": Odometry, "reward": Float32, "reward_terms": Float64MultiArray,

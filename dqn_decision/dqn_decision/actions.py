@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from dog_common.command import STOP, VelocityCommand
-
 from dog_common.robots import BIONIC_DOG, RobotSpec
 
 from .gait import TrotConfig, check_reach, steering_targets, trot_targets

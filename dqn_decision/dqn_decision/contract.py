@@ -7,9 +7,8 @@ import json
 import math
 from dataclasses import dataclass
 
-from joint_executor.pd import PDGains
-
 from dog_common.robots import DEFAULT_ROBOT, get_robot
+from joint_executor.pd import PDGains
 
 from .actions import LEGACY_STEERING, ActionSetConfig, SteeringConfig, make_action_set
 from .controller import ControllerConfig

@@ -7,9 +7,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from joint_executor.pd import PDGains
-
 from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
+from joint_executor.pd import PDGains
 from sim_bridge.reward import TASKS
 
 from .actions import ACTION_SETS, ActionSetConfig, SteeringConfig

@@ -5,9 +5,8 @@ from __future__ import annotations
 import array
 import dataclasses
 import sys
-from pathlib import Path
-
 import time
+from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
@@ -15,21 +14,21 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from joint_executor.pd import PDController
-from dog_common.command import CommandLimits, InvalidCommand, VelocityCommand, validate_command
 from dog_common.attitude import quat_to_rpy
-from dog_common.ros_common import (COMMAND_QOS, EVENT_QOS, STATE_QOS, JointStates, MessageDiagnostics,
-                                   JOINT_VALUE_LIMIT, MessageGuard, MessageRejected, declare_parameters, deserialize,
-                                   read_imu, run_node, stamp_step)
+from dog_common.command import CommandLimits, InvalidCommand, VelocityCommand, validate_command
 from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass
+from dog_common.ros_common import (COMMAND_QOS, EVENT_QOS, JOINT_VALUE_LIMIT, STATE_QOS, JointStates,
+                                   MessageDiagnostics, MessageGuard, MessageRejected, declare_parameters, deserialize,
+                                   read_imu, run_node, stamp_step)
+from joint_executor.pd import PDController
 
 from .actions import SteeringConfig, make_action_set
+from .command import HeadingReference
 from .contract import PolicyContractError, check_robot, controller_config_for, policy_contract
 from .controller import ControllerConfig
-from .policy import load_policy, named_policy_path
 from .node_config import AUTO, DecisionNodeConfig
-from .command import HeadingReference
 from .observation import build_observation, command_features, sensor_slices
+from .policy import load_policy, named_policy_path
 
 OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
 """policy values of the command map (no learning), and the gait each turns with."""

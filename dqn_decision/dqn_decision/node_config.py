@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from joint_executor.node_config import ExecutorNodeConfig
 from dog_common.params import EXECUTORS, check_choice, check_positive
+from joint_executor.node_config import ExecutorNodeConfig
 
 from .actions import ACTION_SETS
 from .observation import OBSERVATIONS

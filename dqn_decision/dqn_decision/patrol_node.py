@@ -12,9 +12,10 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dog_common.attitude import quat_to_rpy
+from dog_common.params import (EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values,
+                               specs_from_dataclass)
 from dog_common.ros_common import (COMMAND_QOS, POSITION_LIMIT_M, STATE_QOS, MessageDiagnostics, MessageGuard,
                                    MessageRejected, declare_parameters, run_node)
-from dog_common.params import EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values, specs_from_dataclass
 
 from .patrol import PatrolConfig, PurePursuit, square_route
 

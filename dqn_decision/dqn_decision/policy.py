@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .contract import CheckpointError, check_contract, PolicyContract
+from .contract import CheckpointError, PolicyContract, check_contract
 from .network import GreedyPolicy, network_from
 
 FORMAT = "bionic-dog-dqn"

@@ -11,10 +11,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
+                               write_stats)
 from dog_common.robots import get_robot
-from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, JointStates, MessageDiagnostics, MessageGuard, MessageRejected,
-                                   as_doubles, declare_parameters, float64_array, parameter_values, run_node, stamp_step)
-from dog_common.params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, write_stats
+from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, JointStates, MessageDiagnostics, MessageGuard,
+                                   MessageRejected, as_doubles, declare_parameters, float64_array, parameter_values,
+                                   run_node, stamp_step)
 
 from .hold import hold_targets
 from .node_config import ExecutorNodeConfig, check_gain_ranges

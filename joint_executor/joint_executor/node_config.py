@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
 
 
 @dataclass(frozen=True)

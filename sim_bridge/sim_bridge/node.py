@@ -17,18 +17,21 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float32, Float64MultiArray, MultiArrayDimension, String
 from std_srvs.srv import Trigger
 
-from dog_common.robots import get_robot
-from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
-from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from dog_common.attitude import has_fallen
 from dog_common.command import CommandInput, CommandLimits
-from .reward import (TASKS, CommandRewardConfig, HeadingReference, RewardConfig,
-                     compute_command_reward, compute_reward, sample_physics)
+from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
+                               step_to_stamp, write_stats)
+from dog_common.robots import get_robot
+from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS,  # noqa: F401
+                                   DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS, MessageGuard, MessageRejected, as_doubles,
+                                   declare_parameters, diagnostic_array, diagnostic_status, float64_array,
+                                   make_executor, parameter_values, run_node, take_cmd_vel)
+
+from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
+from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
-from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS,  # noqa: F401
-                         MessageGuard, MessageRejected, as_doubles, declare_parameters, diagnostic_array, diagnostic_status,
-                         float64_array, make_executor, parameter_values, run_node, take_cmd_vel)
-from dog_common.params import LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass, step_to_stamp, write_stats
+from .reward import (TASKS, CommandRewardConfig, HeadingReference, RewardConfig, compute_command_reward, compute_reward,
+                     sample_physics)
 from .urdf import UrdfConfig, urdf_from_model
 
 DAMPING_FALL_S = 2.0

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, get_robot
-from .reward import TASKS
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, get_robot
+
+from .reward import TASKS
 from .terrain import TerrainConfig
 
 

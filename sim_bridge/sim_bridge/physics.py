@@ -9,10 +9,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from dog_common.robots import DEFAULT_ROBOT, RobotGeometry, RobotSpec, get_robot
 from dog_common.attitude import quat_to_rpy
-from .terrain import GEOM_NAME, HFIELD_NAME, Terrain, TerrainConfig, model_xml, normalized_heights
+from dog_common.robots import DEFAULT_ROBOT, RobotGeometry, RobotSpec, get_robot
 
+from .terrain import GEOM_NAME, HFIELD_NAME, Terrain, TerrainConfig, model_xml, normalized_heights
 
 _mj_step = mujoco.mj_step
 

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dog_common.robots import DEFAULT_ROBOT, RobotSpec, get_robot
 from dog_common.flags import add_dataclass_flags
+from dog_common.robots import DEFAULT_ROBOT, RobotSpec, get_robot
 
 
 @dataclass(frozen=True)
