@@ -6,7 +6,7 @@ process sends one stance state (imu, then joint_states, at step 0) every 20 ms u
 arrive; then the node's /proc status is read and it is asked (SIGUSR1) for its sys.modules. Each --label's figures
 are kept in bench/results/node_startup.json beside the others'. Run:
 .venv/bin/python bench/bench_node_startup.py [--tree PATH [--label NAME]]... [--runs 5] [--policy shipped]
-e.g. --tree ../old --label before --tree . --label after, with ../old a checkout of b489717 (before the redesign):
+e.g. --tree ../old --label before --tree . --label after, with ../old a checkout of b489717 (three packages; the learning code in dqn_decision):
 the two trees' runs take turns, so that both see the same load. With no --tree: this checkout, as after.
 """
 
@@ -34,7 +34,7 @@ RESULTS = ROOT / "bench" / "results"
 WATCHED = ("gymnasium", "torch", "torch.optim", "torch._dynamo", "onnxruntime", "mujoco", "matplotlib")
 LEARNING = re.compile(r"^dog_learning(\.|$)|^dqn_decision\.(env|vector|agent|train|curriculum|evaluate|matrix|"
                       r"command_eval|metrics|report|figures|bag_report|video|ship|export|demo)$")
-"""The learning code's modules: dog_learning, and where they lived in dqn_decision before the redesign."""
+"""The learning code's modules: dog_learning, and their names in dqn_decision at b489717 (three packages)."""
 READY_LINE = re.compile(r"\[INFO\] \[(\d+\.\d+)\] \[[^]]*dqn_decision\]: (run|train) mode, ")
 """The node's log line at the end of its construction; its stamp is the wall clock's (its output may be buffered)."""
 CLK_TCK = os.sysconf("SC_CLK_TCK")
