@@ -1,4 +1,4 @@
-from setuptools import find_namespace_packages, setup
+from setuptools import Extension, find_namespace_packages, setup
 
 package_name = "dog_learning"
 
@@ -13,6 +13,10 @@ setup(
     package_data={package_name: []},
     include_package_data=True,
     install_requires=["setuptools"],
+    # The env's physics steps in C (dog_learning/substeps.py loads it with ctypes); optional: without a compiler the
+    # env steps in numpy, with the same results.
+    ext_modules=[Extension(package_name + "._pd_substeps", sources=[package_name + "/csrc/pd_substeps.c"],
+                           extra_compile_args=["-O2", "-ffp-contract=off"], optional=True)],
     zip_safe=False,
     maintainer="Bionic Dog maintainers",
     maintainer_email="maintainers@bionic-dog.invalid",

@@ -5,11 +5,13 @@ cd "$(dirname "$0")/.."
 VENV=.venv
 STAMP=$VENV/.installed
 inputs=(requirements.txt tools/setup_venv.sh dog_common/setup.py sim_bridge/setup.py joint_executor/setup.py dqn_decision/setup.py
-        dog_tools/setup.py dog_learning/setup.py
+        dog_tools/setup.py dog_learning/setup.py dog_learning/dog_learning/csrc/pd_substeps.c
         tools/ros2cli_shim/ros2 tools/ros2cli_shim/ros2_shim.py)
 if [ -f "$STAMP" ]; then
   fresh=1
   for f in "${inputs[@]}"; do [ ! -e "$f" ] || [ "$f" -ot "$STAMP" ] || fresh=0; done
+  # the env's C kernel, built by the editable install of dog_learning (gone after a `git clean`)
+  if command -v cc >/dev/null && ! ls dog_learning/dog_learning/_pd_substeps*.so >/dev/null 2>&1; then fresh=0; fi
   [ "$fresh" = 1 ] && exit 0
 fi
 

@@ -27,6 +27,7 @@ from sim_bridge.reward import (CommandRewardConfig, RewardConfig, RewardSample, 
 from sim_bridge.terrain import TerrainConfig
 
 from .metrics import GaitRecorder
+from .substeps import PDSubsteps
 
 _EPISODE = EpisodeConfig()
 """Episode timing and termination defaults, shared with the sim_bridge node."""
@@ -135,6 +136,7 @@ class BionicDogEnv(gym.Env):
         self.pd = PDController(config.pd, self.physics.joint_lower_rad, self.physics.joint_upper_rad)
         self.actions = make_action_set(config.action_set, config.trot, config.actions, config.decision_period_s, config.steering,
                                        self.robot)
+        self._substeps = PDSubsteps(self.physics)
         self.n_substeps = config.substeps(self.physics.dt_s)
         self.max_decisions = int(round(config.episode_s / config.decision_period_s))
         self.action_space = gym.spaces.Discrete(self.actions.n)
@@ -202,22 +204,19 @@ class BionicDogEnv(gym.Env):
         self._prev_targets = self._targets
         self._targets = self.pd.validate_targets(self.actions.targets(action))
         physics, targets = self.physics, self._targets
-        q, qd, ctrl = physics.joint_positions_view, physics.joint_velocities_view, physics.ctrl_view
-        compute, advance = self.pd.compute, physics.step
         diverged = False
         try:
             if self._applier is not None:
                 self._randomized_substeps(targets)
             elif self.recorder is None and self.config.push_force_n == 0.0:
-                for _ in range(self.n_substeps):
-                    compute(targets, q, qd, out=ctrl)
-                    advance()
+                self._substeps.run(self.n_substeps, targets, self.pd)
             else:
+                q, qd, ctrl = physics.joint_positions_view, physics.joint_velocities_view, physics.ctrl_view
                 for _ in range(self.n_substeps):
                     if self.config.push_force_n > 0.0:
                         self._update_push()
-                    compute(targets, q, qd, out=ctrl)
-                    advance()
+                    self.pd.compute(targets, q, qd, out=ctrl)
+                    physics.step()
                     if self.recorder is not None:
                         self.recorder.record(physics)
         except SimulationDiverged:
@@ -228,6 +227,8 @@ class BionicDogEnv(gym.Env):
             info.update(diverged=True, fell=True)
             return self._observation(), 0.0, True, False, info
         rpy = physics.rpy_rad
+        x, y, z = physics.data.qpos[0:3].tolist()
+        ground = physics.terrain.height_at(x, y)
         if self.config.task == "command":
             end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0],
                                               physics.data.qpos[1], rpy[2])
@@ -240,12 +241,11 @@ class BionicDogEnv(gym.Env):
         else:
             end = self._sample = RewardSample(physics.data.qpos[0], rpy[0], rpy[1], physics.foot_positions_world_m[:, 0])
             terms = compute_reward(start, end, self.config.reward)
-        fell = has_fallen(physics.torso_height_above_ground_m, rpy[0], rpy[1], self.config.fall_height_m,
-                          self.config.fall_angle_rad)
+        fell = has_fallen(z - ground, rpy[0], rpy[1], self.config.fall_height_m, self.config.fall_angle_rad)
         truncated = not fell and self._decision >= self.max_decisions
-        info = self._info(rpy)
-        info.update(zip(terms._fields, terms))
-        info["fell"] = fell
+        info = {"time_s": physics.data.time, "x_m": x, "y_m": y, "torso_height_m": z, "ground_height_m": ground,
+                "roll_rad": rpy[0], "pitch_rad": rpy[1], "yaw_rad": rpy[2], "diverged": False,
+                **terms._asdict(), "fell": fell}
         if self.config.task == "command":
             info.update(command_forward_mps=command.forward_mps, command_yaw_rate_radps=command.yaw_rate_radps)
         return self._observation(), float(terms.r_total), fell, truncated, info
@@ -309,7 +309,8 @@ class BionicDogEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         obs = self._clean_observation()
-        self._observed_qd = self.physics.joint_velocities_view.copy()
+        if self.config.task == "command":
+            self._observed_qd = self.physics.joint_velocities_view.copy()
         if self._noise is not None and self.config.observation != "paper":
             n = self._noise
             roll, pitch = obs[self._sensors["roll_pitch"]]
@@ -325,6 +326,8 @@ class BionicDogEnv(gym.Env):
         return obs
 
     def _clean_observation(self) -> np.ndarray:
+        if self.config.observation == "paper":
+            return build_observation("paper", self._targets, self._prev_targets)
         p = self.physics
         return build_observation(
             self.config.observation,

@@ -163,6 +163,13 @@ class DogPhysics:
         if w0.number + w1.number + w2.number != self._bad_state_count:
             self._diverge()
 
+    def check_state(self) -> None:
+        """Raise SimulationDiverged if MuJoCo counted a bad state since the last reset or check (steps taken elsewhere)."""
+        if self.diverged:
+            raise SimulationDiverged("the simulation diverged earlier; call reset() first")
+        if self._count_bad_state() != self._bad_state_count:
+            self._diverge()
+
     def _diverge(self) -> None:
         self.diverged = True
         counts = ", ".join(f"bad {n}: {x.number}" for n, x in zip(("qpos", "qvel", "qacc"), self._bad_state_warnings))
