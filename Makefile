@@ -20,8 +20,8 @@ COV := --cov=dog_common --cov=sim_bridge --cov=joint_executor --cov=dqn_decision
 test: venv
 	$(PY) -m pytest -q -n 2 --dist loadgroup $(COV) tests
 
-# The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all start
-# orders in train mode, 10 episodes across network namespaces, a 60 s recording, 1,000 malformed messages per
+# The long versions of the realtime process tests (20 SIGKILLs per mode, 30 + 30 stops, 50 ros2 calls, all six start
+# orders walking and in train mode, 10 episodes across network namespaces, a 60 s recording, 1,000 malformed messages per
 # subscribed topic while the dog walks, lockstep and realtime) and the shipped policy retrained bit for bit; about
 # 20 minutes here.
 soak: venv
@@ -29,7 +29,7 @@ soak: venv
 		tests/test_hostile_messages.py \
 		tests/test_train.py::test_the_tuned_run_reproduces_the_shipped_policy_bit_for_bit
 
-# The property tests (hypothesis) with 10,000 generated cases each instead of make test's few hundred.
+# The property tests (hypothesis) with 10,000 generated cases each instead of make test's 50.
 fuzz: venv
 	DOG_HYPOTHESIS_PROFILE=fuzz $(PY) -m pytest -q -m fuzz tests
 

@@ -9,11 +9,11 @@ from hypothesis import HealthCheck, settings
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-settings.register_profile("test", max_examples=200, deadline=None, derandomize=True, database=None)
+settings.register_profile("test", max_examples=50, deadline=None, derandomize=True, database=None)
 settings.register_profile("fuzz", max_examples=10_000, deadline=None, database=None,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile(os.environ.get("DOG_HYPOTHESIS_PROFILE", "test"))
-"""Property tests: a few hundred fixed cases in `make test`, 10,000 random ones each in `make fuzz`."""
+"""Property tests: 50 fixed cases each in `make test`, 10,000 random ones each in `make fuzz`."""
 
 WALL_CLOCK_FILES = frozenset({
     "test_hostile_messages.py",

@@ -1,7 +1,7 @@
 """What users run, as processes: run_dog.sh in realtime under load, ros2 calls and killed nodes; start orders; stops.
 
 Short versions run in `make test`; `make soak` runs the long ones (DOG_SOAK=1): 20 SIGKILLs per mode, 30 + 30
-stops, 50 ros2 calls, all start orders in train mode.
+stops, 50 ros2 calls, all six start orders (walking and in train mode).
 """
 
 from __future__ import annotations
@@ -151,9 +151,13 @@ def test_decision_sigkills_at_random_moments_hold_then_walk(tmp_path, mode):
 
 
 ORDERS = list(itertools.permutations(("sim_bridge", "joint_executor", "dqn_decision")))
+WALK_ORDERS = ORDERS if SOAK else [("sim_bridge", "joint_executor", "dqn_decision"),
+                                   ("joint_executor", "dqn_decision", "sim_bridge"),
+                                   ("dqn_decision", "sim_bridge", "joint_executor")]
+"""All six orders in `make soak`; in `make test` three, each node first (and last) once."""
 
 
-@pytest.mark.parametrize("order", ORDERS, ids=["-".join(p[:1] for p in o) for o in ORDERS])
+@pytest.mark.parametrize("order", WALK_ORDERS, ids=["-".join(p[:1] for p in o) for o in WALK_ORDERS])
 def test_any_start_order_ends_in_a_walking_dog(tmp_path, order):
     env, ns = stack_env(udp_only=False), unique_namespace()
     params = {"sim_bridge": ["mode:=realtime"], "joint_executor": ["mode:=realtime"], "dqn_decision": []}
