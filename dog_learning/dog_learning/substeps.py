@@ -20,6 +20,14 @@ from joint_executor.pd import PDController
 from sim_bridge.physics import DogPhysics
 
 
+class _Args(ctypes.Structure):
+    """pd_substeps_args of csrc/pd_substeps.c."""
+
+    _fields_ = [("mj_step", ctypes.c_void_p), ("model", ctypes.c_void_p), ("data", ctypes.c_void_p),
+                ("num_joints", ctypes.c_int)] + [(name, ctypes.c_void_p) for name in (
+                    "targets", "q", "qd", "ctrl", "kp", "kd", "limit", "bad_qpos", "bad_qvel", "bad_qacc")]
+
+
 def _load_kernel():
     """The compiled pd_substeps function, or None where it was not built or DOG_FAST_STEP=0."""
     if os.environ.get("DOG_FAST_STEP", "1") == "0":
@@ -33,10 +41,7 @@ def _load_kernel():
         return None
     kernel = ctypes.CDLL(str(path)).pd_substeps
     kernel.restype = ctypes.c_int
-    kernel.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
-                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    kernel.argtypes = [ctypes.c_int, ctypes.POINTER(_Args)]
     return kernel
 
 
@@ -48,7 +53,6 @@ def _mj_step_address() -> int:
 
 _KERNEL = _load_kernel()
 _MJ_STEP = _mj_step_address() if _KERNEL is not None else None
-
 _BAD_STATE = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                                 mujoco.mjtWarning.mjWARN_BADQACC)]
 """MuJoCo's warnings for a bad qpos, qvel and qacc, after which it resets the state (DogPhysics.step checks them)."""
@@ -67,16 +71,19 @@ class PDSubsteps:
         self.compiled = compiled
         self._targets = np.zeros(physics.robot.num_joints)
         if compiled:
-            data, model = physics.data, physics.model
-            numbers = data.warning.number
+            data, numbers = physics.data, physics.data.warning.number
+            views = (physics.joint_positions_view, physics.joint_velocities_view, physics.ctrl_view)
+            if not all(v.flags.c_contiguous and v.dtype == np.float64 for v in views):
+                raise ValueError("the compiled PD kernel needs contiguous float64 joint views")
+            # The views are MuJoCo's own arrays (and this object's), valid while physics lives; kept alive here.
+            self._keep = (numbers, physics.joint_positions_view, physics.joint_velocities_view, physics.ctrl_view)
             bad = [numbers.ctypes.data + i * numbers.strides[0] for i in _BAD_STATE]
-            self._fixed = (_MJ_STEP, model._address, data._address, physics.robot.num_joints)
-            self._views = (self._targets.ctypes.data, physics.joint_positions_view.ctypes.data,
-                           physics.joint_velocities_view.ctypes.data, physics.ctrl_view.ctypes.data)
-            self._bad = tuple(bad)
-            self._numbers = numbers
+            self._args = _Args(_MJ_STEP, physics.model._address, data._address, physics.robot.num_joints,
+                               self._targets.ctypes.data, physics.joint_positions_view.ctypes.data,
+                               physics.joint_velocities_view.ctypes.data, physics.ctrl_view.ctypes.data,
+                               None, None, None, *bad)
+            self._args_ref = ctypes.byref(self._args)
             self._gains_of: PDController | None = None
-            self._gains = ()
 
     def run(self, n: int, targets: np.ndarray, pd: PDController) -> None:
         """`n` physics steps with efforts pd.compute(targets, q, q̇) each; SimulationDiverged as DogPhysics.step."""
@@ -88,12 +95,12 @@ class PDSubsteps:
                 compute(targets, q, qd, out=ctrl)
                 advance()
             return
-        physics.check_state()
+        if physics.diverged:
+            physics.check_state()
         if pd is not self._gains_of:
             self._gains_of = pd
-            self._gains = (pd.kp.ctypes.data, pd.kd.ctypes.data, pd.limit.ctypes.data)
+            a = self._args
+            a.kp, a.kd, a.limit = pd.kp.ctypes.data, pd.kd.ctypes.data, pd.limit.ctypes.data
         self._targets[:] = targets
-        numbers = self._numbers
-        count = int(numbers[_BAD_STATE].sum())
-        if _KERNEL(n, *self._fixed, *self._views, *self._gains, *self._bad, count) >= 0:
+        if _KERNEL(n, self._args_ref) >= 0:
             physics.check_state()

@@ -7,24 +7,34 @@
 
 typedef void (*mj_step_fn)(const void *model, void *data);
 
+/* What stays the same between calls; substeps.py fills it in once (the gains again when they change). */
+typedef struct {
+  mj_step_fn mj_step;
+  const void *model;
+  void *data;
+  int num_joints;
+  const double *targets, *q, *qd;
+  double *ctrl;
+  const double *kp, *kd, *limit;
+  const int *bad_qpos, *bad_qvel, *bad_qacc; /* MuJoCo's warning counters */
+} pd_substeps_args;
+
 /* Step n times; return the index of the step after which MuJoCo counted a bad state (it then reset the state), or -1. */
-int pd_substeps(int n, mj_step_fn mj_step, const void *model, void *data, int num_joints,
-                const double *targets, const double *q, const double *qd, double *ctrl,
-                const double *kp, const double *kd, const double *limit,
-                const int *bad_qpos, const int *bad_qvel, const int *bad_qacc, int bad_count)
+int pd_substeps(int n, const pd_substeps_args *a)
 {
+  const int bad_count = *a->bad_qpos + *a->bad_qvel + *a->bad_qacc;
   for (int k = 0; k < n; k++) {
-    for (int j = 0; j < num_joints; j++) {
-      double effort = (targets[j] - q[j]) * kp[j];
-      effort = effort - kd[j] * qd[j];
-      double low = -limit[j];
+    for (int j = 0; j < a->num_joints; j++) {
+      double effort = (a->targets[j] - a->q[j]) * a->kp[j];
+      effort = effort - a->kd[j] * a->qd[j];
+      double low = -a->limit[j];
       /* np.maximum and np.minimum: a NaN goes through */
       effort = (effort >= low || effort != effort) ? effort : low;
-      effort = (effort <= limit[j] || effort != effort) ? effort : limit[j];
-      ctrl[j] = effort;
+      effort = (effort <= a->limit[j] || effort != effort) ? effort : a->limit[j];
+      a->ctrl[j] = effort;
     }
-    mj_step(model, data);
-    if (*bad_qpos + *bad_qvel + *bad_qacc != bad_count)
+    a->mj_step(a->model, a->data);
+    if (*a->bad_qpos + *a->bad_qvel + *a->bad_qacc != bad_count)
       return k;
   }
   return -1;
