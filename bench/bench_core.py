@@ -5,7 +5,7 @@
 Single env, per robot and terrain (flat, bumps): the open-loop trot through BionicDogEnv.step, physics in the C
 kernel (dog_learning.substeps) and in numpy, against raw mj_step replaying the efforts of that same run (so the
 same trajectory, contacts and all). Repeats take turns; the medians are reported. Batched: BatchedEnv with N envs
-(workers = cores − 1, plus this process) stepping the trot, total env steps/s over one env's. Writes
+(workers = cores − 1, plus this process) stepping the trot, total env steps/s over those of one BionicDogEnv alone. Writes
 bench/results/core.{json,md}.
 """
 
@@ -124,11 +124,31 @@ def batched_rate(robot: str, n: int, decisions: int, workers: int | None) -> flo
         return n * decisions / (time.perf_counter() - start)
 
 
+def one_env_rate(robot: str, decisions: int) -> float:
+    """Env steps/s of one BionicDogEnv alone stepping the trot, as batched_rate's envs do."""
+    env = BionicDogEnv(EnvConfig.for_robot(robot, episode_s=20.0))
+    seed = 0
+    env.reset(seed=seed)
+    env.step(env.trot_action())
+    start = time.perf_counter()
+    for d in range(decisions):
+        _, _, terminated, truncated, _ = env.step(env.actions.trot_action(d + 1))
+        if terminated or truncated:
+            seed += 1
+            env.reset(seed=seed)
+    return decisions / (time.perf_counter() - start)
+
+
 def batched(robot: str, sizes: list[int], decisions: int, repeats: int) -> dict:
-    rows = {}
-    one = statistics.median(batched_rate(robot, 1, decisions, 0) for _ in range(repeats))
+    """Total env steps/s of BatchedEnv at each size over one env alone; the sizes and the single env take turns."""
+    rows, ones, rates = {}, [], {n: [] for n in sizes}
+    for _ in range(repeats):
+        ones.append(one_env_rate(robot, decisions))
+        for n in sizes:
+            rates[n].append(batched_rate(robot, n, max(decisions // n, 50), None))
+    one = statistics.median(ones)
     for n in sizes:
-        rate = statistics.median(batched_rate(robot, n, max(decisions // n, 50), None) for _ in range(repeats))
+        rate = statistics.median(rates[n])
         rows[n] = {"env_steps_per_s": round(rate), "over_one_env": round(rate / one, 3)}
     return {"one_env_steps_per_s": round(one), "by_num_envs": rows, "workers": cores() - 1}
 
@@ -147,7 +167,7 @@ def markdown(result: dict) -> str:
                          f"{r['env_steps_per_s']} | **{r['env_over_raw']}** | {r['env_numpy_steps_per_s']} | "
                          f"{r['env_numpy_over_raw']} | {r['reset_ms']} ms |")
     for robot, b in result["batched"].items():
-        lines += ["", f"Batched, {robot}: one env {b['one_env_steps_per_s']} env steps/s; BatchedEnv with "
+        lines += ["", f"Batched, {robot}: one BionicDogEnv alone {b['one_env_steps_per_s']} env steps/s; BatchedEnv with "
                       f"{b['workers']} worker process(es) beside this one.", "",
                   "| envs | env steps/s | over one env |", "|---|---|---|"]
         lines += [f"| {n} | {r['env_steps_per_s']} | **{r['over_one_env']}×** |" for n, r in b["by_num_envs"].items()]

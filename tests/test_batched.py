@@ -114,10 +114,12 @@ def test_bad_batch_calls_are_refused():
         with pytest.raises(ValueError, match="need 2 seeds"):
             batch.reset([1])
         batch.reset([1, 2])
-        with pytest.raises(ValueError, match=r"need 2 actions in \[0, 12\)"):
+        with pytest.raises(ValueError, match=r"need 2 integer actions in \[0, 12\)"):
             batch.step([0, 12])
-        with pytest.raises(ValueError, match="need 2 actions"):
+        with pytest.raises(ValueError, match="need 2 integer actions"):
             batch.step([0])
+        with pytest.raises(ValueError, match="need 2 integer actions"):
+            batch.step([0.5, 1.0])
         for _ in range(4):
             step = batch.step([3, 4])
         assert step.truncated.all()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -74,6 +75,7 @@ class _Group:
     def __init__(self, config: EnvConfig, rows: range, shared: _Shared, keys: tuple[str, ...]) -> None:
         self.envs = [BionicDogEnv(config) for _ in rows]
         self.rows, self.shared, self.keys = rows, shared, keys
+        self._zeros = [0.0] * len(keys)
 
     def reset(self) -> None:
         s = self.shared
@@ -83,17 +85,30 @@ class _Group:
                 s.obs[row], _ = env.reset(seed=seed)
 
     def step(self) -> None:
-        s, keys = self.shared, self.keys
+        s, keys, zeros = self.shared, self.keys, self._zeros
+        actions, obs_out, reward_out, flags, info_out = s.actions.tolist(), s.obs, s.reward, s.flags, s.info
         for env, row in zip(self.envs, self.rows):
-            obs, reward, terminated, truncated, info = env.step(int(s.actions[row]))
-            s.obs[row] = obs
-            s.reward[row] = reward
-            s.flags[row] = terminated, truncated
-            s.info[row] = [info.get(k, 0.0) for k in keys]
+            obs, reward, terminated, truncated, info = env.step(actions[row])
+            obs_out[row] = obs
+            reward_out[row] = reward
+            flags[row, 0], flags[row, 1] = terminated, truncated
+            info_out[row] = list(map(info.get, keys, zeros))
 
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+SPIN_S = 0.0002
+"""How long a waiting side polls its pipe before it sleeps on it: the answer often comes sooner than a sleeping process
+wakes up (tens of µs), and a step takes several hundred µs, so the polling costs little."""
+
+
+def _receive(conn) -> bytes:
+    end = time.perf_counter() + SPIN_S
+    while not conn.poll(0) and time.perf_counter() < end:
+        pass
+    return conn.recv_bytes()
 
 
 def _worker(conn, parent_end, config: EnvConfig, shared: _Shared, rows: range, keys: tuple[str, ...]) -> None:
@@ -103,7 +118,7 @@ def _worker(conn, parent_end, config: EnvConfig, shared: _Shared, rows: range, k
     group = _Group(config, rows, shared, keys)
     try:
         while True:
-            request = conn.recv_bytes()
+            request = _receive(conn)
             if request == b"s":
                 group.step()
             elif request == b"r":
@@ -170,7 +185,7 @@ class BatchedEnv:
         here()
         for w, conn in enumerate(self._conns):
             try:
-                conn.recv_bytes()
+                _receive(conn)
             except EOFError:
                 raise RuntimeError(f"batch worker {w} died (exit code {self._procs[w].exitcode})") from None
 
@@ -189,16 +204,17 @@ class BatchedEnv:
     def step(self, actions: Sequence[int]) -> BatchStep:
         """Step every environment with its action; copies of the results."""
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or not np.all((actions >= 0) & (actions < self.num_actions)):
-            raise ValueError(f"need {self.num_envs} actions in [0, {self.num_actions}), got {actions!r}")
+        if (actions.shape != (self.num_envs,) or actions.dtype.kind not in "iu" or actions.min() < 0
+                or actions.max() >= self.num_actions):
+            raise ValueError(f"need {self.num_envs} integer actions in [0, {self.num_actions}), got {actions!r}")
         if self._ended.any():
             raise RuntimeError(f"environments {np.flatnonzero(self._ended).tolist()} must be reset first")
         s = self._shared
         s.actions[:] = actions
         self._run(b"s", self._local.step)
-        flags = s.flags.astype(bool)
-        self._ended = flags[:, 0] | flags[:, 1]
-        return BatchStep(s.obs.copy(), s.reward.copy(), flags[:, 0].copy(), flags[:, 1].copy(), s.info.copy())
+        terminated, truncated = s.flags[:, 0] != 0, s.flags[:, 1] != 0
+        self._ended = terminated | truncated
+        return BatchStep(s.obs.copy(), s.reward.copy(), terminated, truncated, s.info.copy())
 
     def close(self) -> None:
         if self._local is not None:
