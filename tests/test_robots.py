@@ -31,7 +31,7 @@ def _custom_robot(tmp_path, xml_edit=None, **spec_edits):
 def test_the_registry_holds_the_papers_dog_as_the_default():
     assert DEFAULT_ROBOT == "bionic_dog" and ROBOTS[DEFAULT_ROBOT] is BIONIC_DOG is get_robot()
     assert get_robot("bionic_dog") is BIONIC_DOG and get_robot(BIONIC_DOG) is BIONIC_DOG
-    with pytest.raises(ValueError, match=r"^unknown robot 'go7': one of \('bionic_dog',\) or a spec file \(\.yaml\)$"):
+    with pytest.raises(ValueError, match=r"^unknown robot 'go7': one of \('bionic_dog', 'go1', 'go2'\) or a spec file \(\.yaml\)$"):
         get_robot("go7")
     assert BIONIC_DOG.joint_names[:3] == ("fl_hip", "fl_knee", "fl_ankle") and BIONIC_DOG.leg_is_left == (True, False, True, False)
     assert BIONIC_DOG.paper_joint_names[:4] == ("fl_hip", "fr_hip", "hl_hip", "hr_hip")

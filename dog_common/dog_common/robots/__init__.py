@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import bionic_dog
+from . import bionic_dog, go1, go2
 from .spec import LEG_LAYOUTS, NUM_JOINTS, NUM_LEGS, LegKinematics, LegSpec, RobotGeometry, RobotSpec  # noqa: F401
 
 ROBOTS: dict[str, RobotSpec] = {
     bionic_dog.SPEC.name: bionic_dog.SPEC,
+    go1.SPEC.name: go1.SPEC,
+    go2.SPEC.name: go2.SPEC,
 }
 """Bundled robots by name."""
 

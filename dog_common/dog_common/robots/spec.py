@@ -56,9 +56,10 @@ class RobotSpec:
     floor_geom: str = "floor"
     physics_dt_s: float = 0.002
     """MuJoCo timestep of the model (checked against it); message stamps are whole multiples of it."""
-    torque_limit_nm: float | tuple[float, float, float] = 80.0
-    """Actuator limit of every joint, or of each joint of a leg from the torso outwards (checked against the model's
-    ctrlrange); the PD law's default effort clamp."""
+    torque_limit_nm: float | tuple[float, ...] = 80.0
+    """Actuator limit of every joint, of each joint of a leg from the torso outwards (3 values), or of each joint in
+    joint order (12 values, the form PDGains takes); checked against the model's ctrlrange; the PD law's default
+    effort clamp."""
     decision_period_s: float = 0.05
     """Default time between two decisions (whole physics steps)."""
     stance_height_m: float = 0.70 - 0.025
@@ -131,8 +132,10 @@ class RobotSpec:
     @property
     def torque_limits_nm(self) -> np.ndarray:
         """The actuator limit of each joint, in joint order."""
-        per_leg = np.broadcast_to(np.asarray(self.torque_limit_nm, dtype=np.float64), (3,))
-        return np.tile(per_leg, len(self.legs))
+        limits = np.asarray(self.torque_limit_nm, dtype=np.float64)
+        if limits.shape == (NUM_JOINTS,):
+            return limits.copy()
+        return np.tile(np.broadcast_to(limits, (3,)), len(self.legs))
 
     @property
     def physics_dt_ns(self) -> int:
