@@ -214,3 +214,27 @@ def test_the_env_of_the_robot_takes_its_spec_and_trots_five_seconds(name):
         _, _, fell, truncated, info = env.step(env.actions.trot_action(k))
         assert not fell and not info.get("diverged", False), f"fell at decision {k}"
     assert truncated and env.physics.torso_position_m[0] - start_x_m > 1.0
+
+
+def test_what_cannot_drive_an_abduction_leg_yet_refuses_it():
+    from joint_executor.node_config import ExecutorNodeConfig, check_gain_ranges
+    from joint_executor.pd import PDGains
+    from sim_bridge.node_config import EpisodeConfig
+
+    go1 = get_robot("go1")
+    with pytest.raises(ValueError, match=r"^ik_planar is the paper's planar leg \(pitch_pitch_pitch\), not a roll_pitch_pitch"):
+        go1.kinematics.ik_planar(0.0, -0.25)
+    with pytest.raises(ValueError, match=r"^fk_planar is the paper's planar leg"):
+        go1.kinematics.fk_planar(0.0, 0.9, -1.8)
+    # The nodes' defaults are the paper's dog's: another robot needs its own in the parameter file.
+    with pytest.raises(ValueError, match=r"decision_period_s=0\.05 is not a multiple of the physics step 0\.004"):
+        ExecutorNodeConfig(robot="go1")
+    with pytest.raises(ValueError, match=r"parameter kp_nm_per_rad: every value must lie in \[35, 150\], got 300\.0"):
+        check_gain_ranges(PDGains(), go1)
+    with pytest.raises(ValueError, match=r"^fall_height_m=0\.4 is not below go1's standing torso height 0\.288 m "
+                                         r"\(its spec's fall height: 0\.16 m\)$"):
+        EpisodeConfig(decision_period_s=0.02).check_robot(go1)
+    EpisodeConfig(decision_period_s=0.02, fall_height_m=go1.fall_height_m).check_robot(go1)
+    EpisodeConfig().check_robot(get_robot("bionic_dog"))
+    ExecutorNodeConfig(robot="go1", decision_period_s=go1.decision_period_s, hold_after_s=0.04, max_target_age_steps=0)
+    check_gain_ranges(PDGains(go1.pd_kp_nm_per_rad, go1.pd_kd_nms_per_rad, go1.torque_limit_nm), go1)

@@ -127,8 +127,9 @@ class SimBridgeNode(Node):
 
     # ----------------------------------------------------------------- parameters
     def _configs(self, values: dict):
-        return (dataclass_from_values(SimNodeConfig, values), dataclass_from_values(EpisodeConfig, values),
-                dataclass_from_values(RewardConfig, values, prefix="reward."),
+        config, episode = dataclass_from_values(SimNodeConfig, values), dataclass_from_values(EpisodeConfig, values)
+        episode.check_robot(get_robot(config.robot))
+        return (config, episode, dataclass_from_values(RewardConfig, values, prefix="reward."),
                 dataclass_from_values(CommandRewardConfig, values, prefix="command_reward."))
 
     def _on_set_parameters(self, params) -> SetParametersResult:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
-from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, get_robot
+from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
 
 from .reward import TASKS
 from .terrain import TerrainConfig
@@ -52,6 +52,13 @@ class EpisodeConfig:
     def terrain_config(self) -> TerrainConfig:
         """The TerrainConfig these settings select (ValueError if they are invalid)."""
         return TerrainConfig(kind=self.terrain, difficulty=self.terrain_difficulty)
+
+    def check_robot(self, robot: RobotSpec) -> None:
+        """ValueError unless the fall height lies below `robot`'s standing torso height (else every period is a fall)."""
+        standing_m = robot.geometry.home_torso_height_m
+        if self.fall_height_m >= standing_m:
+            raise ValueError(f"fall_height_m={self.fall_height_m!r} is not below {robot.name}'s standing torso height "
+                             f"{standing_m} m (its spec's fall height: {robot.fall_height_m} m)")
 
 
 

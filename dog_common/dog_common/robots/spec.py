@@ -282,12 +282,19 @@ class LegKinematics:
         return self.thigh_m + self.shank_m + self.foot_m
 
     # ----------------------------------------------------------------- the paper's planar leg
+    def _check_planar(self, what: str) -> None:
+        # On another layout its hip, knee and ankle angles would drive other joints: feet misplaced, silently.
+        if self.layout != "pitch_pitch_pitch":
+            raise ValueError(f"{what} is the paper's planar leg (pitch_pitch_pitch), not a {self.layout} leg: "
+                             "use ik(leg, x, y, z) and fk(leg, q0, q1, q2)")
+
     def ik_planar(self, foot_x_m: float, foot_z_m: float) -> tuple[float, float, float]:
         """Hip, knee and ankle angles (rad) that put the toe centre at (x, z) from the hip, foot segment vertical.
 
         x is forward and z up in the torso frame. The knee bends forwards (positive knee angle); the ankle keeps
         the foot segment vertical. Points out of reach are pulled onto the reachable boundary.
         """
+        self._check_planar("ik_planar")
         thigh, shank = self.thigh_m, self.shank_m
         ax, az = foot_x_m, foot_z_m + self.foot_m
         reach = thigh + shank
@@ -302,6 +309,7 @@ class LegKinematics:
 
     def fk_planar(self, hip_rad: float, knee_rad: float, ankle_rad: float) -> tuple[float, float]:
         """Toe-centre (x, z) relative to the hip in the torso frame, for the given leg angles."""
+        self._check_planar("fk_planar")
         a1, a2, a3 = hip_rad, hip_rad + knee_rad, hip_rad + knee_rad + ankle_rad
         x = -(self.thigh_m * math.sin(a1) + self.shank_m * math.sin(a2) + self.foot_m * math.sin(a3))
         z = -(self.thigh_m * math.cos(a1) + self.shank_m * math.cos(a2) + self.foot_m * math.cos(a3))
