@@ -1,5 +1,5 @@
 """Unitree Go1 and Go2 beside the paper's dog: each MJCF matches its spec, stands under the spec's PD, its leg
-kinematics agree with MuJoCo, its URDF puts the feet where MuJoCo does, and its mass and links are the published ones."""
+kinematics agree with MuJoCo, its URDF puts the feet where MuJoCo does, its mass and links are the published ones."""
 
 from __future__ import annotations
 
@@ -58,14 +58,16 @@ def test_the_model_is_laid_out_as_its_spec_names_it(name):
     sensors = {model.sensor(i).name: model.sensor(i) for i in range(model.nsensor)}
     imu = model.site(spec.imu_site).id
     kinds = {"imu_orientation": mujoco.mjtSensor.mjSENS_FRAMEQUAT, "imu_gyro": mujoco.mjtSensor.mjSENS_GYRO,
-             "imu_accel": mujoco.mjtSensor.mjSENS_ACCELEROMETER, "imu_local_linvel": mujoco.mjtSensor.mjSENS_VELOCIMETER}
+             "imu_accel": mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+             "imu_local_linvel": mujoco.mjtSensor.mjSENS_VELOCIMETER}
     assert set(sensors) == set(kinds)
     for sensor, kind in kinds.items():
         assert sensors[sensor].type[0] == kind and sensors[sensor].objid[0] == imu
     assert np.array_equal(model.site_quat[imu], [1, 0, 0, 0]), "IMU axes are the torso's"
     assert model.site_bodyid[imu] == model.body(spec.torso_body).id == 1
     assert model.camera("track").mode[0] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
-    assert model.opt.timestep == spec.physics_dt_s == 0.004 and model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert model.opt.timestep == spec.physics_dt_s == 0.004
+    assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert spec.decision_period_s == 0.02
     for leg in spec.legs:
         foot = model.geom(leg.foot_geom)
@@ -180,7 +182,8 @@ def test_the_urdf_puts_the_feet_where_mujoco_does(name, tmp_path):
         limit = urdf.joint_map[joint].limit
         assert (limit.lower, limit.upper, limit.effort) == pytest.approx((lower[i], upper[i], spec.torque_limits_nm[i]))
     model = _model(spec)
-    assert sum(link.inertial.mass for link in urdf.link_map.values() if link.inertial) == pytest.approx(model.body_mass.sum())
+    urdf_mass_kg = sum(link.inertial.mass for link in urdf.link_map.values() if link.inertial)
+    assert urdf_mass_kg == pytest.approx(model.body_mass.sum())
     data = mujoco.MjData(model)
     rng = np.random.default_rng(3)
     sites = [model.site(s).id for s in spec.foot_sites]
@@ -222,7 +225,7 @@ def test_what_cannot_drive_an_abduction_leg_yet_refuses_it():
     from sim_bridge.node_config import EpisodeConfig
 
     go1 = get_robot("go1")
-    with pytest.raises(ValueError, match=r"^ik_planar is the paper's planar leg \(pitch_pitch_pitch\), not a roll_pitch_pitch"):
+    with pytest.raises(ValueError, match=r"^ik_planar is the paper.s planar leg \(pitch_pitch_pitch\), not a roll"):
         go1.kinematics.ik_planar(0.0, -0.25)
     with pytest.raises(ValueError, match=r"^fk_planar is the paper's planar leg"):
         go1.kinematics.fk_planar(0.0, 0.9, -1.8)
