@@ -47,4 +47,4 @@ SPEC = RobotSpec(
     payload_kg=(-1.0, 1.0),
     com_offset_m=0.05,
 )
-"""Unitree Go1 from MuJoCo Menagerie's and MuJoCo Playground's published model figures (sources in go1.xml)."""
+"""Unitree Go1: 4 ms physics, 20 ms decisions, torque PD kp 100, kd 2; sources in go1.xml and beside each field."""

@@ -48,4 +48,4 @@ SPEC = RobotSpec(
     payload_kg=(-1.0, 1.0),
     com_offset_m=0.05,
 )
-"""Unitree Go2 from MuJoCo Menagerie's Go2 and MuJoCo Playground's Go1 model figures (sources in go2.xml)."""
+"""Unitree Go2: 4 ms physics, 20 ms decisions, torque PD kp 100, kd 2; sources in go2.xml and beside each field."""
