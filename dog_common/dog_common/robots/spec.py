@@ -56,9 +56,10 @@ class RobotSpec:
     floor_geom: str = "floor"
     physics_dt_s: float = 0.002
     """MuJoCo timestep of the model (checked against it); message stamps are whole multiples of it."""
-    torque_limit_nm: float | tuple[float, float, float] = 80.0
-    """Actuator limit of every joint, or of each joint of a leg from the torso outwards (checked against the model's
-    ctrlrange); the PD law's default effort clamp."""
+    torque_limit_nm: float | tuple[float, ...] = 80.0
+    """Actuator limit of every joint, of each joint of a leg from the torso outwards (3 values), or of each joint in
+    joint order (12 values, the form PDGains takes); checked against the model's ctrlrange; the PD law's default
+    effort clamp."""
     decision_period_s: float = 0.05
     """Default time between two decisions (whole physics steps)."""
     stance_height_m: float = 0.70 - 0.025
@@ -131,8 +132,10 @@ class RobotSpec:
     @property
     def torque_limits_nm(self) -> np.ndarray:
         """The actuator limit of each joint, in joint order."""
-        per_leg = np.broadcast_to(np.asarray(self.torque_limit_nm, dtype=np.float64), (3,))
-        return np.tile(per_leg, len(self.legs))
+        limits = np.asarray(self.torque_limit_nm, dtype=np.float64)
+        if limits.shape == (NUM_JOINTS,):
+            return limits.copy()
+        return np.tile(np.broadcast_to(limits, (3,)), len(self.legs))
 
     @property
     def physics_dt_ns(self) -> int:
@@ -279,12 +282,19 @@ class LegKinematics:
         return self.thigh_m + self.shank_m + self.foot_m
 
     # ----------------------------------------------------------------- the paper's planar leg
+    def _check_planar(self, what: str) -> None:
+        # On another layout its hip, knee and ankle angles would drive other joints: feet misplaced, silently.
+        if self.layout != "pitch_pitch_pitch":
+            raise ValueError(f"{what} is the paper's planar leg (pitch_pitch_pitch), not a {self.layout} leg: "
+                             "use ik(leg, x, y, z) and fk(leg, q0, q1, q2)")
+
     def ik_planar(self, foot_x_m: float, foot_z_m: float) -> tuple[float, float, float]:
         """Hip, knee and ankle angles (rad) that put the toe centre at (x, z) from the hip, foot segment vertical.
 
         x is forward and z up in the torso frame. The knee bends forwards (positive knee angle); the ankle keeps
         the foot segment vertical. Points out of reach are pulled onto the reachable boundary.
         """
+        self._check_planar("ik_planar")
         thigh, shank = self.thigh_m, self.shank_m
         ax, az = foot_x_m, foot_z_m + self.foot_m
         reach = thigh + shank
@@ -299,6 +309,7 @@ class LegKinematics:
 
     def fk_planar(self, hip_rad: float, knee_rad: float, ankle_rad: float) -> tuple[float, float]:
         """Toe-centre (x, z) relative to the hip in the torso frame, for the given leg angles."""
+        self._check_planar("fk_planar")
         a1, a2, a3 = hip_rad, hip_rad + knee_rad, hip_rad + knee_rad + ankle_rad
         x = -(self.thigh_m * math.sin(a1) + self.shank_m * math.sin(a2) + self.foot_m * math.sin(a3))
         z = -(self.thigh_m * math.cos(a1) + self.shank_m * math.cos(a2) + self.foot_m * math.cos(a3))
