@@ -1,6 +1,6 @@
 """Digests of fixed-seed environment trajectories, for checking that a faster step computes the same bits.
 
-    .venv/bin/python tests/env_digest.py --write    # record tests/data/env_trajectories.json from this tree
+    DOG_FAST_STEP=0 .venv/bin/python tests/env_digest.py --write    # record tests/data/env_trajectories.json (numpy path)
 """
 
 from __future__ import annotations
@@ -21,8 +21,12 @@ CASES = {
     "steps_command": {"terrain": "steps", "task": "command", "action_set": "steering", "observation": "command"},
     "randomized_pushed": {"randomize": ("all",), "push_force_n": 60.0},
     "paper": {"observation": "paper", "action_set": "paper"},
+    "go1_bumps": {"robot": "go1", "terrain": "bumps", "terrain_difficulty": 0.5},
+    "go2": {"robot": "go2"},
 }
-"""Environment settings per case (EnvConfig fields); each steps DECISIONS random actions from fixed seeds."""
+"""Environment settings per case (EnvConfig.for_robot's robot, then EnvConfig fields); each steps DECISIONS random
+actions from fixed seeds. The bionic_dog cases were recorded before the env had its C step; Go1's and Go2's on the
+numpy path."""
 
 DECISIONS = 120
 
@@ -52,7 +56,8 @@ def trajectory_digest(env, decisions: int = DECISIONS, seed: int = 11) -> str:
 def case_env(name: str):
     from dog_learning.env import BionicDogEnv, EnvConfig
 
-    return BionicDogEnv(EnvConfig(episode_s=2.0, **CASES[name]))
+    settings = dict(CASES[name])
+    return BionicDogEnv(EnvConfig.for_robot(settings.pop("robot", "bionic_dog"), episode_s=2.0, **settings))
 
 
 def main(argv: list[str] | None = None) -> None:
