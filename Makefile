@@ -36,9 +36,11 @@ fuzz: venv
 bench: venv
 	$(PY) bench/run_all.py
 
-# Mutation testing of the pure cores (mutmut, pinned in requirements-mutation.txt); not part of `make test`.
+# Mutation testing of the pure modules (mutmut, pinned in requirements-mutation.txt); not part of `make test`.
+# PKG=<pkg> runs one package (tools/mutation/<pkg>.cfg), every package in turn without it; a run resumes the last one
+# in build/mutation/<pkg> and tests its survivors again, FRESH=1 starts over.
 mutation: venv
-	bash tools/mutation/run.sh
+	PKG="$(PKG)" FRESH="$(FRESH)" bash tools/mutation/run.sh
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log build

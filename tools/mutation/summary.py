@@ -1,4 +1,4 @@
-"""Summarise a mutmut run (the staging folder's mutants/*.meta) as a Markdown table, one row per module.
+"""Summarise a package's mutmut run (its staging folder's mutants/*.meta) as a Markdown table, one row per module.
 
 A mutant listed in the equivalent-mutant file (its name in backticks at the start of a list item) is counted as
 equivalent, not as a survivor. Exit status 1 when a survivor is neither killed nor listed, or a module is below
@@ -57,9 +57,10 @@ def module_rows(stage: Path, equivalent: dict[str, str]) -> tuple[list[dict], li
     return rows, unexplained
 
 
-def markdown(rows: list[dict], unexplained: list[str], seconds: int | None) -> str:
-    lines = ["# Mutation testing (mutmut)", "",
-             "`make mutation` (tools/mutation/run.sh): mutmut over the pure cores, one child process at nice 19.",
+def markdown(package: str, rows: list[dict], unexplained: list[str], seconds: int | None) -> str:
+    lines = [f"# Mutation testing (mutmut): {package}", "",
+             f"`make mutation PKG={package}` (tools/mutation/run.sh): mutmut over the package's pure modules",
+             f"(tools/mutation/{package}.cfg), one child process at nice 19.",
              "Score = (killed + timeout) / (mutants − equivalent); equivalent mutants are listed with their reason in",
              "`tests/mutation_equivalent.md`.", "",
              "| module | mutants | killed | timeout | survived | equivalent | no tests | killed / all | score |",
@@ -85,13 +86,14 @@ def markdown(rows: list[dict], unexplained: list[str], seconds: int | None) -> s
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--stage", default="build/mutation", help="folder mutmut ran in")
+    parser.add_argument("--stage", required=True, help="folder mutmut ran in (build/mutation/<pkg>)")
+    parser.add_argument("--package", required=True, help="the package it mutated")
     parser.add_argument("--equivalent", default="tests/mutation_equivalent.md")
-    parser.add_argument("--out", default="bench/results/mutation.md")
+    parser.add_argument("--out", required=True, help="bench/results/mutation_<pkg>.md")
     parser.add_argument("--seconds", type=int, default=None, help="wall time of the run")
     args = parser.parse_args(argv)
     rows, unexplained = module_rows(Path(args.stage), equivalent_names(Path(args.equivalent)))
-    text = markdown(rows, unexplained, args.seconds)
+    text = markdown(args.package, rows, unexplained, args.seconds)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(text)
     print(text)
