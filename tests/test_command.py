@@ -59,6 +59,40 @@ def test_a_command_older_than_the_timeout_means_stop():
         CommandInput(LIMITS, timeout_s=0.0)
 
 
+def test_command_counters_and_the_message_of_a_rejected_command():
+    inp = CommandInput(LIMITS, timeout_s=0.5)
+    for forward, yaw in [(0.5, 0.0), (2.0, 0.0), (0.3, 0.1), (0.1, -3.0)]:
+        inp.receive(forward, yaw, now_s=1.0)
+    for _ in range(2):
+        with pytest.raises(InvalidCommand) as info:
+            inp.receive(math.nan, 0.25, now_s=1.0)
+    assert str(info.value) == "non-finite command (linear.x=nan, angular.z=0.25)"
+    assert (inp.received, inp.clamped, inp.rejected) == (4, 2, 2)
+
+
+def test_a_command_is_followed_up_to_exactly_its_timeout_and_keeps_its_age_across_a_clock_restart():
+    inp = CommandInput(LIMITS, timeout_s=0.5)
+    inp.receive(0.4, 0.0, now_s=0.0)
+    assert inp.current(0.5 + 1e-9) == VelocityCommand(0.4, 0.0), "the float tolerance of sim times"
+    inp.receive(0.7, 0.2, now_s=10.0)
+    inp.restart_clock(10.2)
+    assert inp.current(0.3) == VelocityCommand(0.7, 0.2), "0.5 s old"
+    assert inp.current(0.31) == STOP
+
+
+@pytest.mark.parametrize("field, good, bad, message", [
+    ("max_forward_mps", (1.5, 1e-9), (0.0, 2.0, math.inf, math.nan), "max_forward_mps must be in (0, 1.5], got {}"),
+    ("max_yaw_rate_radps", (1.0, 1e-9), (0.0, 1.5, math.inf, -0.5), "max_yaw_rate_radps must be in (0, 1.0], got {}"),
+])
+def test_command_limits_accept_their_documented_range_only(field, good, bad, message):
+    for value in good:
+        assert getattr(CommandLimits(**{field: value}), field) == value
+    for value in bad:
+        with pytest.raises(ValueError) as info:
+            CommandLimits(**{field: value})
+        assert str(info.value) == message.format(repr(value))
+
+
 def test_training_commands_are_seeded_and_within_range():
     def draws(seed):
         sampler = CommandSampler(CommandSampling(), LIMITS, seed)

@@ -65,6 +65,8 @@ def test_hold_latches_then_settles_to_the_stance():
     assert np.allclose(hold_targets(latched, stance, 0.2, 0.2), stance)
     assert np.allclose(hold_targets(latched, stance, 5.0, 0.2), stance)
     assert np.array_equal(hold_targets(latched, stance, 5.0, 0.0), latched)
+    latched, stance = np.full(12, 0.3), np.full(12, 0.9)
+    assert np.allclose(hold_targets(latched, stance, 0.1, 0.2), 0.6), "halfway between the two poses"
 
 
 def test_invalid_commands_say_what_and_why():

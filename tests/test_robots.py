@@ -37,6 +37,12 @@ def test_the_registry_holds_the_papers_dog_as_the_default():
     assert BIONIC_DOG.paper_joint_names[:4] == ("fl_hip", "fr_hip", "hl_hip", "hr_hip")
 
 
+def test_a_spec_file_may_end_in_yml(tmp_path):
+    path = _custom_robot(tmp_path)
+    yml = path.rename(path.with_suffix(".yml"))
+    assert get_robot(str(yml)).name == "my_dog"
+
+
 def test_geometry_is_read_from_the_model():
     import mujoco
 

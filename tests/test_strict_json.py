@@ -43,3 +43,14 @@ def test_dog_eval_json_is_strict_and_an_undefined_fall_time_is_null(tmp_path, ca
     dqn = out["results"][str(path)]["dqn"]
     assert dqn["falls"] == 0 and dqn["fall_time_s"] is None, "no fall: the fall time is undefined"
     assert isinstance(dqn["forward_speed_mps"], float)
+
+
+def test_keyword_arguments_reach_json_and_what_json_would_write_as_nan_is_refused():
+    import io
+
+    assert strict_json.dumps({"a": [1, math.nan]}, indent=1) == '{\n "a": [\n  1,\n  null\n ]\n}'
+    stream = io.StringIO()
+    strict_json.dump({"b": math.inf}, stream, sort_keys=True, separators=(",", ":"))
+    assert stream.getvalue() == '{"b":null}'
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        strict_json.dumps({"c": object()}, default=lambda obj: math.nan)
