@@ -64,6 +64,7 @@ def test_dog_train_help_groups_the_flags_and_shows_each_fields_docstring():
 def test_flags_without_a_group_optional_skipped_and_undocumented(capsys):
     parser = argparse.ArgumentParser(prog="tool")
     add_dataclass_flags(parser, Limits, skip=("bag",))
+    assert "exit\n  --limit-nm LIMIT_NM" in parser.format_help(), "listed with the options, not in a group of their own"
     text = _help(parser)
     assert text.endswith("options: -h, --help show this help message and exit --limit-nm LIMIT_NM Torque limit (N·m). "
                          "(default: None) --count COUNT (default: 3)")

@@ -132,3 +132,31 @@ def test_stats_pause_excludes_waiting_time():
     summary = st.summary(10.5, DT)
     assert summary["steps"] == 500 and summary["rtf_min_window"] is None, "no whole window: not judged"
     assert all(v is None or math.isfinite(v) for v in summary.values() if isinstance(v, float))
+
+
+def test_the_statistics_file_figures_of_a_known_run():
+    st = RealtimeStats(window_s=0.1)
+    assert math.isnan(st.rtf_mean(0.0, DT)), "no wall time yet"
+    st.resume(0.0)
+    for i in range(1, 201):  # twice real time: a 2 ms step every wall millisecond
+        st.stepped(i * 0.001, DT, None if i % 10 == 0 else i % 3)
+    assert st.rtf_mean(0.25, DT) == pytest.approx(200 * DT / 0.25), "the clock still runs"
+    st.pause(0.2)
+    st.slipped_steps, st.late_waits, st.watchdog_trips = 3, 4, 5
+    assert st.summary(9.0, DT) == pytest.approx({
+        "steps": 200, "running_wall_s": 0.2, "rtf_mean": 2.0, "rtf_min_window": 2.0, "rtf_last_window": 2.0,
+        "windows": 2, "window_s": 0.1, "slipped_steps": 3, "late_waits": 4, "max_effort_age_steps": 2,
+        "damped_steps": 20, "watchdog_trips": 5})
+
+
+def test_the_watchdog_counts_from_the_start_and_damping_steps_carry_no_age():
+    p = pacer(effort_timeout_s=0.5)
+    p.start(5.0)
+    assert p.running
+    assert p.due(5.4, 0) == (LATE, pytest.approx(0.1)), "0.5 s from the start, not from time 0"
+    p.late()
+    p.late()
+    assert p.stats.late_waits == 2
+    assert p.due(5.5, 0) == (DAMPED, 0.0)
+    assert p.due(5.6, 0) == (DAMPED, 0.0)
+    assert p.offer(0, 0, 5.6) is True and p.offer(0, 0, 5.61) is False, "only the first fresh efforts end damping"

@@ -57,14 +57,36 @@ def test_the_geometry_holds_the_models_limits_home_pose_and_foot():
         assert array.dtype == np.float64 and not array.flags.writeable
 
 
+def test_each_link_offset_is_read_from_its_own_body():
+    def shorter_shanks(xml):
+        for leg in BIONIC_DOG.leg_names:
+            xml = xml.replace(f'<body name="{leg}_foot" pos="0 0 -0.30">', f'<body name="{leg}_foot" pos="0 0 -0.28">')
+        return xml
+
+    g = RobotGeometry.from_model(BIONIC_DOG, _model(shorter_shanks))
+    assert np.array_equal(g.link_offsets_m[:, :, 2], [[-0.30, -0.28, -0.12]] * 4)
+
+
+def _swap_first_joints(xml):
+    """fl_hip and fl_knee swapped in the tree; the actuators still list fl_hip first."""
+    xml = xml.replace('<joint name="fl_hip" class="hip"/>', '<joint name="swap" class="hip"/>')
+    xml = xml.replace('<joint name="fl_knee" class="knee"/>', '<joint name="fl_hip" class="knee"/>')
+    return xml.replace('<joint name="swap" class="hip"/>', '<joint name="fl_knee" class="hip"/>')
+
+
 @pytest.mark.parametrize("edit, message", [
     (lambda xml: xml.replace('<joint name="fl_knee" class="knee"/>', '<joint name="fl_knee" class="knee" pos="0 0 0.01"/>'),
      "bionic_dog: joint of body fl_shank is not at its body's origin"),
+    (lambda xml: xml.replace('<geom name="fl_toe" class="toe" pos="0 0 -0.12"/>',
+                             '<geom name="fl_toe" class="toe" pos="0 0 -0.12" size="0.03"/>'),
+     f"bionic_dog: stance_height_m {BIONIC_DOG.stance_height_m} is not the home keyframe's torso height 0.7 less the "
+     "foot radius 0.03"),
+    (_swap_first_joints, "bionic_dog: model joints ('fl_knee', 'fl_hip', 'fl_ankle', 'fr_hip', "),
 ])
-def test_a_joint_off_its_bodys_origin_is_refused(edit, message):
+def test_a_model_that_does_not_fit_the_spec_is_refused(edit, message):
     with pytest.raises(ValueError) as info:
         RobotGeometry.from_model(BIONIC_DOG, _model(edit))
-    assert str(info.value) == message
+    assert str(info.value).startswith(message)
 
 
 def test_a_model_is_refused_with_what_it_lacks():

@@ -1,0 +1,84 @@
+"""Randomized dynamics (sim_bridge.randomization): each component's draw, what the model gets, the sensor noise and the
+latency buffer."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sim_bridge.randomization import (COMPONENTS, DynamicsApplier, EpisodeDynamics, LatencyBuffer, RandomizationRanges,
+                                      SensorNoise, draw_dynamics)
+
+FIELDS = {"friction": ("friction",), "payload": ("payload_kg", "com_offset_m"), "motor_strength": ("motor_strength",),
+          "gains": ("kp_scale", "kd_scale"), "latency": ("latency_steps",), "sensor_noise": ("sensor_noise",)}
+"""The EpisodeDynamics fields each component switches on."""
+
+
+def test_each_component_alone_draws_what_it_draws_with_all_the_others_on():
+    ranges = RandomizationRanges()
+    everything = draw_dynamics(COMPONENTS, ranges, np.random.default_rng(3))
+    for component, fields in FIELDS.items():
+        alone = draw_dynamics((component,), ranges, np.random.default_rng(3))
+        assert alone == EpisodeDynamics(**{f: getattr(everything, f) for f in fields}), component
+        assert alone != EpisodeDynamics(), f"{component} changes the nominal dynamics"
+
+
+def test_draws_cover_their_ranges_on_both_sides():
+    draws = [draw_dynamics(COMPONENTS, RandomizationRanges(), np.random.default_rng(seed)) for seed in range(200)]
+    assert all(len(d.com_offset_m) == 2 for d in draws)
+    com = np.array([d.com_offset_m for d in draws])
+    assert (com < -0.015).any() and (com > 0.015).any()
+    assert {d.latency_steps for d in draws} == {0, 1, 2, 3, 4}
+    late = [draw_dynamics(("latency",), RandomizationRanges(latency_steps=(2, 3)), np.random.default_rng(seed))
+            for seed in range(50)]
+    assert {d.latency_steps for d in late} == {2, 3}
+
+
+def test_the_model_gets_the_payload_with_its_inertia_and_the_moved_centre_of_mass():
+    from sim_bridge.physics import DogPhysics
+
+    physics = DogPhysics()
+    m, torso = physics.model, physics.torso_body_id
+    mass, inertia, ipos = float(m.body_mass[torso]), m.body_inertia[torso].copy(), m.body_ipos[torso].copy()
+    applier = DynamicsApplier(physics)
+    applier.apply(EpisodeDynamics(payload_kg=3.0, com_offset_m=(0.01, -0.02)))
+    assert m.body_mass[torso] == mass + 3.0
+    np.testing.assert_allclose(m.body_inertia[torso], inertia * (mass + 3.0) / mass, rtol=1e-12)
+    np.testing.assert_allclose(m.body_ipos[torso], ipos + (0.01, -0.02, 0.0), rtol=0, atol=1e-15)
+    applier.apply(EpisodeDynamics())
+    assert m.body_mass[torso] == mass and np.array_equal(m.body_ipos[torso], ipos)
+
+
+def test_sensor_noise_is_uniform_within_each_range_on_both_sides():
+    ranges = RandomizationRanges()
+    noise = SensorNoise(ranges, np.random.default_rng(0))
+    q, qd, gyro = np.full(12, 0.5), np.full(12, -1.0), np.array([0.1, 0.2, 0.3])
+    dq, dqd, droll, dpitch, dgyro = [], [], [], [], []
+    for _ in range(50):
+        nq, nqd = noise.joints(q, qd)
+        roll, pitch, ngyro = noise.imu(0.05, -0.05, gyro)
+        dq.append(nq - q), dqd.append(nqd - qd), droll.append(roll - 0.05), dpitch.append(pitch + 0.05)
+        dgyro.append(ngyro - gyro)
+    for values, bound in [(dq, ranges.joint_position_noise_rad), (dqd, ranges.joint_velocity_noise_radps),
+                          (droll, ranges.imu_angle_noise_rad), (dpitch, ranges.imu_angle_noise_rad),
+                          (dgyro, ranges.gyro_noise_radps)]:
+        values = np.asarray(values)
+        assert np.abs(values).max() <= bound
+        assert values.min() < -0.8 * bound and values.max() > 0.8 * bound
+
+
+def test_latency_buffer_refuses_a_negative_delay_and_holds_float_targets():
+    with pytest.raises(ValueError, match=r"^delay_steps must be >= 0$"):
+        LatencyBuffer(-1, np.zeros(12))
+    buffer = LatencyBuffer(1, [0] * 12)
+    buffer.push([1] * 12)
+    first, second = buffer.advance(), buffer.advance()
+    assert first.dtype == second.dtype == np.float64 and first[0] == 0.0 and second[0] == 1.0
+
+
+def test_ranges_are_checked():
+    with pytest.raises(ValueError, match="gain_error must be < 1"):
+        RandomizationRanges(gain_error=1.0)
+    assert dataclasses.replace(RandomizationRanges(), gain_error=0.5).gain_error == 0.5
