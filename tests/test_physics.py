@@ -168,12 +168,14 @@ def test_reset_noise_is_the_seeded_draw_within_the_joint_ranges():
 
 def test_effort_errors_name_the_joints_and_the_shape():
     physics = DogPhysics()
-    with pytest.raises(InvalidEfforts, match=r"^expected 12 efforts, got shape \(11,\)$"):
+    with pytest.raises(InvalidEfforts, match=r"^expected 12 efforts, got shape \(11,\)$") as info:
         physics.validate_efforts(np.zeros(11))
+    assert info.value.reason == "length", "the reason the sim node counts the rejection under"
     efforts = np.zeros(12)
     efforts[[0, 11]] = [np.nan, -np.inf]
-    with pytest.raises(InvalidEfforts, match=r"^non-finite efforts for fl_hip, hr_ankle$"):
+    with pytest.raises(InvalidEfforts, match=r"^non-finite efforts for fl_hip, hr_ankle$") as info:
         physics.validate_efforts(efforts)
+    assert info.value.reason == "non_finite"
     checked = physics.validate_efforts(list(range(12)))
     assert checked.dtype == np.float64 and np.array_equal(checked, np.arange(12.0))
     with pytest.raises(ValueError, match=r"^reset_joint_noise_rad must be a finite number >= 0, got -1.0$"):

@@ -140,6 +140,8 @@ def test_the_statistics_file_figures_of_a_known_run():
     st.resume(0.0)
     for i in range(1, 201):  # twice real time: a 2 ms step every wall millisecond
         st.stepped(i * 0.001, DT, None if i % 10 == 0 else i % 3)
+        if i == 100:
+            assert (st.windows, st.rtf_last) == (1, pytest.approx(2.0)), "the first window: 100 steps in 0.1 s"
     assert st.rtf_mean(0.25, DT) == pytest.approx(200 * DT / 0.25), "the clock still runs"
     st.pause(0.2)
     st.slipped_steps, st.late_waits, st.watchdog_trips = 3, 4, 5
@@ -160,3 +162,4 @@ def test_the_watchdog_counts_from_the_start_and_damping_steps_carry_no_age():
     assert p.due(5.5, 0) == (DAMPED, 0.0)
     assert p.due(5.6, 0) == (DAMPED, 0.0)
     assert p.offer(0, 0, 5.6) is True and p.offer(0, 0, 5.61) is False, "only the first fresh efforts end damping"
+    assert p.due(6.2, 5)[0] == DAMPED and p.stats.watchdog_trips == 2, "0.5 s without fresh efforts again"

@@ -113,3 +113,22 @@ def test_sample_physics_reads_torso_x_roll_pitch_and_toe_x():
     assert s.roll_rad == pytest.approx(0.1) and s.pitch_rad == pytest.approx(0.0, abs=1e-12)
     feet = physics.foot_positions_world_m
     assert np.array_equal(s.foot_x_m, feet[:, 0]) and not np.allclose(feet[:, 0], feet[:, 1])
+
+
+def test_the_command_reward_measures_the_period_from_wherever_it_starts():
+    from sim_bridge.reward import CommandRewardConfig, body_velocity, compute_command_reward
+
+    # 0.05 m along the mean heading 0.4 rad in 0.1 s, turning from 0.3 to 0.5 rad, rolling and pitching by 0.01 rad.
+    start = RewardSample(1.0, 0.02, -0.03, np.array([0.1, 0.2, 0.3, 0.4]), torso_y_m=2.0, yaw_rad=0.3)
+    end = RewardSample(1.0 + 0.05 * math.cos(0.4), 0.03, -0.02, np.array([0.15, 0.2, 0.32, 0.4]),
+                       torso_y_m=2.0 + 0.05 * math.sin(0.4), yaw_rad=0.5)
+    assert body_velocity(start, end, 0.1) == pytest.approx((0.5, 2.0))
+    terms = compute_command_reward(start, end, 0.5, 2.0, 0.1)
+    assert (terms.forward_speed_mps, terms.yaw_rate_radps) == pytest.approx((0.5, 2.0))
+    assert (terms.droll_rad, terms.dpitch_rad, terms.stride_m) == pytest.approx((0.01, 0.01, 0.05))
+    assert (terms.r_track_forward, terms.r_track_yaw) == pytest.approx((1.0, 1.0)), "no heading error by default"
+    # Heading hold with a gain below 1/s: 0.5/s × 0.1 rad takes 0.05 rad/s off the yaw-rate target.
+    hold = CommandRewardConfig(heading_gain_per_s=0.5)
+    terms = compute_command_reward(start, end, 0.5, 2.05, 0.1, hold, heading_error_rad=0.1)
+    assert terms.r_track_yaw == pytest.approx(1.0)
+    assert compute_command_reward(start, end, 0.5, 2.0, 0.1, hold).r_track_yaw == pytest.approx(1.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import mujoco
 import numpy as np
@@ -310,3 +311,11 @@ def test_the_careful_policy_is_shipped_with_its_slower_walk_and_roll_reflex():
     selection = __import__("json").loads(path.with_name("policy_careful_selection.json").read_text())
     assert selection["chosen"]["mean_speed_mps"] >= 0.35
     assert "Minimum mean speed: 0.35 m/s" in __import__("json").loads(ckpt.sidecar_path(path).read_text())["extra"]["selection"]["rule"]
+
+
+def test_the_slope_under_the_dog_is_the_grade_of_the_ramp():
+    terrain = Terrain.generate(TerrainConfig(kind="slope"), 0)
+    grade = math.tan(math.radians(8.0))
+    assert terrain.slope_along_x(2.5, 0.0) == pytest.approx(grade, rel=1e-6), "3 m up from x = 1 m"
+    assert terrain.slope_along_x(5.5, 0.3) == pytest.approx(-grade, rel=1e-6), "then 3 m down"
+    assert terrain.slope_along_x(0.5, 0.0) == 0.0
