@@ -61,6 +61,7 @@ def test_sensor_noise_is_uniform_within_each_range_on_both_sides():
         roll, pitch, ngyro = noise.imu(0.05, -0.05, gyro)
         dq.append(nq - q), dqd.append(nqd - qd), droll.append(roll - 0.05), dpitch.append(pitch + 0.05)
         dgyro.append(ngyro - gyro)
+        assert np.unique(nq).size == np.unique(nqd).size == 12 and np.unique(ngyro).size == 3, "each joint its own"
     for values, bound in [(dq, ranges.joint_position_noise_rad), (dqd, ranges.joint_velocity_noise_radps),
                           (droll, ranges.imu_angle_noise_rad), (dpitch, ranges.imu_angle_noise_rad),
                           (dgyro, ranges.gyro_noise_radps)]:

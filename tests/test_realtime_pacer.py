@@ -142,6 +142,7 @@ def test_the_statistics_file_figures_of_a_known_run():
         st.stepped(i * 0.001, DT, None if i % 10 == 0 else i % 3)
         if i == 100:
             assert (st.windows, st.rtf_last) == (1, pytest.approx(2.0)), "the first window: 100 steps in 0.1 s"
+            assert st.window_max_age_steps == 2
     assert st.rtf_mean(0.25, DT) == pytest.approx(200 * DT / 0.25), "the clock still runs"
     st.pause(0.2)
     st.slipped_steps, st.late_waits, st.watchdog_trips = 3, 4, 5

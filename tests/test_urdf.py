@@ -115,10 +115,25 @@ def test_dog_urdf_writes_the_file_and_refuses_a_missing_model(tmp_path, capsys):
     out = tmp_path / "dog.urdf"
     assert main(["-o", str(out), "--imu-link", "imu"]) == 0
     assert out.read_text() == robot_description(UrdfConfig(imu_link="imu"))
-    capsys.readouterr()
+    assert capsys.readouterr().err == f"dog-urdf: wrote {out}\n"
+    assert main([]) == 0
+    assert capsys.readouterr().out == robot_description(), "standard output by default"
     assert main(["--model", str(tmp_path / "none.xml")]) == 2
     err = capsys.readouterr().err
     assert "dog-urdf:" in err and "none.xml" in err
+
+
+def test_dog_urdf_help(capsys):
+    from sim_bridge.urdf import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.startswith("usage: dog-urdf [-h] [-o OUTPUT] [--model MODEL]")
+    assert "Write the dog's URDF, generated from its MJCF model. options:" in text
+    assert "-o OUTPUT, --output OUTPUT URDF file to write ('-' = standard output) --model MODEL MJCF file (default: the " \
+           "robot's model) --robot ROBOT" in text
 
 
 def test_sim_node_latches_the_robot_description():
