@@ -22,7 +22,8 @@ def test_each_component_alone_draws_what_it_draws_with_all_the_others_on():
     for component, fields in FIELDS.items():
         alone = draw_dynamics((component,), ranges, np.random.default_rng(3))
         assert alone == EpisodeDynamics(**{f: getattr(everything, f) for f in fields}), component
-        assert alone != EpisodeDynamics(), f"{component} changes the nominal dynamics"
+        for f in fields:
+            assert getattr(alone, f) != getattr(EpisodeDynamics(), f), f"{component} changes {f}"
 
 
 def test_draws_cover_their_ranges_on_both_sides():
@@ -61,7 +62,8 @@ def test_sensor_noise_is_uniform_within_each_range_on_both_sides():
         roll, pitch, ngyro = noise.imu(0.05, -0.05, gyro)
         dq.append(nq - q), dqd.append(nqd - qd), droll.append(roll - 0.05), dpitch.append(pitch + 0.05)
         dgyro.append(ngyro - gyro)
-        assert np.unique(nq).size == np.unique(nqd).size == 12 and np.unique(ngyro).size == 3, "each joint its own"
+        assert np.unique(nq).size == np.unique(nqd).size == 12, "each joint its own noise"
+        assert np.ptp(ngyro - gyro) > 1e-6, "each gyro axis its own noise"
     for values, bound in [(dq, ranges.joint_position_noise_rad), (dqd, ranges.joint_velocity_noise_radps),
                           (droll, ranges.imu_angle_noise_rad), (dpitch, ranges.imu_angle_noise_rad),
                           (dgyro, ranges.gyro_noise_radps)]:

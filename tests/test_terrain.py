@@ -319,3 +319,12 @@ def test_the_slope_under_the_dog_is_the_grade_of_the_ramp():
     assert terrain.slope_along_x(2.5, 0.0) == pytest.approx(grade, rel=1e-6), "3 m up from x = 1 m"
     assert terrain.slope_along_x(5.5, 0.3) == pytest.approx(-grade, rel=1e-6), "then 3 m down"
     assert terrain.slope_along_x(0.5, 0.0) == 0.0
+
+
+def test_stairs_start_at_the_end_of_the_flat_and_climb_a_step_per_run():
+    x, _ = grid_axes()
+    heights = generate_heights(TerrainConfig(kind="steps"), 0)[0]
+    at = {round(float(v), 3): float(h) for v, h in zip(x, heights)}
+    # 4 steps of 0.04 m over 0.4 m runs up from x = 1 m, then 4 down.
+    assert [at[v] for v in (0.975, 1.0, 1.2, 1.6, 2.0, 2.4, 2.8, 3.2)] == pytest.approx(
+        [0.0, 0.04, 0.04, 0.08, 0.12, 0.16, 0.12, 0.08])

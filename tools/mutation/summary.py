@@ -77,9 +77,13 @@ def markdown(package: str, rows: list[dict], unexplained: list[str], seconds: in
     lines.append("")
     if seconds is not None:
         lines += [f"Run time: {seconds} s.", ""]
-    if unexplained:
-        lines += ["Survivors neither killed nor listed as equivalent:", ""] + [f"- `{u}`" for u in unexplained] + [""]
-    else:
+    unchecked = [u for u in unexplained if u.endswith(": not checked")]
+    survivors = [u for u in unexplained if u not in unchecked]
+    if unchecked:
+        lines += [f"{len(unchecked)} mutants not checked: the run stopped before them; `make mutation` resumes it.", ""]
+    if survivors:
+        lines += ["Survivors neither killed nor listed as equivalent:", ""] + [f"- `{u}`" for u in survivors] + [""]
+    elif not unchecked:
         lines += ["Every surviving mutant is listed as equivalent.", ""]
     return "\n".join(lines)
 
