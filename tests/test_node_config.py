@@ -1,4 +1,4 @@
-"""The nodes' settings (joint_executor's and sim_bridge's node_config): what each refuses, and the message saying why."""
+"""The nodes' settings (joint_executor's and sim_bridge's node_config): what each refuses, and the message why."""
 
 from __future__ import annotations
 

@@ -80,7 +80,8 @@ def test_parameter_values_are_converted_to_the_fields_types_or_refused_with_the_
         assert str(info.value) == f"parameter sim.{key}: {reason}"
     gains = dataclass_from_values(PDGains, {"kp_nm_per_rad": [1, 2.5] + [3] * 10, "kd_nms_per_rad": 4})
     assert gains.kp_nm_per_rad == (1.0, 2.5) + (3.0,) * 10 and gains.kd_nms_per_rad == 4.0
-    with pytest.raises(ValueError, match=r"^parameter kd_nms_per_rad: expected a number or a list of numbers, got 'x'$"):
+    refused = r"^parameter kd_nms_per_rad: expected a number or a list of numbers, got 'x'$"
+    with pytest.raises(ValueError, match=refused):
         dataclass_from_values(PDGains, {"kd_nms_per_rad": [1, "x"]})
     assert dataclass_from_values(Outer, {"offsets_m": [0.5]}).offsets_m == (0.5,)
     assert dataclass_from_values(ExecutorNodeConfig, {}, base=ExecutorNodeConfig(mode="realtime")).mode == "realtime"
@@ -94,7 +95,8 @@ def test_a_refused_value_names_its_parameter_and_values_refused_only_together_na
     dataclass_from_values(ExecutorNodeConfig, {"max_target_age_steps": 45})
     dataclass_from_values(ExecutorNodeConfig, {"hold_after_s": 0.08})
     with pytest.raises(ValueError) as info:
-        dataclass_from_values(ExecutorNodeConfig, {"je.max_target_age_steps": 45, "je.hold_after_s": 0.08}, prefix="je.")
+        dataclass_from_values(ExecutorNodeConfig, {"je.max_target_age_steps": 45, "je.hold_after_s": 0.08},
+                              prefix="je.")
     assert str(info.value) == ("parameters ['je.hold_after_s', 'je.max_target_age_steps'] (together): "
                                "max_target_age_steps must be 0 (off) or at least one decision period (25 steps) and "
                                "fewer than hold_after_s (40 steps), got 45")
@@ -137,7 +139,8 @@ def test_step_stamps_are_whole_seconds_and_nanoseconds_and_round_trip():
 
 
 def test_the_parameter_table_of_the_docs():
-    specs = [ParamSpec("mode", "lockstep", "How it runs.", read_only=True), ParamSpec("gain", [1.0], "Gain.", read_only=False)]
+    specs = [ParamSpec("mode", "lockstep", "How it runs.", read_only=True),
+             ParamSpec("gain", [1.0], "Gain.", read_only=False)]
     assert markdown_table(specs) == ("| parameter | default | description |\n|---|---|---|\n"
                                      "| `mode` | `'lockstep'` | How it runs. |\n"
                                      "| `gain` | `[1.0]` | Gain. (changeable at run time) |")

@@ -48,8 +48,9 @@ def test_the_geometry_holds_the_models_limits_home_pose_and_foot():
     model = mujoco.MjModel.from_xml_path(str(BIONIC_DOG.model_file))
     g = RobotGeometry.from_model(BIONIC_DOG, model)
     ids = [model.joint(name).id for name in BIONIC_DOG.joint_names]
-    assert np.array_equal(g.joint_lower_rad, model.jnt_range[ids, 0]) and g.joint_lower_rad[:3].tolist() == [-1.5, -0.2, -1.8]
-    assert np.array_equal(g.joint_upper_rad, model.jnt_range[ids, 1]) and g.joint_upper_rad[:3].tolist() == [1.5, 2.5, 1.2]
+    assert np.array_equal(g.joint_lower_rad, model.jnt_range[ids, 0])
+    assert np.array_equal(g.joint_upper_rad, model.jnt_range[ids, 1])
+    assert g.joint_lower_rad[:3].tolist() == [-1.5, -0.2, -1.8] and g.joint_upper_rad[:3].tolist() == [1.5, 2.5, 1.2]
     assert np.array_equal(g.home_joint_positions_rad, model.keyframe("home").qpos[7:19])
     assert g.home_torso_height_m == 0.70 and g.foot_radius_m == 0.025
     assert np.array_equal(g.link_offsets_m[0], [[0, 0, -0.30], [0, 0, -0.30], [0, 0, -0.12]])
@@ -75,7 +76,8 @@ def _swap_first_joints(xml):
 
 
 @pytest.mark.parametrize("edit, message", [
-    (lambda xml: xml.replace('<joint name="fl_knee" class="knee"/>', '<joint name="fl_knee" class="knee" pos="0 0 0.01"/>'),
+    (lambda xml: xml.replace('<joint name="fl_knee" class="knee"/>',
+                             '<joint name="fl_knee" class="knee" pos="0 0 0.01"/>'),
      "bionic_dog: joint of body fl_shank is not at its body's origin"),
     (lambda xml: xml.replace('<geom name="fl_toe" class="toe" pos="0 0 -0.12"/>',
                              '<geom name="fl_toe" class="toe" pos="0 0 -0.12" size="0.03"/>'),

@@ -23,7 +23,7 @@ DETECTED = {1, 3, 37, 36, 24, -24, 152, 255}
 
 
 def write_setup_cfg(stage: Path, common: Path, package: Path) -> list[str]:
-    """stage/setup.cfg: the common [mutmut] keys, then the package's (only_mutate, the test selection); the selection."""
+    """Write stage/setup.cfg: the common [mutmut] keys, then the package's; return the test selection."""
     cfg = configparser.ConfigParser(interpolation=None)
     cfg.read([common, package])
     with open(stage / "setup.cfg", "w") as f:
@@ -69,7 +69,8 @@ def forget_test_map(stage: Path, selection: list[str]) -> bool:
     data["duration_by_test"] = {}
     old = json.loads(last.read_text()) if last.is_file() else None
     fingerprint = data.get("config_fingerprint", {})
-    if old is not None and files_only_added(old, selection) and fingerprint.get("test_selection") == selection_hash(old):
+    same_as_last = old is not None and fingerprint.get("test_selection") == selection_hash(old)
+    if same_as_last and files_only_added(old, selection):
         fingerprint["test_selection"] = selection_hash(selection)
     path.write_text(json.dumps(data))
     last.write_text(json.dumps(selection))
