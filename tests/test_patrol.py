@@ -145,3 +145,81 @@ def test_the_simulated_dog_walks_the_square_with_the_bound_map(turn_gait, finish
         assert result["finished"] and not result["fell"] and result["end_from_start_m"] < 0.5, result
     else:  # the trot's turns are too slow for a 4 m square: it is still on its way when the episode ends
         assert not result["finished"] and result["sim_s"] == pytest.approx(150.0), result
+
+
+def test_the_route_settings_default_to_the_documented_values():
+    from test_node_config import documented_defaults
+
+    from dog_common.params import specs_from_dataclass
+
+    documented = documented_defaults("dog_patrol")
+    specs = specs_from_dataclass(PatrolConfig)
+    assert [s.name for s in specs] == ["side_m", "laps", "speed_mps", "lookahead_m", "max_yaw_rate_radps",
+                                       "min_speed_mps", "goal_tolerance_m"]
+    for spec in specs:
+        assert documented[spec.name] == repr(spec.default), spec.name
+
+
+@pytest.mark.parametrize("name", ["side_m", "speed_mps", "lookahead_m", "max_yaw_rate_radps", "min_speed_mps",
+                                  "goal_tolerance_m"])
+def test_each_length_speed_and_rate_must_be_finite_and_positive(name):
+    tiny = {name: 1e-9} if name != "speed_mps" else {name: 1e-9, "min_speed_mps": 1e-9}
+    assert getattr(PatrolConfig(**tiny), name) == 1e-9
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match=rf"^PatrolConfig\.{name} must be finite and > 0, got "):
+            PatrolConfig(**{name: bad})
+
+
+def test_laps_and_the_turn_speed_are_checked():
+    assert PatrolConfig(laps=1).laps == 1 and PatrolConfig(min_speed_mps=0.5).min_speed_mps == 0.5
+    for bad in (0, 1.0, 2.5):
+        with pytest.raises(ValueError, match=r"^PatrolConfig\.laps must be an integer >= 1, got "):
+            PatrolConfig(laps=bad)
+    with pytest.raises(ValueError, match=r"^PatrolConfig\.min_speed_mps must not exceed speed_mps$"):
+        PatrolConfig(min_speed_mps=0.50001)
+
+
+def test_points_along_the_route_are_clipped_to_its_ends():
+    follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), PatrolConfig())
+    assert follower.length_m == 16.0
+    for s, xy in ((-1.0, (0, 0)), (0.0, (0, 0)), (2.5, (2.5, 0)), (4.0, (4, 0)), (5.0, (4, 1)), (9.0, (3, 4)),
+                  (15.5, (0, 0.5)), (16.0, (0, 0)), (99.0, (0, 0))):
+        assert np.allclose(follower.point_at(s), xy, atol=1e-12), s
+    repeated = PurePursuit(np.array([[0.0, 0.0], [0.0, 0.0], [2.0, 0.0]]), PatrolConfig())
+    assert repeated.length_m == 2.0 and np.allclose(repeated.point_at(0.5), (0.5, 0.0))
+    assert np.allclose(repeated.point_at(0.0), (0.0, 0.0))
+
+
+@pytest.mark.parametrize("pose, expected", [
+    ((1.0, -0.5, 0.0), (0.5, 0.4)),  # goal (2, 0): lateral 0.5 at 1.25 m² → curvature 0.8
+    ((1.0, 0.0, math.pi / 2), (0.25, -0.5)),  # goal 1 m to the right: curvature −2, slowed to the yaw-rate limit
+    ((1.0, 0.0, math.pi - 0.1), (0.2, -0.5)),  # goal behind, to the right: the tightest right turn
+    ((3.0, 0.0, 0.0), (0.2, 0.5)),  # goal straight behind: turn left as hard as allowed
+])
+def test_pursuit_commands_at_known_poses(pose, expected):
+    follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), PatrolConfig())
+    command = follower.command(*pose)
+    assert (command.forward_mps, command.yaw_rate_radps) == pytest.approx(expected, abs=1e-9)
+    assert follower.progress_m == pytest.approx(1.0, abs=1e-12), "the closest point moves at most one lookahead"
+
+
+def test_the_patrol_ends_within_the_goal_tolerance_of_the_end_and_stays_ended():
+    config = PatrolConfig(lookahead_m=0.5, goal_tolerance_m=0.6)
+
+    def walked_to(s_end):
+        follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), config)
+        for s in np.arange(0.5, s_end + 0.25, 0.5):
+            command = follower.command(*follower.point_at(s), 0.0)
+        assert follower.progress_m == s_end
+        return follower, command
+
+    follower, command = walked_to(15.5)
+    assert not follower.done and not command.is_stop, "0.5 m to go is not less than the lookahead"
+    command = follower.command(-0.36, 0.48, 0.0)
+    assert follower.progress_m == 15.525 and not follower.done and not command.is_stop, \
+        "0.6 m from the end is not within the tolerance"
+    command = follower.command(-0.3, 0.48, 0.0)
+    assert follower.done and command.is_stop
+    assert follower.command(2.0, 0.0, 0.0).is_stop, "once ended, any pose gets the stop"
+    for bad in ((0.0, math.inf, 0.0), (0.0, 0.0, math.nan)):
+        assert PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), config).command(*bad).is_stop

@@ -1,0 +1,75 @@
+"""The decision node's settings: the documented defaults, and each refusal at the edge of its range."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import pytest
+
+from dog_common.params import specs_from_dataclass
+from dqn_decision.node_config import AUTO, DECISION_MODES, DecisionNodeConfig
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
+
+
+def documented_defaults(section: str) -> dict[str, str]:
+    """{parameter: default as written} of one node's table in docs/parameters.md."""
+    table = DOC.read_text().split(f"## {section}\n\n", 1)[1].split("\n\n", 1)[0]
+    return dict(re.findall(r"^\| `(\w+)` \| `([^`]*)` \|", table, flags=re.M))
+
+
+def test_the_defaults_are_the_documented_ones():
+    documented = documented_defaults("dqn_decision")
+    specs = specs_from_dataclass(DecisionNodeConfig)
+    assert specs, "DecisionNodeConfig has parameters"
+    for spec in specs:
+        assert documented[spec.name] == repr(spec.default), spec.name
+    assert DecisionNodeConfig().observation == AUTO == "auto" and DECISION_MODES == ("run", "train")
+
+
+EDGES = [
+    # (field, accepted values, refused values)
+    ("train_episodes", (1,), (0,)),
+    ("train_checkpoint_every", (1,), (0,)),
+    ("train_seed", (0,), (-1,)),
+    ("train_keep_checkpoints", (1,), (0,)),
+    ("hold_after_s", (1e-9,), (0.0, -0.1)),
+    ("restart_stand_s", (0.0, 59.9), (60.0, -1e-9)),
+    ("diagnostics_period_s", (0.0,), (-1e-9, math.inf, math.nan)),
+    ("resubscribe_after_s", (0.0, 3600.0), (3600.1, -1e-9)),
+    ("restart_still_s", (1e-9, 10.0), (0.0, 10.01)),
+    ("still_joint_velocity_radps", (1e-9, 10.0), (0.0, 10.01)),
+    ("still_angular_velocity_radps", (1e-9, 10.0), (0.0, 10.01)),
+    ("restart_tracking_error_rad", (1e-9, 10.0), (0.0, 10.01)),
+    ("restart_tracking_error_decisions", (1, 100), (0, 101)),
+]
+
+
+@pytest.mark.parametrize("name, accepted, refused", EDGES, ids=[e[0] for e in EDGES])
+def test_each_setting_is_refused_just_outside_its_range_and_only_there(name, accepted, refused):
+    for value in accepted:
+        assert getattr(DecisionNodeConfig(**{name: value}), name) == value
+    for value in refused:
+        with pytest.raises(ValueError, match=name if name not in ("train_episodes", "train_checkpoint_every", "train_seed")
+                           else "train_episodes and train_checkpoint_every must be >= 1 and train_seed >= 0"):
+            DecisionNodeConfig(**{name: value})
+
+
+@pytest.mark.parametrize("name, good, bad", [
+    ("mode", "train", "learn"), ("executor", "single", "multi"),
+    ("observation", "extended", "camera"), ("action_set", "paper", "joystick"),
+])
+def test_choices_are_checked_by_name(name, good, bad):
+    assert getattr(DecisionNodeConfig(**{name: good}), name) == good
+    assert getattr(DecisionNodeConfig(**{name: AUTO if name in ("observation", "action_set") else good}), name)
+    with pytest.raises(ValueError, match=f"{name} must be one of"):
+        DecisionNodeConfig(**{name: bad})
+
+
+def test_empty_paths_are_refused():
+    with pytest.raises(ValueError, match="policy must be trot, shipped or a checkpoint path"):
+        DecisionNodeConfig(policy="")
+    with pytest.raises(ValueError, match="train_output_dir must not be empty"):
+        DecisionNodeConfig(train_output_dir="")
