@@ -465,3 +465,72 @@ def test_the_command_figure_is_drawn_from_traces(tmp_path):
     trace = synthetic_trace(FIXED_SCHEDULE[:2])
     path = command_figure(trace, trace[:50], tmp_path)
     assert path.name == "command_tracking.png" and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_training_commands_cover_the_limits_in_millimetre_steps():
+    limits = CommandLimits(max_forward_mps=0.6, max_yaw_rate_radps=0.4)
+    sampling = CommandSampling(turn_in_place_probability=0.3)
+    sampler = CommandSampler(sampling, limits, 11)
+    commands = [sampler.draw() for _ in range(600)]
+    walking = [c for c in commands if not c.is_stop]
+    forward = [c.forward_mps for c in walking if c.forward_mps != 0.0]
+    yaws = [c.yaw_rate_radps for c in walking if c.yaw_rate_radps != 0.0]
+    assert all(round(v, 3) == v for c in commands for v in c), "commands are rounded to 1e-3"
+    assert any(round(v, 2) != v for v in forward) and any(round(v, 2) != v for v in yaws)
+    assert 0.2 <= min(forward) < 0.22 and 0.58 < max(forward) <= 0.6, "forward speeds span [min_forward_mps, max]"
+    assert -0.4 <= min(yaws) < -0.38 and 0.38 < max(yaws) <= 0.4, "yaw rates span ±max_yaw_rate_radps"
+    in_place = [c for c in walking if c.forward_mps == 0.0]
+    assert in_place and all(c.yaw_rate_radps != 0.0 for c in in_place), "turns on the spot have a yaw rate"
+    assert all(type(v) is float for c in commands for v in c)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("stop_probability", -0.01), ("stop_probability", 1.01), ("straight_probability", -0.01),
+    ("straight_probability", 1.01), ("turn_in_place_probability", -0.01), ("turn_in_place_probability", 1.01),
+])
+def test_command_sampling_refuses_probabilities_outside_0_1(field, value):
+    with pytest.raises(ValueError, match=rf"^{field} must be in \[0, 1\], got {value}$"):
+        CommandSampling(**{field: value})
+    for edge in (0.0, 1.0):
+        assert getattr(CommandSampling(**{field: edge}), field) == edge
+
+
+def test_command_sampling_refuses_bad_speeds_and_intervals():
+    message = r"^need 0 <= min_forward_mps <= 1 and 0 < min_change_interval_s <= mean_change_interval_s$"
+    for bad in ({"min_forward_mps": -0.01}, {"min_forward_mps": 1.01}, {"min_change_interval_s": 0.0},
+                {"min_change_interval_s": 4.01}):
+        with pytest.raises(ValueError, match=message):
+            CommandSampling(**bad)
+    for good in ({"min_forward_mps": 0.0}, {"min_forward_mps": 1.0}, {"min_change_interval_s": 4.0}):
+        CommandSampling(**good)
+    s = CommandSampling()
+    assert (s.stop_probability, s.straight_probability, s.min_forward_mps, s.turn_in_place_probability,
+            s.mean_change_interval_s, s.min_change_interval_s) == (0.15, 0.45, 0.2, 0.05, 4.0, 1.5)
+
+
+def test_command_changes_wait_at_least_the_minimum_and_average_the_mean():
+    sampler = CommandSampler(CommandSampling(mean_change_interval_s=3.0, min_change_interval_s=0.5), LIMITS, 2)
+    gaps = [sampler.next_change_s(100.0) - 100.0 for _ in range(2000)]
+    assert min(gaps) == 0.5 and 2.9 < float(np.mean(gaps)) < 3.3
+
+
+def test_random_schedules_change_on_the_grid_and_label_their_commands():
+    for seed in range(4):
+        schedule = random_schedule(seed, 30.02)
+        assert schedule == random_schedule(seed, 30.02, grid_s=0.05), "the default grid is 0.05 s"
+        ends = np.cumsum([seg.duration_s for seg in schedule])
+        assert ends[-1] == pytest.approx(30.02, abs=1e-6) and len(schedule) >= 5
+        assert np.allclose(ends[:-1] / 0.05, np.round(ends[:-1] / 0.05), atol=1e-6), "changes fall on the grid"
+        assert all(seg.duration_s >= 1.5 - 0.025 for seg in schedule[:-1])
+        assert all(round(seg.duration_s, 6) == seg.duration_s for seg in schedule)
+        for seg in schedule:
+            assert isinstance(seg.command, VelocityCommand)
+            if seg.command.is_stop:
+                assert seg.label == "stop"
+            else:
+                assert seg.label == f"v {seg.command.forward_mps:.2f} w {seg.command.yaw_rate_radps:+.2f}"
+    labels = {seg.label for seed in range(8) for seg in random_schedule(seed, 60.0)}
+    assert "stop" in labels and any(" w -" in label for label in labels) and any(" w +0.00" in label for label in labels)
+    coarse = random_schedule(1, 20.0, grid_s=1.0)
+    assert all(seg.duration_s == int(seg.duration_s) for seg in coarse) and schedule_duration_s(coarse) == 20.0
+    assert random_schedule(1, 0.0) == () and schedule_duration_s(random_schedule(1, 0.01)) == pytest.approx(0.01)
