@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from dog_common.command import STOP
 from dqn_decision.patrol import PatrolConfig, PurePursuit, square_route
 
 
@@ -223,3 +224,66 @@ def test_the_patrol_ends_within_the_goal_tolerance_of_the_end_and_stays_ended():
     assert follower.command(2.0, 0.0, 0.0).is_stop, "once ended, any pose gets the stop"
     for bad in ((0.0, math.inf, 0.0), (0.0, 0.0, math.nan)):
         assert PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), config).command(*bad).is_stop
+
+
+class UnicycleEnv:
+    """A command-task env stand-in: the torso does what the command says, fell at `fall_s`, truncated at `end_s`."""
+
+    def __init__(self, fall_s=None, end_s=1e9):
+        from types import SimpleNamespace
+
+        self.config = SimpleNamespace(decision_period_s=0.05)
+        self.fall_s, self.end_s = fall_s, end_s
+        self.commands, self.observations, self.resets = [], [], []
+
+    def reset(self, seed, options):
+        self.resets.append((seed, options))
+        self.pose, self.time_s = [1.0, 2.0, 0.5], 0.0
+        return 0, self.info()
+
+    def info(self):
+        return {"x_m": self.pose[0], "y_m": self.pose[1], "yaw_rad": self.pose[2], "time_s": self.time_s}
+
+    def set_command(self, command):
+        self.commands.append(command)
+
+    def step(self, action):
+        dt, c = self.config.decision_period_s, self.commands[-1]
+        self.pose[2] += c.yaw_rate_radps * dt
+        self.pose[0] += c.forward_mps * math.cos(self.pose[2]) * dt
+        self.pose[1] += c.forward_mps * math.sin(self.pose[2]) * dt
+        self.time_s += dt
+        self.observations.append(action)
+        fell = self.fall_s is not None and self.time_s >= self.fall_s - 1e-9
+        return action + 1, 0.0, fell, self.time_s >= self.end_s - 1e-9, self.info()
+
+
+def test_patrol_in_env_pursues_at_10_hz_and_reports_the_end():
+    from dqn_decision.command import Segment
+    from dqn_decision.patrol import patrol_in_env
+
+    env = UnicycleEnv()
+    config = PatrolConfig(side_m=1.0, laps=1)
+    result = patrol_in_env(env, lambda obs: obs, 4, config)
+    assert env.resets == [(4, {"schedule": [Segment("patrol", 1e9, STOP)]})]
+    assert env.observations == list(range(len(env.commands))), "act sees each step's observation"
+    pairs = env.commands[: len(env.commands) // 2 * 2]
+    assert all(pairs[i] == pairs[i + 1] for i in range(0, len(pairs), 2)), "a command holds for two 0.05 s decisions"
+    assert any(pairs[i + 1] != pairs[i + 2] for i in range(0, len(pairs) - 2, 2))
+    assert result["seed"] == 4 and result["finished"] is True and result["fell"] is False
+    assert env.commands[-1] == STOP and STOP not in env.commands[:-1], "the follower's stop is the last step"
+    assert result["sim_s"] == round(env.time_s, 1) and env.time_s == pytest.approx(len(env.commands) * 0.05)
+    assert result["progress_m"] > 3.7 and result["progress_m"] == round(result["progress_m"], 2)
+    assert result["end_from_start_m"] < config.goal_tolerance_m
+    assert result["end_from_start_m"] == round(math.hypot(env.pose[0] - 1.0, env.pose[1] - 2.0), 3)
+
+
+def test_patrol_in_env_stops_at_a_fall_or_the_episodes_end():
+    from dqn_decision.patrol import patrol_in_env
+
+    fell = patrol_in_env(UnicycleEnv(fall_s=1.0), lambda obs: 0, 0, PatrolConfig())
+    assert (fell["finished"], fell["fell"], fell["sim_s"], fell["progress_m"]) == (False, True, 1.0, 0.45), \
+        "progress at the last pursuit, 0.9 s in"
+    assert fell["end_from_start_m"] == 0.5
+    ended = patrol_in_env(UnicycleEnv(end_s=2.0), lambda obs: 0, 0, PatrolConfig())
+    assert (ended["finished"], ended["fell"], ended["sim_s"], ended["progress_m"]) == (False, False, 2.0, 0.95)
