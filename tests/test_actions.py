@@ -235,3 +235,35 @@ def test_phase_stride_roll_reflex_lengthens_the_low_sides_legs_and_is_off_by_def
     assert heights(reflex.targets(7))[right] - heights(plain.targets(7))[right] == pytest.approx([0.03, 0.03])
     with pytest.raises(ValueError):
         ActionSetConfig(roll_gain_m_per_rad=-0.1)
+
+
+@pytest.fixture(scope="module")
+def long_shanks(tmp_path_factory):
+    """A user's robot: the bundled dog with 0.34 m shanks (its legs' inverse kinematics differ)."""
+    from test_robots import _custom_robot
+
+    from dog_common.robots import get_robot
+
+    path = _custom_robot(tmp_path_factory.mktemp("robot"), lambda xml: xml.replace(
+        '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.34"').replace('fromto="0 0 0 0 0 -0.30" size="0.025"',
+                                                                   'fromto="0 0 0 0 0 -0.34" size="0.025"'))
+    return get_robot(str(path))
+
+
+def test_phase_stride_targets_follow_the_phase_and_the_robots_legs(long_shanks):
+    assert long_shanks.kinematics.reach_m > robot.kinematics.reach_m
+    for spec in (robot, long_shanks):
+        actions = PhaseStrideActions(TROT, ActionSetConfig(), 0.05, spec)
+        for k in range(3):
+            targets = actions.targets(11)  # rate 1.25: the phase moves 1.25 × 2 Hz × 0.05 s a decision
+        assert actions.phase == pytest.approx(0.375) and actions.stride_m == pytest.approx(0.15)
+        np.testing.assert_allclose(targets, trot_targets(0.375, 0.15, TROT, robot=spec), atol=1e-12)
+    assert not np.allclose(trot_targets(0.375, 0.15, TROT, robot=long_shanks), trot_targets(0.375, 0.15, TROT))
+
+
+def test_paper_poses_are_the_robots_own(long_shanks):
+    mine = PaperPoseActions(TROT, ActionSetConfig(), 0.05, long_shanks)
+    pose_trot = TrotConfig(stride_m=0.3, swing_height_m=0.05)
+    for k in (0, 5):
+        np.testing.assert_allclose(mine.poses[k], trot_targets(k / 12, 0.3, pose_trot, robot=long_shanks), atol=1e-12)
+    assert not np.allclose(mine.poses, PaperPoseActions(TROT, ActionSetConfig(), 0.05).poses)

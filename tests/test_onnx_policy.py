@@ -22,15 +22,17 @@ WEIGHTS = (np.arange(24 * 12, dtype=np.float32).reshape(24, 12) % 7 - 3) / 4
 BIAS = np.linspace(-1, 1, 12, dtype=np.float32)
 
 
-def linear_model(n_in=24, n_out=12, input_name=INPUT_NAME, output_name=OUTPUT_NAME) -> bytes:
-    """q = x·W + b as an ONNX model with a batch dimension."""
+def linear_model(n_in=24, n_out=12, input_name=INPUT_NAME, output_name=OUTPUT_NAME, negated_first=False) -> bytes:
+    """q = x·W + b as an ONNX model with a batch dimension (after an output "negated" = −q when `negated_first`)."""
     from onnx import TensorProto, helper, numpy_helper
 
+    nodes = [helper.make_node("MatMul", [input_name, "W"], ["xw"]), helper.make_node("Add", ["xw", "b"], [output_name])]
+    outputs = [helper.make_tensor_value_info(output_name, TensorProto.FLOAT, ["batch", n_out])]
+    if negated_first:
+        nodes.append(helper.make_node("Neg", [output_name], ["negated"]))
+        outputs.insert(0, helper.make_tensor_value_info("negated", TensorProto.FLOAT, ["batch", n_out]))
     graph = helper.make_graph(
-        [helper.make_node("MatMul", [input_name, "W"], ["xw"]), helper.make_node("Add", ["xw", "b"], [output_name])],
-        "linear",
-        [helper.make_tensor_value_info(input_name, TensorProto.FLOAT, ["batch", n_in])],
-        [helper.make_tensor_value_info(output_name, TensorProto.FLOAT, ["batch", n_out])],
+        nodes, "linear", [helper.make_tensor_value_info(input_name, TensorProto.FLOAT, ["batch", n_in])], outputs,
         [numpy_helper.from_array(WEIGHTS[:n_in, :n_out].copy(), "W"), numpy_helper.from_array(BIAS[:n_out].copy(), "b")])
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], ir_version=8).SerializeToString()
 
@@ -57,6 +59,9 @@ def test_the_policy_runs_the_network_on_one_observation_or_a_batch(tmp_path):
     assert q.shape == (2, 3, 12)
     np.testing.assert_allclose(q, batch.astype(np.float32) @ WEIGHTS + BIAS, rtol=1e-5, atol=1e-5)
     policy.reset()
+    two, _ = write(tmp_path, linear_model(negated_first=True), name="two.onnx")
+    np.testing.assert_allclose(load_policy(two).q_values(obs), obs.astype(np.float32) @ WEIGHTS + BIAS, rtol=1e-5,
+                               atol=1e-6), "the output named q_values, whatever comes before it"
     with pytest.raises(ValueError, match=r"^observation of size 23, the policy needs 24$"):
         policy.q_values(np.zeros(23))
 
