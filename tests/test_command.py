@@ -534,3 +534,11 @@ def test_random_schedules_change_on_the_grid_and_label_their_commands():
     coarse = random_schedule(1, 20.0, grid_s=1.0)
     assert all(seg.duration_s == int(seg.duration_s) for seg in coarse) and schedule_duration_s(coarse) == 20.0
     assert random_schedule(1, 0.0) == () and schedule_duration_s(random_schedule(1, 0.01)) == pytest.approx(0.01)
+
+
+def test_a_schedule_goes_on_with_its_last_command_and_changes_within_1e_9_of_a_boundary():
+    schedule = tuple(Segment(f"s{i}", 1.0, VelocityCommand(0.1 * (i + 1), 0.0)) for i in range(3))
+    assert command_at(schedule, 99.0) == (2, schedule[2].command), "after the end: the last command"
+    assert command_at(schedule, 1.0 - 2e-9) == (0, VelocityCommand(0.1, 0.0))
+    assert command_at(schedule, 1.0 - 1e-9) == (1, VelocityCommand(0.2, 0.0)), "within 1e-9 of a change: past it"
+    assert command_at(schedule, 2.5) == (2, schedule[2].command)
