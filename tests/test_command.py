@@ -516,13 +516,13 @@ def test_command_changes_wait_at_least_the_minimum_and_average_the_mean():
 
 def test_random_schedules_change_on_the_grid_and_label_their_commands():
     for seed in range(4):
-        schedule = random_schedule(seed, 30.02)
-        assert schedule == random_schedule(seed, 30.02, grid_s=0.05), "the default grid is 0.05 s"
+        schedule = random_schedule(seed, 30.0212345)
+        assert schedule == random_schedule(seed, 30.0212345, grid_s=0.05), "the default grid is 0.05 s"
         ends = np.cumsum([seg.duration_s for seg in schedule])
-        assert ends[-1] == pytest.approx(30.02, abs=1e-6) and len(schedule) >= 5
+        assert ends[-1] == pytest.approx(30.0212345, abs=1e-6) and len(schedule) >= 5
         assert np.allclose(ends[:-1] / 0.05, np.round(ends[:-1] / 0.05), atol=1e-6), "changes fall on the grid"
         assert all(seg.duration_s >= 1.5 - 0.025 for seg in schedule[:-1])
-        assert all(round(seg.duration_s, 6) == seg.duration_s for seg in schedule)
+        assert all(round(seg.duration_s, 6) == seg.duration_s for seg in schedule), "durations in µs"
         for seg in schedule:
             assert isinstance(seg.command, VelocityCommand)
             if seg.command.is_stop:
@@ -533,7 +533,8 @@ def test_random_schedules_change_on_the_grid_and_label_their_commands():
     assert "stop" in labels and any(" w -" in label for label in labels) and any(" w +0.00" in label for label in labels)
     coarse = random_schedule(1, 20.0, grid_s=1.0)
     assert all(seg.duration_s == int(seg.duration_s) for seg in coarse) and schedule_duration_s(coarse) == 20.0
-    assert random_schedule(1, 0.0) == () and schedule_duration_s(random_schedule(1, 0.01)) == pytest.approx(0.01)
+    assert random_schedule(1, 0.0) == () == random_schedule(1, 1e-9), "no segment within 1e-9 of the end"
+    assert schedule_duration_s(random_schedule(1, 0.01)) == pytest.approx(0.01)
 
 
 def test_a_schedule_goes_on_with_its_last_command_and_changes_within_1e_9_of_a_boundary():
