@@ -287,3 +287,58 @@ def test_patrol_in_env_stops_at_a_fall_or_the_episodes_end():
     assert fell["end_from_start_m"] == 0.5
     ended = patrol_in_env(UnicycleEnv(end_s=2.0), lambda obs: 0, 0, PatrolConfig())
     assert (ended["finished"], ended["fell"], ended["sim_s"], ended["progress_m"]) == (False, False, 2.0, 0.95)
+
+
+def test_pursuit_follows_the_arc_through_the_goal_within_the_limits():
+    """At poses all round the first corner: the arc of curvature 2·lateral/d² through the goal one lookahead ahead,
+    slowed so the yaw rate stays within its limit; the hardest turn towards a goal behind."""
+    config = PatrolConfig()
+    kinds = set()
+    for x in np.arange(3.0, 5.01, 0.4):
+        for y in np.arange(-1.0, 1.01, 0.4):
+            for yaw in np.arange(-3.0, 3.1, 0.75):
+                follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), config)
+                follower.progress_m = 3.5
+                command = follower.command(x, y, yaw)
+                gx, gy = follower.point_at(follower.progress_m + config.lookahead_m) - (x, y)
+                ahead = math.cos(yaw) * gx + math.sin(yaw) * gy
+                lateral = -math.sin(yaw) * gx + math.cos(yaw) * gy
+                if ahead < 0:
+                    curvature = math.copysign(config.max_yaw_rate_radps / config.min_speed_mps, lateral or 1.0)
+                else:
+                    curvature = 2.0 * lateral / max(gx * gx + gy * gy, 1e-6)
+                speed = config.speed_mps
+                if abs(curvature) * speed > config.max_yaw_rate_radps:
+                    speed = max(config.min_speed_mps, config.max_yaw_rate_radps / abs(curvature))
+                yaw_rate = min(max(speed * curvature, -config.max_yaw_rate_radps), config.max_yaw_rate_radps)
+                assert (command.forward_mps, command.yaw_rate_radps) == pytest.approx((speed, yaw_rate), abs=1e-12)
+                kinds.add(("behind" if ahead < 0 else "within 1 m" if gx * gx + gy * gy < 1 else "ahead",
+                           "left" if lateral > 0 else "right",
+                           "clipped" if abs(speed * curvature) > config.max_yaw_rate_radps else "slowed"
+                           if speed < config.speed_mps else "full speed"))
+    assert {("behind", "left", "slowed"), ("behind", "right", "slowed"), ("ahead", "left", "full speed"),
+            ("ahead", "right", "full speed"), ("within 1 m", "left", "clipped"),
+            ("within 1 m", "right", "clipped")} <= kinds
+
+
+def test_a_dog_that_stands_still_keeps_its_progress():
+    follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), PatrolConfig())
+    follower.command(1.0, 0.0, 0.0)
+    assert follower.progress_m == 1.0
+    for _ in range(3):
+        follower.command(1.0, 0.0, 0.0)
+        assert follower.progress_m == 1.0, "no route point ahead is closer than the one it stands on"
+    follower.command(0.2, 0.0, 0.0)
+    assert follower.progress_m == 1.0, "progress never goes back"
+
+
+def test_routes_of_any_shape_of_two_or_more_points():
+    two = PurePursuit([[0, 0], [0.5, 0]], PatrolConfig())
+    assert two.length_m == 0.5 and np.array_equal(two.point_at(0.25), [0.25, 0.0])
+    assert two.route.dtype == np.float64 and PurePursuit(two.route.astype(np.float32), PatrolConfig()).point_at(0.1)[0] \
+        == 0.1, "the route is computed in float64 whatever it was given in"
+    ends_twice = PurePursuit([[0.0, 0.0], [2.0, 0.0], [2.0, 0.0]], PatrolConfig())
+    assert np.array_equal(ends_twice.point_at(2.0), [2.0, 0.0]) and np.array_equal(ends_twice.point_at(5.0), [2.0, 0.0])
+    for bad in (np.zeros(4), np.zeros((3, 3)), np.zeros((1, 2)), np.zeros((0, 2))):
+        with pytest.raises(ValueError, match=r"^a route needs at least two \(x, y\) points$"):
+            PurePursuit(bad, PatrolConfig())
