@@ -267,3 +267,56 @@ def test_paper_poses_are_the_robots_own(long_shanks):
     for k in (0, 5):
         np.testing.assert_allclose(mine.poses[k], trot_targets(k / 12, 0.3, pose_trot, robot=long_shanks), atol=1e-12)
     assert not np.allclose(mine.poses, PaperPoseActions(TROT, ActionSetConfig(), 0.05).poses)
+
+
+def test_the_steering_set_starts_standing_and_walks_off_at_its_rate_limits():
+    from dog_common.command import STOP, VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    acts = make_action_set("steering", TROT, ActionSetConfig(), 0.05, SteeringConfig(stride_correction_m=0.02))
+    assert isinstance(acts, SteeringActions) and acts.config.stride_correction_m == 0.02, "its own steering settings"
+    assert acts.command == STOP and acts.trot_action(7) == acts.NO_CORRECTION == 4
+    for _ in range(2):
+        assert (acts.phase, acts.stride_m, acts.stride_difference_m, acts.swing_scale, acts.bound_mix) == (0, 0, 0, 0, 0)
+        acts.set_command(VelocityCommand(0.9, 0.0))
+        acts.targets(4)
+        assert acts.phase == pytest.approx(0.1) and acts.stride_m == pytest.approx(0.05), "0.05 m a decision"
+        assert acts.swing_scale == 0.25 and acts.stride_difference_m == 0.0
+        acts.targets(4)
+        assert acts.stride_m == pytest.approx(0.1) and acts.swing_scale == 0.5
+        acts.reset()
+        acts.set_command(STOP)
+    assert [acts.decode(a) for a in (0, 2, 3, 5, 6, 8)] == [(-1, -1), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 1)]
+
+
+@pytest.mark.parametrize("heading_gain, rate_gain, bound_hz", [(0.0, 1.0, 3.5), (1.0, 0.0, 3.5), (0.0, 1.0, 20.0)])
+def test_the_bounds_heading_loop_by_value(heading_gain, rate_gain, bound_hz):
+    """In the bound, the half-difference is the map's plus heading gain × (the yaw command integrated since the bound
+    began − the yaw) plus rate gain × (the yaw command − the yaw rate over the last bound cycle)."""
+    from dog_common.command import VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    config = SteeringConfig(turn_gait="bound", bound_heading_gain_m_per_rad=heading_gain,
+                            bound_yaw_rate_gain_m_per_radps=rate_gain, bound_frequency_hz=bound_hz)
+    acts = SteeringActions(TROT, config, 0.05)
+    turn = VelocityCommand(0.5, 0.3)
+    mapped = 0.3 / config.bound_yaw_rate_per_difference_radps_per_m
+    cycle = max(1, round(1.0 / (bound_hz * 0.05)))
+
+    def yaw(k):
+        return 0.27 * (0.05 * k) + 0.01 * (0.05 * k) ** 2
+
+    acts.set_command(turn)
+    start = compared = None
+    for k in range(120):
+        acts.set_yaw(yaw(k))
+        acts.targets(4)
+        if acts.bound_mix == 1.0 and acts.swing_scale > 0.0:
+            start = k if start is None else start
+            heading_error = min(max(yaw(start) + 0.3 * 0.05 * (k - start) - yaw(k), -0.5), 0.5)
+            rate_error = 0.3 - (yaw(k) - yaw(k - cycle)) / (cycle * 0.05)
+            expected = min(max(mapped + heading_gain * heading_error + rate_gain * rate_error, -0.1), 0.1)
+            if k - start >= 6:
+                assert acts.stride_difference_m == pytest.approx(expected, abs=1e-9), k
+                compared = k
+    assert compared is not None and compared > start + 20
