@@ -2,31 +2,29 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-import re
-from pathlib import Path
 
 import pytest
 
-from dog_common.params import specs_from_dataclass
 from dqn_decision.node_config import AUTO, DECISION_MODES, DecisionNodeConfig
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
-
-
-def documented_defaults(section: str) -> dict[str, str]:
-    """{parameter: default as written} of one node's table in docs/parameters.md."""
-    table = DOC.read_text().split(f"## {section}\n\n", 1)[1].split("\n\n", 1)[0]
-    return dict(re.findall(r"^\| `(\w+)` \| `([^`]*)` \|", table, flags=re.M))
+DOCUMENTED = {
+    "mode": "run", "policy": "shipped", "observation": "auto", "action_set": "auto", "executor": "events",
+    "train_preset": "tuned", "train_episodes": 400, "train_seed": 0, "train_output_dir": "runs/ros_train",
+    "train_checkpoint_every": 10, "train_resume": True, "train_keep_checkpoints": 2, "hold_after_s": 0.1,
+    "restart_stand_s": 3.0, "restart_still_s": 0.1, "still_joint_velocity_radps": 0.1,
+    "still_angular_velocity_radps": 0.05, "restart_tracking_error_rad": 0.5, "restart_tracking_error_decisions": 3,
+    "resubscribe_after_s": 2.0, "diagnostics_period_s": 1.0,
+}
+"""The defaults of docs/parameters.md's dqn_decision table (tests/test_ros_harness.py checks the table is the node's)."""
 
 
 def test_the_defaults_are_the_documented_ones():
-    documented = documented_defaults("dqn_decision")
-    specs = specs_from_dataclass(DecisionNodeConfig)
-    assert specs, "DecisionNodeConfig has parameters"
-    for spec in specs:
-        assert documented[spec.name] == repr(spec.default), spec.name
-    assert DecisionNodeConfig().observation == AUTO == "auto" and DECISION_MODES == ("run", "train")
+    config = DecisionNodeConfig()
+    assert {f.name: getattr(config, f.name) for f in dataclasses.fields(config)} == DOCUMENTED
+    assert all(type(getattr(config, name)) is type(value) for name, value in DOCUMENTED.items())
+    assert AUTO == "auto" and DECISION_MODES == ("run", "train")
 
 
 EDGES = [

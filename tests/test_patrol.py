@@ -149,16 +149,14 @@ def test_the_simulated_dog_walks_the_square_with_the_bound_map(turn_gait, finish
 
 
 def test_the_route_settings_default_to_the_documented_values():
-    from test_node_config import documented_defaults
+    """The defaults of docs/parameters.md's dog_patrol table (tests/test_ros_harness.py checks the table is the node's)."""
+    import dataclasses
 
-    from dog_common.params import specs_from_dataclass
-
-    documented = documented_defaults("dog_patrol")
-    specs = specs_from_dataclass(PatrolConfig)
-    assert [s.name for s in specs] == ["side_m", "laps", "speed_mps", "lookahead_m", "max_yaw_rate_radps",
-                                       "min_speed_mps", "goal_tolerance_m"]
-    for spec in specs:
-        assert documented[spec.name] == repr(spec.default), spec.name
+    config = PatrolConfig()
+    assert {f.name: getattr(config, f.name) for f in dataclasses.fields(config)} == {
+        "side_m": 4.0, "laps": 2, "speed_mps": 0.5, "lookahead_m": 1.0, "max_yaw_rate_radps": 0.5,
+        "min_speed_mps": 0.2, "goal_tolerance_m": 0.3}
+    assert type(config.laps) is int and type(config.side_m) is float
 
 
 @pytest.mark.parametrize("name", ["side_m", "speed_mps", "lookahead_m", "max_yaw_rate_radps", "min_speed_mps",
