@@ -1,5 +1,7 @@
 """Action sets, the trot generator and observations."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -320,3 +322,109 @@ def test_the_bounds_heading_loop_by_value(heading_gain, rate_gain, bound_hz):
                 assert acts.stride_difference_m == pytest.approx(expected, abs=1e-9), k
                 compared = k
     assert compared is not None and compared > start + 20
+
+
+def test_steering_config_ranges_include_their_ends():
+    from dqn_decision.actions import SteeringConfig
+
+    for good in ({"min_stride_m": -0.1}, {"min_stride_m": 0.0}, {"max_stride_m": 0.4}, {"bound_duty_factor": 0.2},
+                 {"bound_duty_factor": 0.8}, {"stand_damping_s": 0.06}, {"stand_damping_s": 0.0}):
+        SteeringConfig(**good)
+    for bad, message in (
+            ({"min_stride_m": -0.1001}, "need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4"),
+            ({"max_stride_m": 0.41}, "need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4"),
+            ({"bound_duty_factor": 0.81}, "need 0.2 <= bound_duty_factor <= 0.8"),
+            ({"bound_duty_factor": 0.19}, "need 0.2 <= bound_duty_factor <= 0.8"),
+            ({"stride_correction_m": 0.0}, "SteeringConfig.stride_correction_m must be finite and > 0, got 0.0"),
+            ({"stride_correction_m": np.inf}, "SteeringConfig.stride_correction_m must be finite and > 0, got inf"),
+            ({"bound_frequency_hz": 0.0}, "SteeringConfig.bound_frequency_hz must be finite and > 0, got 0.0"),
+            ({"max_leg_extension_m": -1.0}, "SteeringConfig.max_leg_extension_m must be finite and > 0, got -1.0")):
+        with pytest.raises(ValueError, match="^" + re.escape(message) + "$"):
+            SteeringConfig(**bad)
+
+
+def test_the_phase_stride_reflex_starts_level():
+    actions = PhaseStrideActions(TROT, ActionSetConfig(roll_gain_m_per_rad=0.1), 0.05)
+    np.testing.assert_allclose(actions.targets(5), trot_targets(0.1, 0.05, TROT), atol=1e-12)
+
+
+def test_the_steering_maps_ramps_limits_and_stand_damping():
+    from dog_common.command import STOP, VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    c = SteeringConfig(turn_gait="bound", stop_stride_change_m=0.02, gait_change_stride_change_m=0.01)
+    acts = SteeringActions(TROT, c, 0.05)
+    assert acts.turning(VelocityCommand(0.5, 0.05)) and not acts.turning(VelocityCommand(0.5, 0.0499))
+    assert acts.open_loop(VelocityCommand(0.0, 0.04))[1] == pytest.approx(0.01)
+    trot = SteeringActions(TROT, SteeringConfig(), 0.05)
+    assert trot.open_loop(VelocityCommand(0.0, 0.5))[1] == 0.1, "on the spot: max_difference_in_place_m"
+    assert trot.open_loop(VelocityCommand(1.0, 0.5))[1] == 0.03 and trot.open_loop(VelocityCommand(0.5, -0.5))[1] == -0.03
+    acts.set_command(VelocityCommand(0.9, 0.0))
+    strides = []
+    for k in range(13):
+        acts.targets(4)
+        strides.append(acts.stride_m)
+    assert strides[:3] == pytest.approx([0.05, 0.1, 0.15]) and acts.phase == pytest.approx(0.3), "13 × 0.1 cycles"
+    acts.set_command(STOP)
+    acts.targets(4)
+    assert acts.stride_m == pytest.approx(strides[-1] - 0.02), "stopping ramps at stop_stride_change_m"
+    # Stand damping: only once the feet lower (toe lift below 1), by stand_damping_s × (1 − lift) × the velocities.
+    damped, plain = SteeringActions(TROT, SteeringConfig(), 0.05), SteeringActions(TROT, SteeringConfig(), 0.05)
+    qd = np.linspace(-1.0, 1.0, 12)
+    for a in (damped, plain):
+        a.set_command(VelocityCommand(0.9, 0.0))
+        for _ in range(8):
+            a.targets(4)
+        a.set_command(STOP)
+    damped.set_joint_velocities(qd)
+    seen = set()
+    for _ in range(12):
+        t_damped, t_plain = damped.targets(4), plain.targets(4)
+        expected = t_plain - (0.053 * (1.0 - plain.swing_scale)) * qd if plain.swing_scale < 1.0 else t_plain
+        np.testing.assert_allclose(t_damped, expected, atol=1e-12)
+        seen.add(plain.swing_scale < 1.0)
+    assert seen == {True, False}
+
+
+def test_a_bound_stops_at_the_stop_ramp_and_its_targets_are_the_robots(long_shanks):
+    from dog_common.command import STOP, VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+    from dqn_decision.gait import steering_targets
+
+    c = SteeringConfig(turn_gait="bound", stop_stride_change_m=0.04, gait_change_stride_change_m=0.01)
+    acts = SteeringActions(TROT, c, 0.05, long_shanks)
+    acts.set_command(VelocityCommand(0.5, 0.3))
+    for _ in range(40):
+        targets = acts.targets(4)
+    assert acts.bound_mix == 1.0 and acts.stride_m == pytest.approx(c.bound_stride_m)
+    left, right = acts.stride_m - acts.stride_difference_m, acts.stride_m + acts.stride_difference_m
+    np.testing.assert_allclose(targets, steering_targets(acts.phase, left, right, acts.swing_scale, TROT, 1.0,
+                                                         c.bound_duty_factor, c.bound_swing_height_m, 0.0, long_shanks),
+                               atol=1e-12)
+    before = acts.stride_m
+    acts.set_command(STOP)
+    acts.targets(4)
+    assert acts.stride_m == pytest.approx(before - 0.04), "out of the bound into a stop: the stop's ramp"
+
+
+def test_the_heading_loop_without_a_yaw_and_right_after_one_returns():
+    from dog_common.command import VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    c = SteeringConfig(turn_gait="bound", bound_heading_gain_m_per_rad=0.0, bound_yaw_rate_gain_m_per_radps=0.05)
+    acts = SteeringActions(TROT, c, 0.05)
+    turn = VelocityCommand(0.5, 0.3)
+    mapped = acts.open_loop(turn)[1]
+    acts.set_command(turn)
+    for k in range(40):
+        acts.set_yaw(0.1 * 0.05 * k)  # slower than asked: the rate loop adds 0.05 × 0.2
+        acts.targets(4)
+    assert acts.bound_mix == 1.0 and acts.stride_difference_m == pytest.approx(mapped + 0.01)
+    acts.set_yaw(None)
+    for _ in range(3):
+        acts.targets(4)
+        assert acts.stride_difference_m == pytest.approx(mapped), "no yaw: the map"
+    for k in range(3):
+        acts.set_yaw(1.0 + 0.1 * 0.05 * k)
+        acts.targets(4)
+        assert acts.stride_difference_m == pytest.approx(mapped), "the yaw is back: no rate until a cycle is in"
