@@ -143,3 +143,47 @@ def test_check_robot_takes_the_contracts_robot_or_refuses_another():
         check_robot(mine, "cat", "p")
     with pytest.raises(PolicyContractError, match=r"^unknown robot 'cat'"):
         check_robot(mine, "cat")
+
+
+def test_contract_sections_of_the_wrong_kind_are_named():
+    current = policy_contract(COMMAND).to_json()
+    for key, value, kind in (("actions", [1, 2], "tuple"), ("steering", 3, "int"), ("steering", "far", "str")):
+        with pytest.raises(CheckpointError, match=rf"^contract {key} must be a JSON object, got {kind}$"):
+            PolicyContract.from_json({**current, key: value})
+    with pytest.raises(CheckpointError, match=r"^contract trot has unknown key 'bogus' \(not a field of TrotConfig\)$"):
+        PolicyContract.from_json({**current, "trot": {**current["trot"], "bogus": 1}})
+    with pytest.raises(CheckpointError, match=r"^contract steering: SteeringConfig\.stride_correction_m must be finite "
+                                              r"and > 0, got 0\.0$"):
+        PolicyContract.from_json({**current, "steering": {**current["steering"], "stride_correction_m": 0.0}})
+
+
+@pytest.fixture(scope="module")
+def users_robots(tmp_path_factory):
+    """Spec files of two users' robots: my_dog (0.34 m shanks) and short_dog (legs too short for the trot's stance)."""
+    from test_robots import _custom_robot
+
+    long_path = _custom_robot(tmp_path_factory.mktemp("long"), lambda xml: xml.replace(
+        '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.34"'))
+    short = _custom_robot(tmp_path_factory.mktemp("short"), lambda xml: xml.replace(
+        '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.20"').replace('_shank" pos="0 0 -0.30"', '_shank" pos="0 0 -0.20"'),
+        name="short_dog")
+    return str(long_path), str(short)
+
+
+def test_a_users_robot_is_named_in_its_contract_and_its_legs_checked(users_robots):
+    from dqn_decision.onnx_policy import action_table, contract_document
+
+    long_path, short_path = users_robots
+    contract = policy_contract(ControllerConfig(robot=long_path, action_set="paper"))
+    assert contract.robot == "my_dog" and contract.n_actions == 12
+    with pytest.raises(ValueError, match=r"^TrotConfig\.stance_height_m=.* is out of range for short_dog "
+                                         r"\(legs reach 0\.52 m\)$"):
+        policy_contract(ControllerConfig(robot=short_path))
+    table = action_table(contract, long_path)
+    bundled = action_table(dataclasses.replace(contract, robot="bionic_dog"))
+    assert [row["pose_phase"] for row in table] == [row["pose_phase"] for row in bundled]
+    assert table[3]["joint_targets_rad"] != bundled[3]["joint_targets_rad"], "the poses of the user's legs"
+    doc = contract_document(contract, b"", "p.onnx", "here", long_path)
+    assert doc["action_table"] == table and doc["contract"]["robot"] == "my_dog"
+    with pytest.raises(ValueError, match=r"^unknown robot 'my_dog'"):
+        contract_document(contract, b"", "p.onnx", "here")

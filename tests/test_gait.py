@@ -76,3 +76,8 @@ def test_steering_targets_defaults_are_the_trot_without_reflex():
         np.testing.assert_array_equal(steering_targets(phase, 0.1, 0.05, 1.0, config, 1.0),
                                       steering_targets(phase, 0.1, 0.05, 1.0, config, 1.0, 0.4, 0.12))
     np.testing.assert_allclose(steering_targets(0.3, 0.2, 0.2, 1.0, config), trot_targets(0.3, 0.2, config), atol=1e-12)
+
+
+def test_an_unknown_gait_is_refused_by_name():
+    with pytest.raises(ValueError, match=r"^TrotConfig\.gait must be one of \('trot', 'walk'\), got 'gallop'$"):
+        TrotConfig(gait="gallop")

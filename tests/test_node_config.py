@@ -50,8 +50,9 @@ def test_each_setting_is_refused_just_outside_its_range_and_only_there(name, acc
     for value in accepted:
         assert getattr(DecisionNodeConfig(**{name: value}), name) == value
     for value in refused:
-        with pytest.raises(ValueError, match=name if name not in ("train_episodes", "train_checkpoint_every", "train_seed")
-                           else "train_episodes and train_checkpoint_every must be >= 1 and train_seed >= 0"):
+        with pytest.raises(ValueError, match=f"^{name} must" if name not in ("train_episodes", "train_checkpoint_every",
+                                                                           "train_seed")
+                           else "^train_episodes and train_checkpoint_every must be >= 1 and train_seed >= 0$"):
             DecisionNodeConfig(**{name: value})
 
 
@@ -62,12 +63,12 @@ def test_each_setting_is_refused_just_outside_its_range_and_only_there(name, acc
 def test_choices_are_checked_by_name(name, good, bad):
     assert getattr(DecisionNodeConfig(**{name: good}), name) == good
     assert getattr(DecisionNodeConfig(**{name: AUTO if name in ("observation", "action_set") else good}), name)
-    with pytest.raises(ValueError, match=f"{name} must be one of"):
+    with pytest.raises(ValueError, match=f"^{name} must be one of"):
         DecisionNodeConfig(**{name: bad})
 
 
 def test_empty_paths_are_refused():
-    with pytest.raises(ValueError, match="policy must be trot, shipped or a checkpoint path"):
+    with pytest.raises(ValueError, match="^policy must be trot, shipped or a checkpoint path$"):
         DecisionNodeConfig(policy="")
-    with pytest.raises(ValueError, match="train_output_dir must not be empty"):
+    with pytest.raises(ValueError, match="^train_output_dir must not be empty$"):
         DecisionNodeConfig(train_output_dir="")

@@ -280,6 +280,8 @@ def test_patrol_in_env_stops_at_a_fall_or_the_episodes_end():
     from dqn_decision.patrol import patrol_in_env
 
     fell = patrol_in_env(UnicycleEnv(fall_s=1.0), lambda obs: 0, 0, PatrolConfig())
+    odd = patrol_in_env(UnicycleEnv(fall_s=1.0), lambda obs: 0, 0, PatrolConfig(lookahead_m=0.7))
+    assert odd["progress_m"] == round(odd["progress_m"], 2) and abs(odd["progress_m"] - 0.45) < 0.02, "in cm"
     assert (fell["finished"], fell["fell"], fell["sim_s"], fell["progress_m"]) == (False, True, 1.0, 0.45), \
         "progress at the last pursuit, 0.9 s in"
     assert fell["end_from_start_m"] == 0.5
@@ -333,10 +335,32 @@ def test_a_dog_that_stands_still_keeps_its_progress():
 def test_routes_of_any_shape_of_two_or_more_points():
     two = PurePursuit([[0, 0], [0.5, 0]], PatrolConfig())
     assert two.length_m == 0.5 and np.array_equal(two.point_at(0.25), [0.25, 0.0])
-    assert two.route.dtype == np.float64 and PurePursuit(two.route.astype(np.float32), PatrolConfig()).point_at(0.1)[0] \
-        == 0.1, "the route is computed in float64 whatever it was given in"
+    single = PurePursuit(np.array([[0.0, 0.0], [0.1, 0.2]], dtype=np.float32), PatrolConfig())
+    assert single.route.dtype == np.float64 and single.length_m == math.hypot(float(np.float32(0.1)),
+                                                                              float(np.float32(0.2))), \
+        "the route is computed in float64 whatever it was given in"
     ends_twice = PurePursuit([[0.0, 0.0], [2.0, 0.0], [2.0, 0.0]], PatrolConfig())
     assert np.array_equal(ends_twice.point_at(2.0), [2.0, 0.0]) and np.array_equal(ends_twice.point_at(5.0), [2.0, 0.0])
     for bad in (np.zeros(4), np.zeros((3, 3)), np.zeros((1, 2)), np.zeros((0, 2))):
         with pytest.raises(ValueError, match=r"^a route needs at least two \(x, y\) points$"):
             PurePursuit(bad, PatrolConfig())
+
+
+def test_patrol_in_env_pursues_at_10_hz_whatever_the_decision_period(monkeypatch):
+    from dqn_decision import patrol
+
+    calls = []
+    pursue = patrol.PurePursuit.command
+    monkeypatch.setattr(patrol.PurePursuit, "command", lambda self, *pose: calls.append(pose) or pursue(self, *pose))
+    for period_s, steps in ((0.1, 10), (0.05, 20), (0.025, 40)):
+        env = UnicycleEnv(end_s=1.0)
+        env.config.decision_period_s = period_s
+        calls.clear()
+        patrol.patrol_in_env(env, lambda obs: 0, 0, PatrolConfig())
+        assert len(env.commands) == steps and len(calls) == 10, period_s
+
+
+def test_a_goal_exactly_abeam_is_an_arc_not_the_hardest_turn():
+    follower = PurePursuit(square_route(0.0, 0.0, 0.0, 4.0, 1), PatrolConfig())
+    command = follower.command(2.0, -1.0, 0.0)  # goal (2, 0): 1 m to the left, 0 m ahead
+    assert (command.forward_mps, command.yaw_rate_radps) == pytest.approx((0.25, 0.5)), "curvature 2, slowed"
