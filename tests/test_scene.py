@@ -12,7 +12,8 @@ import pytest
 from dog_common.robots import BIONIC_DOG
 from dog_tools.scene import DogScene, joint_positions, odometry_pose
 
-YAW_90 = (math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4))
+YAW_90 = tuple(np.array([0.7, 0.1, 0.0, 0.7]) / np.linalg.norm([0.7, 0.1, 0.0, 0.7]))
+"""The torso turned about 90° to the left and rolled 0.2 rad."""
 TORSO_M = (1.0, 2.0, 0.6)
 
 
@@ -47,8 +48,8 @@ def rotate(wxyz, v):
 
 def test_joint_states_are_matched_by_name():
     names = list(reversed(BIONIC_DOG.joint_names)) + ["tail"]
-    q = joint_positions(names, [*range(12, 0, -1), 99.0])
-    assert q.tolist() == [float(v) for v in range(1, 13)] and q.dtype == np.float64
+    q = joint_positions(names, [*range(12, 0, -1), 99])
+    assert q.tolist() == [float(v) for v in range(1, 13)] and q.dtype == np.float64, "integers become angles"
     with pytest.raises(ValueError, match=r"^3 positions for 2 joint names$"):
         joint_positions(["a", "b"], [1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match=r"^joint 'fl_hip' named twice$"):
@@ -82,6 +83,8 @@ def test_the_dogs_shapes_are_where_the_pose_puts_them(scene):
     scene, _ = scene
     update = decoded(scene.update(1_500_000_123))
     assert [e.id for e in update.entities] == ["dog"]
+    late = decoded(scene.update(1_700_000_000_999_999_999)).entities[0].timestamp
+    assert (late.seconds, late.nanos) == (1_700_000_000, 999_999_999), "an epoch stamp, to the nanosecond"
     dog = update.entities[0]
     assert dog.frame_id == "world" and not dog.frame_locked
     assert (dog.timestamp.seconds, dog.timestamp.nanos) == (1, 500_000_123)
@@ -105,7 +108,6 @@ def test_the_dogs_shapes_are_where_the_pose_puts_them(scene):
             assert any(np.allclose(p, cap, atol=1e-9) and size == pytest.approx(d) for p, size in spheres), \
                 "an end cap at each end of a capsule"
     hip = np.array(TORSO_M) + rotate(YAW_90, np.array([0.33, 0.17, 0.0]))
-    assert np.allclose(hip, [0.83, 2.33, 0.6])
     assert any(np.allclose(p, hip, atol=1e-9) and size == pytest.approx(0.06) for p, size in spheres), \
         "the front left thigh starts at its hip"
     assert sum(size == pytest.approx(0.05) for _, size in spheres) == 4 + 2 * 4, "toes (0.025 m) and the shanks' caps"
@@ -149,11 +151,26 @@ def test_the_urdf_frames_are_posed_from_the_joint_angles(scene):
 
 def test_frame_transforms_carry_the_links_with_the_stamp(scene):
     scene, _ = scene
-    message = decoded(scene.frame_transforms(3_000_000_007))
+    message = decoded(scene.frame_transforms(3_000_000_002))
     links = scene.link_transforms()
     assert len(message.transforms) == len(links)
     for t, (parent, child, translation, rotation) in zip(message.transforms, links):
         assert (t.parent_frame_id, t.child_frame_id) == (parent, child)
-        assert (t.timestamp.seconds, t.timestamp.nanos) == (3, 7)
+        assert (t.timestamp.seconds, t.timestamp.nanos) == (3, 2)
         assert xyz(t.translation).tolist() == pytest.approx(translation, abs=1e-12)
         assert (t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z) == pytest.approx(rotation, abs=1e-12)
+
+
+def test_a_scene_of_the_default_model_and_a_floor_of_its_own_size(tmp_path):
+    from collections import Counter
+
+    scene = DogScene()
+    kinds = Counter(p.kind for p in scene.primitives())
+    assert kinds == {"cube": 1, "sphere": 28, "cylinder": 12}
+    assert [p.kind for p in scene.primitives("terrain")] == ["cube"]
+    assert decoded(scene.update(0)).entities[0].frame_id == "odom"
+    xml = BIONIC_DOG.model_file.read_text().replace('name="floor" type="plane" size="0 0 0.05"',
+                                                    'name="floor" type="plane" size="3 5 0.05"')
+    (tmp_path / "dog.xml").write_text(xml)
+    floor = DogScene(str(tmp_path / "dog.xml")).primitives("terrain")
+    assert len(floor) == 1 and floor[0].size_m == (6.0, 10.0, 0.002)
