@@ -157,10 +157,10 @@ def test_frame_transforms_carry_the_links_with_the_stamp(scene):
     for t, (parent, child, translation, rotation) in zip(message.transforms, links):
         assert (t.parent_frame_id, t.child_frame_id) == (parent, child)
         assert (t.timestamp.seconds, t.timestamp.nanos) == (3, 2)
-    late = decoded(scene.frame_transforms(1_700_000_000_999_999_999)).transforms[0].timestamp
-    assert (late.seconds, late.nanos) == (1_700_000_000, 999_999_999), "an epoch stamp, to the nanosecond"
         assert xyz(t.translation).tolist() == pytest.approx(translation, abs=1e-12)
         assert (t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z) == pytest.approx(rotation, abs=1e-12)
+    late = decoded(scene.frame_transforms(1_700_000_000_999_999_999)).transforms[0].timestamp
+    assert (late.seconds, late.nanos) == (1_700_000_000, 999_999_999), "an epoch stamp, to the nanosecond"
 
 
 def test_a_scene_of_the_default_model_and_a_floor_of_its_own_size(tmp_path):
