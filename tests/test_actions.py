@@ -358,7 +358,8 @@ def test_the_steering_maps_ramps_limits_and_stand_damping():
     assert acts.open_loop(VelocityCommand(0.0, 0.04))[1] == pytest.approx(0.01)
     trot = SteeringActions(TROT, SteeringConfig(), 0.05)
     assert trot.open_loop(VelocityCommand(0.0, 0.5))[1] == 0.1, "on the spot: max_difference_in_place_m"
-    assert trot.open_loop(VelocityCommand(1.0, 0.5))[1] == 0.03 and trot.open_loop(VelocityCommand(0.5, -0.5))[1] == -0.03
+    assert trot.open_loop(VelocityCommand(1.0, 0.5))[1] == 0.03
+    assert trot.open_loop(VelocityCommand(0.5, -0.5))[1] == -0.03
     acts.set_command(VelocityCommand(0.9, 0.0))
     strides = []
     for k in range(13):

@@ -530,7 +530,8 @@ def test_random_schedules_change_on_the_grid_and_label_their_commands():
             else:
                 assert seg.label == f"v {seg.command.forward_mps:.2f} w {seg.command.yaw_rate_radps:+.2f}"
     labels = {seg.label for seed in range(8) for seg in random_schedule(seed, 60.0)}
-    assert "stop" in labels and any(" w -" in label for label in labels) and any(" w +0.00" in label for label in labels)
+    assert "stop" in labels and any(" w -" in label for label in labels)
+    assert any(" w +0.00" in label for label in labels)
     coarse = random_schedule(1, 20.0, grid_s=1.0)
     assert all(seg.duration_s == int(seg.duration_s) for seg in coarse) and schedule_duration_s(coarse) == 20.0
     assert random_schedule(1, 0.0) == () == random_schedule(1, 1e-9), "no segment within 1e-9 of the end"

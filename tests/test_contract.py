@@ -55,7 +55,8 @@ def test_from_json_reads_a_sidecar_and_fills_what_older_ones_lack():
     assert PolicyContract.from_json(current) == policy_contract(COMMAND, "tuned")
     old = {k: v for k, v in current.items() if k not in ("preset", "task", "steering", "robot")}
     old["trot"] = {k: v for k, v in old["trot"].items() if k != "gait"}
-    old["actions"] = {k: v for k, v in old["actions"].items() if k not in ("roll_gain_m_per_rad", "max_leg_extension_m")}
+    added = ("roll_gain_m_per_rad", "max_leg_extension_m")
+    old["actions"] = {k: v for k, v in old["actions"].items() if k not in added}
     old["unknown_field"] = 1
     contract = PolicyContract.from_json(old)
     assert (contract.preset, contract.task, contract.steering, contract.robot) == (None, "forward", None, "bionic_dog")
@@ -115,7 +116,8 @@ def test_check_contract_names_the_file_and_what_differs():
     with pytest.raises(PolicyContractError, match=r"^p\.safetensors: policy contract mismatch: decision_period_s: "
                                                   r"checkpoint has 0\.05, expected 0\.1; preset: "):
         check_contract(meta, policy_contract(ControllerConfig(decision_period_s=0.1), "fast"), "p.safetensors")
-    with pytest.raises(PolicyContractError, match=r"^p\.safetensors: the policy drives robot 'bionic_dog', not 'my_dog'$"):
+    with pytest.raises(PolicyContractError,
+                       match=r"^p\.safetensors: the policy drives robot 'bionic_dog', not 'my_dog'$"):
         check_contract(meta, dataclasses.replace(mine, robot="my_dog"), "p.safetensors")
     with pytest.raises(CheckpointError, match=r"^p\.safetensors: contract must be a JSON object, got list$"):
         check_contract({"contract": [1]}, None, "p.safetensors")
@@ -130,8 +132,8 @@ def test_check_robot_takes_the_contracts_robot_or_refuses_another():
     mine = policy_contract(ControllerConfig())
     assert check_robot(mine) == "bionic_dog" and check_robot(mine, "bionic_dog", "here") == "bionic_dog"
     theirs = dataclasses.replace(mine, robot="my_dog")
-    with pytest.raises(PolicyContractError, match=r"^p: the policy drives robot 'my_dog', which is not a bundled robot: "
-                                                  r"name its spec file \(robot / --robot\)$"):
+    with pytest.raises(PolicyContractError, match=r"^p: the policy drives robot 'my_dog', which is not a bundled "
+                                                  r"robot: name its spec file \(robot / --robot\)$"):
         check_robot(theirs, "", "p")
     with pytest.raises(PolicyContractError, match=r"^the policy drives robot 'my_dog', which is not a bundled robot"):
         check_robot(theirs)
@@ -165,7 +167,8 @@ def users_robots(tmp_path_factory):
     long_path = _custom_robot(tmp_path_factory.mktemp("long"), lambda xml: xml.replace(
         '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.34"'))
     short = _custom_robot(tmp_path_factory.mktemp("short"), lambda xml: xml.replace(
-        '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.20"').replace('_shank" pos="0 0 -0.30"', '_shank" pos="0 0 -0.20"'),
+        '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.20"').replace('_shank" pos="0 0 -0.30"',
+                                                                    '_shank" pos="0 0 -0.20"'),
         name="short_dog")
     return str(long_path), str(short)
 

@@ -54,4 +54,5 @@ def test_bad_settings_are_refused_with_what_is_wrong(name, value, message):
 
 
 def test_other_kinds_and_periods_are_accepted():
-    assert ControllerConfig(action_set="paper", observation="extended", decision_period_s=1e-6).decision_period_s == 1e-6
+    config = ControllerConfig(action_set="paper", observation="extended", decision_period_s=1e-6)
+    assert config.decision_period_s == 1e-6

@@ -7,7 +7,7 @@ import pytest
 
 from dqn_decision.contract import CheckpointError, policy_contract
 from dqn_decision.controller import ControllerConfig
-from dqn_decision.network import GreedyPolicy, network_from
+from dqn_decision.network import network_from
 
 CONTRACT = policy_contract(ControllerConfig())
 """24 inputs (the paper observation), 12 actions."""

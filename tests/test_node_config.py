@@ -17,7 +17,7 @@ DOCUMENTED = {
     "still_angular_velocity_radps": 0.05, "restart_tracking_error_rad": 0.5, "restart_tracking_error_decisions": 3,
     "resubscribe_after_s": 2.0, "diagnostics_period_s": 1.0,
 }
-"""The defaults of docs/parameters.md's dqn_decision table (tests/test_ros_harness.py checks the table is the node's)."""
+"""The defaults of docs/parameters.md's dqn_decision table (test_ros_harness.py checks the table is the node's)."""
 
 
 def test_the_defaults_are_the_documented_ones():

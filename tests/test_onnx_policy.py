@@ -33,7 +33,8 @@ def linear_model(n_in=24, n_out=12, input_name=INPUT_NAME, output_name=OUTPUT_NA
         outputs.insert(0, helper.make_tensor_value_info("negated", TensorProto.FLOAT, ["batch", n_out]))
     graph = helper.make_graph(
         nodes, "linear", [helper.make_tensor_value_info(input_name, TensorProto.FLOAT, ["batch", n_in])], outputs,
-        [numpy_helper.from_array(WEIGHTS[:n_in, :n_out].copy(), "W"), numpy_helper.from_array(BIAS[:n_out].copy(), "b")])
+        [numpy_helper.from_array(WEIGHTS[:n_in, :n_out].copy(), "W"),
+         numpy_helper.from_array(BIAS[:n_out].copy(), "b")])
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], ir_version=8).SerializeToString()
 
 
@@ -82,7 +83,8 @@ def test_the_contract_document_describes_the_files(tmp_path):
 
 def test_the_action_table_decodes_each_action_set():
     rates = [(row["index"], row["phase_rate"], row["stride_m"]) for row in action_table(CONTRACT)]
-    assert rates[0] == (0, 0.75, 0.0) and rates[5] == (5, 1.0, 0.1) and rates[11] == (11, 1.25, 0.3) and len(rates) == 12
+    assert len(rates) == 12 and rates[0] == (0, 0.75, 0.0) and rates[5] == (5, 1.0, 0.1)
+    assert rates[11] == (11, 1.25, 0.3)
     paper = policy_contract(ControllerConfig(action_set="paper"))
     poses = PaperPoseActions(ControllerConfig().trot, ControllerConfig().actions, 0.05).poses
     table = action_table(paper)

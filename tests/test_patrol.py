@@ -149,7 +149,7 @@ def test_the_simulated_dog_walks_the_square_with_the_bound_map(turn_gait, finish
 
 
 def test_the_route_settings_default_to_the_documented_values():
-    """The defaults of docs/parameters.md's dog_patrol table (tests/test_ros_harness.py checks the table is the node's)."""
+    """The defaults of docs/parameters.md's dog_patrol table (test_ros_harness.py checks it is the node's)."""
     import dataclasses
 
     config = PatrolConfig()
