@@ -1,5 +1,7 @@
 """Action sets, the trot generator and observations."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -235,3 +237,195 @@ def test_phase_stride_roll_reflex_lengthens_the_low_sides_legs_and_is_off_by_def
     assert heights(reflex.targets(7))[right] - heights(plain.targets(7))[right] == pytest.approx([0.03, 0.03])
     with pytest.raises(ValueError):
         ActionSetConfig(roll_gain_m_per_rad=-0.1)
+
+
+@pytest.fixture(scope="module")
+def long_shanks(tmp_path_factory):
+    """A user's robot: the bundled dog with 0.34 m shanks (its legs' inverse kinematics differ)."""
+    from test_robots import _custom_robot
+
+    from dog_common.robots import get_robot
+
+    path = _custom_robot(tmp_path_factory.mktemp("robot"), lambda xml: xml.replace(
+        '_foot" pos="0 0 -0.30"', '_foot" pos="0 0 -0.34"').replace('fromto="0 0 0 0 0 -0.30" size="0.025"',
+                                                                   'fromto="0 0 0 0 0 -0.34" size="0.025"'))
+    return get_robot(str(path))
+
+
+def test_phase_stride_targets_follow_the_phase_and_the_robots_legs(long_shanks):
+    assert long_shanks.kinematics.reach_m > robot.kinematics.reach_m
+    for spec in (robot, long_shanks):
+        actions = PhaseStrideActions(TROT, ActionSetConfig(), 0.05, spec)
+        for k in range(3):
+            targets = actions.targets(11)  # rate 1.25: the phase moves 1.25 × 2 Hz × 0.05 s a decision
+        assert actions.phase == pytest.approx(0.375) and actions.stride_m == pytest.approx(0.15)
+        np.testing.assert_allclose(targets, trot_targets(0.375, 0.15, TROT, robot=spec), atol=1e-12)
+    assert not np.allclose(trot_targets(0.375, 0.15, TROT, robot=long_shanks), trot_targets(0.375, 0.15, TROT))
+
+
+def test_paper_poses_are_the_robots_own(long_shanks):
+    mine = PaperPoseActions(TROT, ActionSetConfig(), 0.05, long_shanks)
+    pose_trot = TrotConfig(stride_m=0.3, swing_height_m=0.05)
+    for k in (0, 5):
+        np.testing.assert_allclose(mine.poses[k], trot_targets(k / 12, 0.3, pose_trot, robot=long_shanks), atol=1e-12)
+    assert not np.allclose(mine.poses, PaperPoseActions(TROT, ActionSetConfig(), 0.05).poses)
+
+
+def test_the_steering_set_starts_standing_and_walks_off_at_its_rate_limits():
+    from dog_common.command import STOP, VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    acts = make_action_set("steering", TROT, ActionSetConfig(), 0.05, SteeringConfig(stride_correction_m=0.02))
+    assert isinstance(acts, SteeringActions) and acts.config.stride_correction_m == 0.02, "its own steering settings"
+    assert acts.command == STOP and acts.trot_action(7) == acts.NO_CORRECTION == 4
+    for _ in range(2):
+        assert (acts.phase, acts.stride_m, acts.stride_difference_m, acts.swing_scale, acts.bound_mix) == (0, 0, 0, 0, 0)
+        acts.set_command(VelocityCommand(0.9, 0.0))
+        acts.targets(4)
+        assert acts.phase == pytest.approx(0.1) and acts.stride_m == pytest.approx(0.05), "0.05 m a decision"
+        assert acts.swing_scale == 0.25 and acts.stride_difference_m == 0.0
+        acts.targets(4)
+        assert acts.stride_m == pytest.approx(0.1) and acts.swing_scale == 0.5
+        acts.reset()
+        acts.set_command(STOP)
+    assert [acts.decode(a) for a in (0, 2, 3, 5, 6, 8)] == [(-1, -1), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 1)]
+
+
+@pytest.mark.parametrize("heading_gain, rate_gain, bound_hz", [(0.0, 1.0, 3.5), (1.0, 0.0, 3.5), (0.0, 1.0, 20.0)])
+def test_the_bounds_heading_loop_by_value(heading_gain, rate_gain, bound_hz):
+    """In the bound, the half-difference is the map's plus heading gain × (the yaw command integrated since the bound
+    began − the yaw) plus rate gain × (the yaw command − the yaw rate over the last bound cycle)."""
+    from dog_common.command import VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    config = SteeringConfig(turn_gait="bound", bound_heading_gain_m_per_rad=heading_gain,
+                            bound_yaw_rate_gain_m_per_radps=rate_gain, bound_frequency_hz=bound_hz)
+    acts = SteeringActions(TROT, config, 0.05)
+    turn = VelocityCommand(0.5, 0.3)
+    mapped = 0.3 / config.bound_yaw_rate_per_difference_radps_per_m
+    cycle = max(1, round(1.0 / (bound_hz * 0.05)))
+
+    def yaw(k):
+        return 0.27 * (0.05 * k) + 0.01 * (0.05 * k) ** 2
+
+    acts.set_command(turn)
+    start = compared = None
+    for k in range(120):
+        acts.set_yaw(yaw(k))
+        acts.targets(4)
+        if acts.bound_mix == 1.0 and acts.swing_scale > 0.0:
+            start = k if start is None else start
+            heading_error = min(max(yaw(start) + 0.3 * 0.05 * (k - start) - yaw(k), -0.5), 0.5)
+            rate_error = 0.3 - (yaw(k) - yaw(k - cycle)) / (cycle * 0.05)
+            expected = min(max(mapped + heading_gain * heading_error + rate_gain * rate_error, -0.1), 0.1)
+            if k - start >= 6:
+                assert acts.stride_difference_m == pytest.approx(expected, abs=1e-9), k
+                compared = k
+    assert compared is not None and compared > start + 20
+
+
+def test_steering_config_ranges_include_their_ends():
+    from dqn_decision.actions import SteeringConfig
+
+    for good in ({"min_stride_m": -0.1}, {"min_stride_m": 0.0}, {"max_stride_m": 0.4}, {"bound_duty_factor": 0.2},
+                 {"bound_duty_factor": 0.8}, {"stand_damping_s": 0.06}, {"stand_damping_s": 0.0}):
+        SteeringConfig(**good)
+    for bad, message in (
+            ({"min_stride_m": -0.1001}, "need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4"),
+            ({"max_stride_m": 0.41}, "need -0.1 <= min_stride_m <= 0 < max_stride_m <= 0.4"),
+            ({"bound_duty_factor": 0.81}, "need 0.2 <= bound_duty_factor <= 0.8"),
+            ({"bound_duty_factor": 0.19}, "need 0.2 <= bound_duty_factor <= 0.8"),
+            ({"stride_correction_m": 0.0}, "SteeringConfig.stride_correction_m must be finite and > 0, got 0.0"),
+            ({"stride_correction_m": np.inf}, "SteeringConfig.stride_correction_m must be finite and > 0, got inf"),
+            ({"bound_frequency_hz": 0.0}, "SteeringConfig.bound_frequency_hz must be finite and > 0, got 0.0"),
+            ({"max_leg_extension_m": -1.0}, "SteeringConfig.max_leg_extension_m must be finite and > 0, got -1.0")):
+        with pytest.raises(ValueError, match="^" + re.escape(message) + "$"):
+            SteeringConfig(**bad)
+
+
+def test_the_phase_stride_reflex_starts_level():
+    actions = PhaseStrideActions(TROT, ActionSetConfig(roll_gain_m_per_rad=0.1), 0.05)
+    np.testing.assert_allclose(actions.targets(5), trot_targets(0.1, 0.05, TROT), atol=1e-12)
+
+
+def test_the_steering_maps_ramps_limits_and_stand_damping():
+    from dog_common.command import STOP, VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    c = SteeringConfig(turn_gait="bound", stop_stride_change_m=0.02, gait_change_stride_change_m=0.01)
+    acts = SteeringActions(TROT, c, 0.05)
+    assert acts.turning(VelocityCommand(0.5, 0.05)) and not acts.turning(VelocityCommand(0.5, 0.0499))
+    assert acts.open_loop(VelocityCommand(0.0, 0.04))[1] == pytest.approx(0.01)
+    trot = SteeringActions(TROT, SteeringConfig(), 0.05)
+    assert trot.open_loop(VelocityCommand(0.0, 0.5))[1] == 0.1, "on the spot: max_difference_in_place_m"
+    assert trot.open_loop(VelocityCommand(1.0, 0.5))[1] == 0.03
+    assert trot.open_loop(VelocityCommand(0.5, -0.5))[1] == -0.03
+    acts.set_command(VelocityCommand(0.9, 0.0))
+    strides = []
+    for k in range(13):
+        acts.targets(4)
+        strides.append(acts.stride_m)
+    assert strides[:3] == pytest.approx([0.05, 0.1, 0.15]) and acts.phase == pytest.approx(0.3), "13 × 0.1 cycles"
+    acts.set_command(STOP)
+    acts.targets(4)
+    assert acts.stride_m == pytest.approx(strides[-1] - 0.02), "stopping ramps at stop_stride_change_m"
+    # Stand damping: only once the feet lower (toe lift below 1), by stand_damping_s × (1 − lift) × the velocities.
+    damped, plain = SteeringActions(TROT, SteeringConfig(), 0.05), SteeringActions(TROT, SteeringConfig(), 0.05)
+    qd = np.linspace(-1.0, 1.0, 12)
+    for a in (damped, plain):
+        a.set_command(VelocityCommand(0.9, 0.0))
+        for _ in range(8):
+            a.targets(4)
+        a.set_command(STOP)
+    damped.set_joint_velocities(qd)
+    seen = set()
+    for _ in range(12):
+        t_damped, t_plain = damped.targets(4), plain.targets(4)
+        expected = t_plain - (0.053 * (1.0 - plain.swing_scale)) * qd if plain.swing_scale < 1.0 else t_plain
+        np.testing.assert_allclose(t_damped, expected, atol=1e-12)
+        seen.add(plain.swing_scale < 1.0)
+    assert seen == {True, False}
+
+
+def test_a_bound_stops_at_the_stop_ramp_and_its_targets_are_the_robots(long_shanks):
+    from dog_common.command import STOP, VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+    from dqn_decision.gait import steering_targets
+
+    c = SteeringConfig(turn_gait="bound", stop_stride_change_m=0.04, gait_change_stride_change_m=0.01)
+    acts = SteeringActions(TROT, c, 0.05, long_shanks)
+    acts.set_command(VelocityCommand(0.5, 0.3))
+    for _ in range(40):
+        targets = acts.targets(4)
+    assert acts.bound_mix == 1.0 and acts.stride_m == pytest.approx(c.bound_stride_m)
+    left, right = acts.stride_m - acts.stride_difference_m, acts.stride_m + acts.stride_difference_m
+    np.testing.assert_allclose(targets, steering_targets(acts.phase, left, right, acts.swing_scale, TROT, 1.0,
+                                                         c.bound_duty_factor, c.bound_swing_height_m, 0.0, long_shanks),
+                               atol=1e-12)
+    before = acts.stride_m
+    acts.set_command(STOP)
+    acts.targets(4)
+    assert acts.stride_m == pytest.approx(before - 0.04), "out of the bound into a stop: the stop's ramp"
+
+
+def test_the_heading_loop_without_a_yaw_and_right_after_one_returns():
+    from dog_common.command import VelocityCommand
+    from dqn_decision.actions import SteeringActions, SteeringConfig
+
+    c = SteeringConfig(turn_gait="bound", bound_heading_gain_m_per_rad=0.0, bound_yaw_rate_gain_m_per_radps=0.05)
+    acts = SteeringActions(TROT, c, 0.05)
+    turn = VelocityCommand(0.5, 0.3)
+    mapped = acts.open_loop(turn)[1]
+    acts.set_command(turn)
+    for k in range(40):
+        acts.set_yaw(0.1 * 0.05 * k)  # slower than asked: the rate loop adds 0.05 × 0.2
+        acts.targets(4)
+    assert acts.bound_mix == 1.0 and acts.stride_difference_m == pytest.approx(mapped + 0.01)
+    acts.set_yaw(None)
+    for _ in range(3):
+        acts.targets(4)
+        assert acts.stride_difference_m == pytest.approx(mapped), "no yaw: the map"
+    for k in range(3):
+        acts.set_yaw(1.0 + 0.1 * 0.05 * k)
+        acts.targets(4)
+        assert acts.stride_difference_m == pytest.approx(mapped), "the yaw is back: no rate until a cycle is in"

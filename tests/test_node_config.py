@@ -56,7 +56,7 @@ def test_executor_step_counts_are_the_robots_physics_steps(tmp_path):
 
 
 @pytest.mark.parametrize("field, value, message", [
-    ("robot", "go7", "unknown robot 'go7': one of ('bionic_dog',) or a spec file (.yaml)"),
+    ("robot", "go7", "unknown robot 'go7': one of ('bionic_dog', 'go1', 'go2') or a spec file (.yaml)"),
     ("mode", "fast", "mode must be one of ('lockstep', 'realtime'), got 'fast'"),
     ("executor", "multi", "executor must be one of ('events', 'single'), got 'multi'"),
     ("task", "dance", "task must be one of ('forward', 'command'), got 'dance'"),
