@@ -167,7 +167,7 @@ def markdown(result: dict) -> str:
                          f"{r['env_steps_per_s']} | **{r['env_over_raw']}** | {r['env_numpy_steps_per_s']} | "
                          f"{r['env_numpy_over_raw']} | {r['reset_ms']} ms |")
     for robot, b in result["batched"].items():
-        lines += ["", f"Batched, {robot}: one BionicDogEnv alone {b['one_env_steps_per_s']} env steps/s; BatchedEnv with "
+        lines += ["", f"Batched, {robot}: one env alone {b['one_env_steps_per_s']} env steps/s; BatchedEnv with "
                       f"{b['workers']} worker process(es) beside this one.", "",
                   "| envs | env steps/s | over one env |", "|---|---|---|"]
         lines += [f"| {n} | {r['env_steps_per_s']} | **{r['over_one_env']}×** |" for n, r in b["by_num_envs"].items()]

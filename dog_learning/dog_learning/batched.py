@@ -133,6 +133,22 @@ def _worker(conn, parent_end, config: EnvConfig, shared: _Shared, rows: range, k
         conn.close()
 
 
+def stop_workers(conns, procs) -> None:
+    """Ask each worker to stop (an empty message), give each 5 s to exit, terminate the others, close the pipes."""
+    for conn in conns:
+        try:
+            conn.send_bytes(b"")
+        except (BrokenPipeError, OSError):
+            pass
+    for proc in procs:
+        proc.join(timeout=5)
+        if proc.is_alive():
+            proc.terminate()
+            proc.join()
+    for conn in conns:
+        conn.close()
+
+
 class BatchedEnv:
     """`num_envs` environments of `config` stepped together: `workers` processes plus this one (default: one per core).
 
@@ -220,18 +236,7 @@ class BatchedEnv:
         if self._local is not None:
             self._local.close()
             self._local = None
-        for conn in self._conns:
-            try:
-                conn.send_bytes(b"")
-            except (BrokenPipeError, OSError):
-                pass
-        for proc in self._procs:
-            proc.join(timeout=5)
-            if proc.is_alive():
-                proc.terminate()
-                proc.join()
-        for conn in self._conns:
-            conn.close()
+        stop_workers(self._conns, self._procs)
         self._conns, self._procs = [], []
 
     def __enter__(self) -> "BatchedEnv":

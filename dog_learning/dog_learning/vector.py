@@ -12,6 +12,7 @@ import numpy as np
 
 from dqn_decision.observation import observation_size
 
+from .batched import stop_workers
 from .env import BionicDogEnv, EnvConfig
 
 TERM_COLUMNS = {"forward": {t: t for t in ("r_forward", "r_roll", "r_pitch", "r_step")},
@@ -301,18 +302,7 @@ class EnvPool:
         for env in self._local:
             if env is not None:
                 env.close()
-        for conn in self._conns:
-            try:
-                conn.send_bytes(b"")
-            except (BrokenPipeError, OSError):
-                pass
-        for proc in self._procs:
-            proc.join(timeout=5)
-            if proc.is_alive():
-                proc.terminate()
-                proc.join()
-        for conn in self._conns:
-            conn.close()
+        stop_workers(self._conns, self._procs)
         self._local, self._conns, self._procs = [], [], []
 
     def __enter__(self) -> "EnvPool":
