@@ -29,11 +29,17 @@ def stack_env(udp_only: bool = True) -> dict:
     return isolated_env(udp_only=udp_only)
 
 
+def _default_sigint() -> None:
+    # A test process may hold SIGINT ignored (a run started in the background, a test worker), and bash cannot trap a
+    # signal ignored at its start: the Ctrl-C these tests send must reach run_dog.sh as a terminal's would.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(args: list[str], env: dict, log: Path | None = None) -> subprocess.Popen:
     """A process in a session of its own (so cleanup can kill it with its children), output to `log` or a pipe."""
     out = open(log, "w") if log is not None else subprocess.PIPE
     return subprocess.Popen(args, env=env, stdout=out, stderr=subprocess.STDOUT, text=True, cwd=ROOT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
 
 
 def run_dog(env: dict, namespace: str, log: Path, *args: str) -> subprocess.Popen:
