@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from stack_harness import _default_sigint
 from test_ros_harness import Probe, isolated_env, unique_namespace
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,12 +41,6 @@ class ProbeProcess:
     def close(self) -> None:
         self.probe.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
-
-
-def _default_sigint() -> None:
-    # A test run started in the background inherits SIGINT ignored, and bash cannot trap a signal ignored at its start:
-    # the Ctrl-C these tests send must reach run_dog.sh as a terminal's would.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _start(args: list[str], env: dict) -> subprocess.Popen:
