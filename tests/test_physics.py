@@ -223,3 +223,19 @@ def test_drive_damping_safe_state_and_reset():
     assert np.array_equal(physics.model.dof_damping[6:], base + 20.0) and np.array_equal(physics.model.dof_damping[:6], np.zeros(6))
     physics.reset()
     assert np.array_equal(physics.model.dof_damping[6:], base), "reset restores the drives"
+
+
+def test_check_state_catches_a_bad_state_from_steps_taken_elsewhere():
+    physics = DogPhysics()
+    physics.check_state()
+    mujoco.mj_step(physics.model, physics.data)
+    physics.check_state()  # a good step elsewhere is no divergence
+    physics.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number += 1
+    with pytest.raises(SimulationDiverged, match=r"bad qacc: 1\); MuJoCo reset its state$"):
+        physics.check_state()
+    assert physics.diverged
+    with pytest.raises(SimulationDiverged, match=r"^the simulation diverged earlier; call reset\(\) first$"):
+        physics.check_state()
+    physics.reset()
+    physics.check_state()
+    assert not physics.diverged

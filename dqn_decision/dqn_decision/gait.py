@@ -91,9 +91,12 @@ def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extens
     kin = robot.kinematics
     targets = np.empty(robot.num_joints)
     if right_extension_m != 0.0 or kin.layout != "pitch_pitch_pitch":
-        for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
-            x, z = foot_offset((phase + offset) % 1.0, stride_m, config)
-            targets[3 * leg : 3 * leg + 3] = kin.ik(leg, x, 0.0, z - _extension(robot, leg, right_extension_m))
+        feet = {}
+        for leg, (offset, left) in enumerate(zip(GAIT_PHASE_OFFSETS[config.gait], robot.leg_is_left)):
+            if offset not in feet:  # legs sharing a phase share the foot's path
+                feet[offset] = foot_offset((phase + offset) % 1.0, stride_m, config)
+            x, z = feet[offset]
+            targets[3 * leg : 3 * leg + 3] = kin.ik(leg, x, 0.0, z - (-right_extension_m if left else right_extension_m))
         return targets
     angles = {}
     for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):

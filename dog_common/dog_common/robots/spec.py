@@ -275,6 +275,9 @@ class LegKinematics:
             self.hip_lateral_m = np.abs(self.link_offsets_m[:, 0, 1])
             self.hip_forward_m = self.link_offsets_m[:, 0, 0]
             self.hip_side = np.sign(self.link_offsets_m[:, 0, 1])
+            # Python floats for ik: the same values, without numpy's per-scalar cost (gait targets every decision).
+            self._ik_legs = tuple((float(s), float(l), float(f)) for s, l, f in
+                                  zip(self.hip_side, self.hip_lateral_m, self.hip_forward_m))
 
     @property
     def reach_m(self) -> float:
@@ -324,9 +327,9 @@ class LegKinematics:
         """
         if self.layout == "pitch_pitch_pitch":
             return self.ik_planar(foot_x_m, foot_z_m)
-        side, lateral = self.hip_side[leg], self.hip_lateral_m[leg]
+        side, lateral, forward = self._ik_legs[leg]
         y = foot_y_m + side * lateral
-        x = foot_x_m - self.hip_forward_m[leg]
+        x = foot_x_m - forward
         # Abduction: the foot lies in the plane at distance `lateral` from the abduction axis, on the leg's side.
         r = math.hypot(y, foot_z_m)
         r = max(r, lateral + 1e-6)
