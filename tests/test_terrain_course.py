@@ -45,7 +45,7 @@ def stairs_profile(w: np.ndarray, per_flight: int, rise_m: float, run_m: float) 
 
 
 def segment_profile(kind: str, v: np.ndarray, config: TerrainConfig, bumps: np.ndarray) -> np.ndarray:
-    """Heights (rows, len(v)) of a mixed-course segment of `kind` at distances v into it (bumps: the full field there)."""
+    """Heights (rows, len(v)) of a mixed-course segment of `kind` at distances v into it (bumps: the full field)."""
     seg, d = config.mixed_segment_m, config.difficulty
     rows = grid_shape()[0]
     if kind == "flat":
@@ -168,9 +168,11 @@ def sloped_terrain() -> Terrain:
     return Terrain(TerrainConfig(kind="bumps"), heights)
 
 
-@pytest.mark.parametrize("x_m, y_m", [(X_MIN_M, 0.0), (X_MIN_M + CELL_M / 2, 0.0), (X_MAX_M, 0.0),
-                                      (X_MAX_M - CELL_M / 2, 0.0), (0.0, -HALF_WIDTH_M), (0.0, -HALF_WIDTH_M + CELL_M / 2),
-                                      (0.0, HALF_WIDTH_M), (0.0, HALF_WIDTH_M - CELL_M / 2), (X_MAX_M, HALF_WIDTH_M)])
+EDGES = [(X_MIN_M, 0.0), (X_MIN_M + CELL_M / 2, 0.0), (X_MAX_M, 0.0), (X_MAX_M - CELL_M / 2, 0.0), (0.0, -HALF_WIDTH_M),
+         (0.0, -HALF_WIDTH_M + CELL_M / 2), (0.0, HALF_WIDTH_M), (0.0, HALF_WIDTH_M - CELL_M / 2), (X_MAX_M, HALF_WIDTH_M)]
+
+
+@pytest.mark.parametrize("x_m, y_m", EDGES)
 def test_height_at_is_bilinear_up_to_the_heightfield_edges(x_m, y_m):
     fx, fy = (x_m - X_MIN_M) / CELL_M, (y_m + HALF_WIDTH_M) / CELL_M
     assert sloped_terrain().height_at(x_m, y_m) == pytest.approx(0.001 * fx + 0.002 * fy + GROUND_LIFT_M, abs=1e-9)
@@ -205,5 +207,6 @@ def test_a_model_with_its_sections_in_two_parts_takes_one_heightfield():
 def test_a_model_without_an_asset_section_or_a_worldbody_is_refused(drop):
     base = ROBOTS["bionic_dog"].model_file.read_text()
     broken = base.replace(drop, "<!-- gone -->")
-    with pytest.raises(ValueError, match=r"^the model needs an <asset> section and a <worldbody> to take a heightfield$"):
+    refusal = r"^the model needs an <asset> section and a <worldbody> to take a heightfield$"
+    with pytest.raises(ValueError, match=refusal):
         model_xml(broken, TerrainConfig(kind="bumps"))

@@ -96,7 +96,8 @@ def trot_targets(phase: float, stride_m: float, config: TrotConfig, right_extens
             if offset not in feet:  # legs sharing a phase share the foot's path
                 feet[offset] = foot_offset((phase + offset) % 1.0, stride_m, config)
             x, z = feet[offset]
-            targets[3 * leg : 3 * leg + 3] = kin.ik(leg, x, 0.0, z - (-right_extension_m if left else right_extension_m))
+            longer = -right_extension_m if left else right_extension_m
+            targets[3 * leg : 3 * leg + 3] = kin.ik(leg, x, 0.0, z - longer)
         return targets
     angles = {}
     for leg, offset in enumerate(GAIT_PHASE_OFFSETS[config.gait]):
