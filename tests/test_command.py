@@ -395,7 +395,7 @@ def test_a_policy_trained_before_the_maps_feedback_keeps_it_off():
 @pytest.mark.parametrize("policy, gait", [("steering", "trot"), ("steering_bound", "bound")])
 def test_the_decision_node_runs_either_open_loop_steering_map(policy, gait):
     from dog_learning.env import EnvConfig
-    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
 
     greedy, env_config = resolve_policy(DecisionNodeConfig(policy=policy), EnvConfig())

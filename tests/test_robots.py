@@ -87,7 +87,7 @@ def test_a_users_robot_from_mjcf_and_yaml_runs_like_the_bundled_one(tmp_path):
 def test_a_policy_for_another_robot_is_refused(tmp_path):
     from dqn_decision.contract import PolicyContractError, policy_contract
     from dqn_decision.controller import ControllerConfig
-    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
     from dqn_decision.policy import load_policy, named_policy_path
 

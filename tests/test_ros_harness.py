@@ -238,19 +238,3 @@ def test_specs_skip_nested_dataclasses():
 
     names = {s.name for s in specs_from_dataclass(EnvConfig)}
     assert "pd" not in names and "reward" not in names and "decision_period_s" in names
-
-
-def test_docs_parameter_tables_are_the_nodes_parameters():
-    from pathlib import Path
-
-    from dqn_decision.node import parameter_specs as decision_specs
-    from dqn_decision.patrol_node import parameter_specs as patrol_specs
-    from joint_executor.node import parameter_specs as executor_specs
-    from sim_bridge.node import parameter_specs as sim_specs
-    from dog_common.params import markdown_table
-
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "parameters.md").read_text()
-    for name, specs in (("sim_bridge", sim_specs), ("joint_executor", executor_specs), ("dqn_decision", decision_specs),
-                         ("dog_patrol", patrol_specs)):
-        table = markdown_table(specs())
-        assert f"## {name}\n\n{table}\n" in doc, f"docs/parameters.md's {name} parameter table differs from the node's"

@@ -287,7 +287,7 @@ def test_short_curriculum_run_moves_levels_by_the_rule_and_resumes_exactly(tmp_p
 
 def test_the_robust_policy_is_shipped_and_the_decision_node_drives_its_walk():
     from dog_learning import checkpoint as ckpt
-    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
 
     policy, env_config = resolve_policy(DecisionNodeConfig(policy="robust"), EnvConfig())
@@ -301,7 +301,7 @@ def test_the_robust_policy_is_shipped_and_the_decision_node_drives_its_walk():
 
 def test_the_careful_policy_is_shipped_with_its_slower_walk_and_roll_reflex():
     from dog_learning import checkpoint as ckpt
-    from dqn_decision.node import resolve_policy
+    from dqn_decision.node_config import resolve_policy
     from dqn_decision.node_config import DecisionNodeConfig
 
     policy, env_config = resolve_policy(DecisionNodeConfig(policy="careful"), EnvConfig())

@@ -7,10 +7,10 @@ import sys
 from pathlib import Path
 
 from dog_common.params import markdown_table
-from dqn_decision.node import parameter_specs as decision_specs
-from dqn_decision.patrol_node import parameter_specs as patrol_specs
-from joint_executor.node import parameter_specs as executor_specs
-from sim_bridge.node import parameter_specs as sim_specs
+from dqn_decision.node_config import parameter_specs as decision_specs
+from dqn_decision.node_config import patrol_parameter_specs as patrol_specs
+from joint_executor.node_config import parameter_specs as executor_specs
+from sim_bridge.node_config import parameter_specs as sim_specs
 
 NODES = (("sim_bridge", sim_specs), ("joint_executor", executor_specs), ("dqn_decision", decision_specs),
          ("dog_patrol", patrol_specs))

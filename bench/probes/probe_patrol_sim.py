@@ -14,8 +14,7 @@ import json
 from pathlib import Path
 
 from dog_learning.env import BionicDogEnv, EnvConfig
-from dqn_decision.node import resolve_policy
-from dqn_decision.node_config import DecisionNodeConfig
+from dqn_decision.node_config import DecisionNodeConfig, resolve_policy
 from dqn_decision.patrol import PatrolConfig, patrol_in_env
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import array
-import dataclasses
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import TwistStamped
@@ -16,61 +14,17 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from dog_common.attitude import quat_to_rpy
 from dog_common.command import CommandLimits, InvalidCommand, VelocityCommand, validate_command
-from dog_common.params import ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass
+from dog_common.params import dataclass_from_values, decision_steps
 from dog_common.ros_common import (COMMAND_QOS, EVENT_QOS, JOINT_VALUE_LIMIT, STATE_QOS, JointStates,
                                    MessageDiagnostics, MessageGuard, MessageRejected, declare_parameters, deserialize,
                                    read_imu, run_node, stamp_step)
 from joint_executor.pd import PDController
 
-from .actions import SteeringConfig, make_action_set
+from .actions import make_action_set
 from .command import HeadingReference
-from .contract import PolicyContractError, check_robot, controller_config_for, policy_contract
 from .controller import ControllerConfig
-from .node_config import AUTO, DecisionNodeConfig
+from .node_config import DecisionNodeConfig, parameter_specs, resolve_policy
 from .observation import build_observation, command_features, sensor_slices
-from .policy import load_policy, named_policy_path
-
-OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
-"""policy values of the command map (no learning), and the gait each turns with."""
-
-
-def parameter_specs() -> list[ParamSpec]:
-    """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(ControllerConfig, fields=("robot", "decision_period_s"))
-            + specs_from_dataclass(CommandLimits))
-
-
-def resolve_policy(config: DecisionNodeConfig, base: ControllerConfig):
-    """(greedy policy or None for the trot, ControllerConfig it acts in); refuses a checkpoint whose contract differs."""
-    def env_for(observation: str, action_set: str) -> ControllerConfig:
-        return dataclasses.replace(base, observation=base.observation if observation == AUTO else observation,
-                                   action_set=base.action_set if action_set == AUTO else action_set)
-
-    if config.policy == "trot":
-        return None, env_for(config.observation, config.action_set)
-    if config.policy in OPEN_LOOP_STEERING:
-        return None, dataclasses.replace(base, task="command", observation="command", action_set="steering",
-                                         steering=SteeringConfig(turn_gait=OPEN_LOOP_STEERING[config.policy]))
-    path = named_policy_path(config.policy) or Path(config.policy)
-    policy = load_policy(path)
-    have = policy.contract
-    check_robot(have, base.robot, f"{path} (parameter robot)")
-    if have.task == "command":
-        env_config = controller_config_for(have, robot=base.robot)
-        for name in ("observation", "action_set"):
-            if getattr(config, name) not in (AUTO, getattr(have, name)):
-                raise PolicyContractError(f"{path}: the policy's {name} is {getattr(have, name)!r}, "
-                                               f"not {getattr(config, name)!r}")
-        return policy, env_config
-    env_config = env_for(have.observation if config.observation == AUTO else config.observation,
-                         have.action_set if config.action_set == AUTO else config.action_set)
-    # The gait generator the policy drives is the policy's (the shipped robust policy walks instead of trotting).
-    from_contract = controller_config_for(have)
-    env_config = dataclasses.replace(env_config, trot=from_contract.trot, actions=from_contract.actions)
-    problems = have.mismatches(policy_contract(env_config))
-    if problems:
-        raise PolicyContractError(f"{path}: policy contract mismatch: " + "; ".join(problems))
-    return policy, env_config
 
 
 class DecisionNode(Node):

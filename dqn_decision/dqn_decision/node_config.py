@@ -1,14 +1,22 @@
-"""Settings of the dqn_decision node (ROS-free); its ROS parameters are generated from these dataclasses."""
+"""Settings of the dqn_decision and dog-patrol nodes (ROS-free): their ROS parameters are generated from these
+dataclasses; the policy a decision node's settings name, with the controller it acts in."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
-from dog_common.params import EXECUTORS, check_choice, check_positive
+from dog_common.command import CommandLimits
+from dog_common.params import EXECUTORS, ParamSpec, check_choice, check_positive, specs_from_dataclass
 from joint_executor.node_config import ExecutorNodeConfig
 
-from .actions import ACTION_SETS
+from .actions import ACTION_SETS, SteeringConfig
+from .contract import PolicyContractError, check_robot, controller_config_for, policy_contract
+from .controller import ControllerConfig
 from .observation import OBSERVATIONS
+from .patrol import PatrolConfig
+from .policy import load_policy, named_policy_path
 
 DECISION_MODES = ("run", "train")
 AUTO = "auto"
@@ -92,3 +100,74 @@ class DecisionNodeConfig:
                              f"{self.restart_tracking_error_decisions!r}")
         if not self.train_output_dir:
             raise ValueError("train_output_dir must not be empty")
+
+
+OPEN_LOOP_STEERING = {"steering": "trot", "steering_bound": "bound"}
+"""policy values of the command map (no learning), and the gait each turns with."""
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return (specs_from_dataclass(DecisionNodeConfig) + specs_from_dataclass(ControllerConfig, fields=("robot", "decision_period_s"))
+            + specs_from_dataclass(CommandLimits))
+
+
+def resolve_policy(config: DecisionNodeConfig, base: ControllerConfig):
+    """(greedy policy or None for the trot, ControllerConfig it acts in); refuses a checkpoint whose contract differs."""
+    def env_for(observation: str, action_set: str) -> ControllerConfig:
+        return dataclasses.replace(base, observation=base.observation if observation == AUTO else observation,
+                                   action_set=base.action_set if action_set == AUTO else action_set)
+
+    if config.policy == "trot":
+        return None, env_for(config.observation, config.action_set)
+    if config.policy in OPEN_LOOP_STEERING:
+        return None, dataclasses.replace(base, task="command", observation="command", action_set="steering",
+                                         steering=SteeringConfig(turn_gait=OPEN_LOOP_STEERING[config.policy]))
+    path = named_policy_path(config.policy) or Path(config.policy)
+    policy = load_policy(path)
+    have = policy.contract
+    check_robot(have, base.robot, f"{path} (parameter robot)")
+    if have.task == "command":
+        env_config = controller_config_for(have, robot=base.robot)
+        for name in ("observation", "action_set"):
+            if getattr(config, name) not in (AUTO, getattr(have, name)):
+                raise PolicyContractError(f"{path}: the policy's {name} is {getattr(have, name)!r}, "
+                                               f"not {getattr(config, name)!r}")
+        return policy, env_config
+    env_config = env_for(have.observation if config.observation == AUTO else config.observation,
+                         have.action_set if config.action_set == AUTO else config.action_set)
+    # The gait generator the policy drives is the policy's (the shipped robust policy walks instead of trotting).
+    from_contract = controller_config_for(have)
+    env_config = dataclasses.replace(env_config, trot=from_contract.trot, actions=from_contract.actions)
+    problems = have.mismatches(policy_contract(env_config))
+    if problems:
+        raise PolicyContractError(f"{path}: policy contract mismatch: " + "; ".join(problems))
+    return policy, env_config
+
+
+@dataclass(frozen=True)
+class PatrolNodeConfig:
+    """How the patrol node runs."""
+
+    rate_hz: float = 10.0
+    """cmd_vel messages per wall second (teleop convention: 10)."""
+    stop_for_s: float = 1.0
+    """At the end, publish the stop command for this long (wall seconds), then exit 0."""
+    odom_timeout_s: float = 0.5
+    """Odometry not advancing for this long (wall seconds) stops the patrol: one stop command, then silence until it moves."""
+    executor: str = "single"
+    """rclpy executor: events or single."""
+    diagnostics_period_s: float = 1.0
+    """Publish /diagnostics (rejected messages per topic and reason) every this many wall seconds (0 = never)."""
+
+    def __post_init__(self) -> None:
+        check_positive("rate_hz", self.rate_hz)
+        check_positive("stop_for_s", self.stop_for_s, allow_zero=True)
+        check_positive("odom_timeout_s", self.odom_timeout_s)
+        check_choice("executor", self.executor, EXECUTORS)
+        check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
+
+
+def patrol_parameter_specs() -> list[ParamSpec]:
+    """All parameters of the patrol node, generated from its dataclasses."""
+    return specs_from_dataclass(PatrolNodeConfig) + specs_from_dataclass(PatrolConfig)

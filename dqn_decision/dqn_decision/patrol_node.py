@@ -5,47 +5,19 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from dog_common.attitude import quat_to_rpy
-from dog_common.params import (EXECUTORS, ParamSpec, check_choice, check_positive, dataclass_from_values,
-                               specs_from_dataclass)
+from dog_common.params import dataclass_from_values
 from dog_common.ros_common import (COMMAND_QOS, POSITION_LIMIT_M, STATE_QOS, MessageDiagnostics, MessageGuard,
                                    MessageRejected, declare_parameters, run_node)
 
+from .node_config import PatrolNodeConfig
+from .node_config import patrol_parameter_specs as parameter_specs
 from .patrol import PatrolConfig, PurePursuit, square_route
-
-
-@dataclass(frozen=True)
-class PatrolNodeConfig:
-    """How the patrol node runs."""
-
-    rate_hz: float = 10.0
-    """cmd_vel messages per wall second (teleop convention: 10)."""
-    stop_for_s: float = 1.0
-    """At the end, publish the stop command for this long (wall seconds), then exit 0."""
-    odom_timeout_s: float = 0.5
-    """Odometry not advancing for this long (wall seconds) stops the patrol: one stop command, then silence until it moves."""
-    executor: str = "single"
-    """rclpy executor: events or single."""
-    diagnostics_period_s: float = 1.0
-    """Publish /diagnostics (rejected messages per topic and reason) every this many wall seconds (0 = never)."""
-
-    def __post_init__(self) -> None:
-        check_positive("rate_hz", self.rate_hz)
-        check_positive("stop_for_s", self.stop_for_s, allow_zero=True)
-        check_positive("odom_timeout_s", self.odom_timeout_s)
-        check_choice("executor", self.executor, EXECUTORS)
-        check_positive("diagnostics_period_s", self.diagnostics_period_s, allow_zero=True)
-
-
-def parameter_specs() -> list[ParamSpec]:
-    """All parameters of the node, generated from its dataclasses."""
-    return specs_from_dataclass(PatrolNodeConfig) + specs_from_dataclass(PatrolConfig)
 
 
 class PatrolNode(Node):

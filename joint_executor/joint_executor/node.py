@@ -11,23 +11,15 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
-                               write_stats)
+from dog_common.params import LatencyLog, dataclass_from_values, decision_steps, write_stats
 from dog_common.robots import get_robot
 from dog_common.ros_common import (COMMAND_QOS, STATE_QOS, JointStates, MessageDiagnostics, MessageGuard,
                                    MessageRejected, as_doubles, declare_parameters, float64_array, parameter_values,
                                    run_node, stamp_step)
 
 from .hold import hold_targets
-from .node_config import ExecutorNodeConfig, check_gain_ranges
+from .node_config import ExecutorNodeConfig, check_gain_ranges, parameter_specs
 from .pd import InvalidCommand, PDController, PDGains
-
-
-def parameter_specs() -> list[ParamSpec]:
-    """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s", "hold_after_s", "target_tolerance_rad",
-                                                                    "max_target_age_steps"))
-            + specs_from_dataclass(PDGains, read_only=False))
 
 
 class JointExecutorNode(Node):

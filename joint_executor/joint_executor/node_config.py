@@ -7,8 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+from dog_common.params import (EXECUTORS, TIMINGS, ParamSpec, check_choice, check_positive, decision_steps,
+                               specs_from_dataclass)
 from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
+
+from .pd import PDGains
 
 
 @dataclass(frozen=True)
@@ -69,3 +72,10 @@ def check_gain_ranges(gains, robot: RobotSpec = BIONIC_DOG) -> None:
         values = gains.vector(name)
         if np.any(values < low) or np.any(values > high):
             raise ValueError(f"parameter {name}: every value must lie in [{low:g}, {high:g}], got {getattr(gains, name)!r}")
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return (specs_from_dataclass(ExecutorNodeConfig, live=("target_timeout_s", "hold_after_s", "target_tolerance_rad",
+                                                                    "max_target_age_steps"))
+            + specs_from_dataclass(PDGains, read_only=False))

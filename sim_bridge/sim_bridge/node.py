@@ -19,15 +19,14 @@ from std_srvs.srv import Trigger
 
 from dog_common.attitude import has_fallen
 from dog_common.command import CommandInput, CommandLimits
-from dog_common.params import (LatencyLog, ParamSpec, dataclass_from_values, decision_steps, specs_from_dataclass,
-                               step_to_stamp, write_stats)
+from dog_common.params import LatencyLog, dataclass_from_values, decision_steps, step_to_stamp, write_stats
 from dog_common.robots import get_robot
 from dog_common.ros_common import (CLOCK_QOS, CMD_VEL_QOS, COMMAND_QOS, DESCRIPTION_QOS, DIAGNOSTICS_QOS,  # noqa: F401
                                    DIAGNOSTICS_TOPIC, EVENT_QOS, STATE_QOS, MessageGuard, MessageRejected, as_doubles,
                                    declare_parameters, diagnostic_array, diagnostic_status, float64_array,
                                    make_executor, parameter_values, run_node, take_cmd_vel)
 
-from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng
+from .node_config import EpisodeConfig, SimNodeConfig, draw_episode_seeds, episode_rng, parameter_specs
 from .physics import DogPhysics, InvalidEfforts, PhysicsConfig, SimulationDiverged
 from .realtime import DAMPED, LATE, WAIT, RealtimePacer
 from .reward import (TASKS, CommandRewardConfig, HeadingReference, RewardConfig, compute_command_reward, compute_reward,
@@ -38,13 +37,6 @@ DAMPING_FALL_S = 2.0
 """A fall within this many steps (2 sim-s) of the drives' damping state is counted as a fall in damping: the dog sank
 while no executor drove it, and a returning executor cannot stand it up at once (after 0.2–0.4 s of damping at walking
 speed, about 1 in 12 dogs tipped over 1.2–1.3 s after the drives came back, while the hold stood them up)."""
-def parameter_specs() -> list[ParamSpec]:
-    """All parameters of the node, generated from its dataclasses."""
-    return (specs_from_dataclass(SimNodeConfig, live=("realtime_factor", "status_period_s"))
-            + specs_from_dataclass(EpisodeConfig)
-            + specs_from_dataclass(RewardConfig, prefix="reward.", read_only=False)
-            + specs_from_dataclass(CommandLimits)
-            + specs_from_dataclass(CommandRewardConfig, prefix="command_reward.", read_only=False))
 
 
 class SimBridgeNode(Node):

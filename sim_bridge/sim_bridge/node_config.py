@@ -6,10 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dog_common.params import EXECUTORS, TIMINGS, check_choice, check_positive, decision_steps
+from dog_common.command import CommandLimits
+from dog_common.params import (EXECUTORS, TIMINGS, ParamSpec, check_choice, check_positive, decision_steps,
+                               specs_from_dataclass)
 from dog_common.robots import BIONIC_DOG, DEFAULT_ROBOT, RobotSpec, get_robot
 
-from .reward import TASKS
+from .reward import TASKS, CommandRewardConfig, RewardConfig
 from .terrain import TerrainConfig
 
 
@@ -129,3 +131,12 @@ class SimNodeConfig:
         for name in ("odom_frame", "base_frame", "imu_frame"):
             if not getattr(self, name):
                 raise ValueError(f"{name} must not be empty")
+
+
+def parameter_specs() -> list[ParamSpec]:
+    """All parameters of the node, generated from its dataclasses."""
+    return (specs_from_dataclass(SimNodeConfig, live=("realtime_factor", "status_period_s"))
+            + specs_from_dataclass(EpisodeConfig)
+            + specs_from_dataclass(RewardConfig, prefix="reward.", read_only=False)
+            + specs_from_dataclass(CommandLimits)
+            + specs_from_dataclass(CommandRewardConfig, prefix="command_reward.", read_only=False))
