@@ -28,6 +28,7 @@ run_package() {
     if [ "$p" = tests ]; then cp -r tests "$stage/tests"; else cp -r "$p/$p" "$stage/$p"; fi
   done
   cp pytest.ini "$stage/"
+  rm -rf "${stage:?}/docs" && cp -r docs "$stage/docs"  # tests read docs/parameters.md
   find "$stage" -name __pycache__ -prune -exec rm -rf {} +
   # mutmut copies the packages' data files (robot models, shipped policies) into mutants/ only when missing there.
   if [ -d "$stage/mutants" ]; then
