@@ -4,6 +4,8 @@ latency buffer."""
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 
 import numpy as np
 import pytest
@@ -85,3 +87,50 @@ def test_ranges_are_checked():
     with pytest.raises(ValueError, match="gain_error must be < 1"):
         RandomizationRanges(gain_error=1.0)
     assert dataclasses.replace(RandomizationRanges(), gain_error=0.5).gain_error == 0.5
+
+
+RANGES = ("friction", "payload_kg", "motor_strength", "latency_steps")
+AMOUNTS = ("com_offset_m", "gain_error", "joint_position_noise_rad", "joint_velocity_noise_radps", "imu_angle_noise_rad",
+           "gyro_noise_radps")
+
+
+@pytest.mark.parametrize("name", RANGES)
+@pytest.mark.parametrize("bad", [(2, 1), (math.nan, 1), (1, math.inf), (-math.inf, 1)])
+def test_each_range_is_refused_unless_low_and_high_are_finite_and_in_order(name, bad):
+    with pytest.raises(ValueError, match=rf"^{name} must be \(low, high\) with low <= high, got {re.escape(repr(bad))}$"):
+        RandomizationRanges(**{name: bad})
+
+
+@pytest.mark.parametrize("name", RANGES)
+def test_a_range_may_be_one_value(name):
+    assert getattr(RandomizationRanges(**{name: (1, 1)}), name) == (1, 1)
+
+
+@pytest.mark.parametrize("name, low", [("friction", 0.0), ("friction", -0.1), ("motor_strength", 0.0),
+                                       ("latency_steps", -1)])
+def test_friction_and_strength_stay_positive_and_latency_not_negative(name, low):
+    with pytest.raises(ValueError, match=r"^friction and motor_strength must stay > 0 and latency_steps >= 0$"):
+        RandomizationRanges(**{name: (low, 2)})
+
+
+def test_the_lowest_accepted_friction_strength_and_latency():
+    ranges = RandomizationRanges(friction=(1e-6, 1.0), motor_strength=(1e-6, 1.0), latency_steps=(0, 0))
+    assert (ranges.friction[0], ranges.motor_strength[0], ranges.latency_steps) == (1e-6, 1e-6, (0, 0))
+
+
+@pytest.mark.parametrize("name", AMOUNTS)
+@pytest.mark.parametrize("bad", [-0.01, math.nan, math.inf])
+def test_each_amount_is_refused_unless_finite_and_not_negative(name, bad):
+    with pytest.raises(ValueError, match=rf"^{name} must be a finite number >= 0, got {bad!r}$"):
+        RandomizationRanges(**{name: bad})
+
+
+@pytest.mark.parametrize("name", AMOUNTS)
+def test_each_amount_may_be_zero(name):
+    assert getattr(RandomizationRanges(**{name: 0.0}), name) == 0.0
+
+
+def test_gain_error_stays_below_one():
+    with pytest.raises(ValueError, match=r"^gain_error must be < 1$"):
+        RandomizationRanges(gain_error=1.0)
+    assert RandomizationRanges(gain_error=0.999).gain_error == 0.999
