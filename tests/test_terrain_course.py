@@ -210,3 +210,15 @@ def test_a_model_without_an_asset_section_or_a_worldbody_is_refused(drop):
     refusal = r"^the model needs an <asset> section and a <worldbody> to take a heightfield$"
     with pytest.raises(ValueError, match=refusal):
         model_xml(broken, TerrainConfig(kind="bumps"))
+
+
+def test_the_last_cells_interpolate_between_their_own_corners():
+    rows, cols = grid_shape()
+    heights = np.zeros((rows, cols))
+    heights[:, -1] = 0.01  # a kink: the last column alone raised, then the last row
+    ridge = Terrain(TerrainConfig(kind="bumps"), heights)
+    assert ridge.height_at(X_MAX_M - CELL_M / 2, 0.0) == pytest.approx(0.005 + GROUND_LIFT_M, abs=1e-12)
+    heights = np.zeros((rows, cols))
+    heights[-1, :] = 0.01
+    edge = Terrain(TerrainConfig(kind="bumps"), heights)
+    assert edge.height_at(0.0, HALF_WIDTH_M - CELL_M / 2) == pytest.approx(0.005 + GROUND_LIFT_M, abs=1e-12)
