@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -11,10 +14,10 @@ from dog_common.params import markdown_table
 from dqn_decision.actions import SteeringConfig
 from dqn_decision.contract import PolicyContractError, controller_config_for, policy_contract
 from dqn_decision.controller import ControllerConfig
-from dqn_decision.node_config import DecisionNodeConfig
+from dqn_decision.node_config import DecisionNodeConfig, PatrolNodeConfig
 from dqn_decision.node_config import parameter_specs as decision_specs
 from dqn_decision.node_config import patrol_parameter_specs, resolve_policy
-from dqn_decision.policy import load_policy, named_policy_path
+from dqn_decision.policy import load_policy, named_policy_path, sidecar_path
 from joint_executor.node_config import parameter_specs as executor_specs
 from sim_bridge.node_config import parameter_specs as sim_specs
 
@@ -107,3 +110,54 @@ def test_a_policy_in_another_controller_than_its_contract_is_refused_naming_the_
 def test_a_policy_of_another_robot_is_refused_naming_the_parameter():
     with pytest.raises(PolicyContractError, match=r"\(parameter robot\): the policy drives robot 'bionic_dog', not 'go1'$"):
         resolve_policy(DecisionNodeConfig(policy="shipped"), ControllerConfig(robot="go1"))
+
+
+def test_a_policy_takes_its_observation_and_actions_over_the_base_controllers_when_they_are_auto():
+    base = ControllerConfig(observation="paper", action_set="paper")
+    policy, config = resolve_policy(DecisionNodeConfig(policy="shipped"), base)
+    assert (config.observation, config.action_set) == (policy.contract.observation, policy.contract.action_set) == (
+        "extended", "phase_stride")
+
+
+def test_a_contract_mismatch_names_every_difference():
+    path = named_policy_path("shipped")
+    problems = ("observation: checkpoint has 'extended', expected 'paper'; observation_size: checkpoint has 56, "
+                "expected 24; action_set: checkpoint has 'phase_stride', expected 'paper'")
+    with pytest.raises(PolicyContractError, match=rf"^{re.escape(f'{path}: policy contract mismatch: {problems}')}$"):
+        resolve_policy(DecisionNodeConfig(policy="shipped", observation="paper", action_set="paper"), ControllerConfig())
+    with pytest.raises(PolicyContractError, match=r"action_set: checkpoint has 'phase_stride', expected 'paper'$"):
+        resolve_policy(DecisionNodeConfig(policy="shipped", action_set="paper"), ControllerConfig())
+
+
+def test_a_command_policy_for_a_users_robot_acts_on_that_robots_spec_file(tmp_path):
+    from test_robots import _custom_robot
+
+    spec = _custom_robot(tmp_path)
+    source = named_policy_path("command")
+    target = tmp_path / "mine.safetensors"
+    shutil.copyfile(source, target)
+    sidecar = json.loads(sidecar_path(source).read_text())
+    sidecar["contract"]["robot"] = "my_dog"
+    sidecar["tensors_file"] = target.name
+    sidecar_path(target).write_text(json.dumps(sidecar))
+    policy, config = resolve_policy(DecisionNodeConfig(policy=str(target)), ControllerConfig(robot=str(spec)))
+    assert policy.contract.robot == "my_dog" and config.robot == str(spec) and config.task == "command"
+
+
+def test_decision_mode_is_run_or_train():
+    with pytest.raises(ValueError, match=r"^mode must be one of \('run', 'train'\), got 'fly'$"):
+        DecisionNodeConfig(mode="fly")
+
+
+@pytest.mark.parametrize("name, bad, rule", [("rate_hz", 0.0, "> 0"), ("stop_for_s", -0.1, ">= 0"),
+                                             ("odom_timeout_s", 0.0, "> 0"), ("diagnostics_period_s", -1.0, ">= 0")])
+def test_each_patrol_node_setting_is_refused_by_name(name, bad, rule):
+    with pytest.raises(ValueError, match=rf"^{name} must be a finite number {rule}, got {bad!r}$"):
+        PatrolNodeConfig(**{name: bad})
+
+
+def test_the_patrol_node_may_stop_at_once_and_publish_no_diagnostics():
+    config = PatrolNodeConfig(stop_for_s=0.0, diagnostics_period_s=0.0)
+    assert (config.stop_for_s, config.diagnostics_period_s) == (0.0, 0.0)
+    with pytest.raises(ValueError, match=r"^executor must be one of \('events', 'single'\), got 'multi'$"):
+        PatrolNodeConfig(executor="multi")
