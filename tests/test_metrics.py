@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dog_learning.metrics import gait_metrics
 from dog_common.robots import BIONIC_DOG as robot
+from dog_learning.metrics import gait_metrics
 
 DT = 0.002
 HIPS = robot.geometry.hip_offsets_m
@@ -220,3 +220,28 @@ def test_recorder_arrays_have_one_row_per_step():
     assert recorder.arrays()["torso_m"].shape == (0, 3)
     m = gait_metrics(a, fell=False)
     assert m.as_dict()["duration_s"] == m.duration_s and set(m.as_dict()) >= {"slip_ratio", "stride_length_m"}
+
+
+def test_toe_clearance_is_the_highest_point_between_lift_off_and_touchdown_only():
+    rec = _hand_made_trace()
+    before = gait_metrics(rec, fell=False).foot_clearance_m
+    after_touchdown = {k: v.copy() for k, v in rec.items()}
+    after_touchdown["feet_m"][201, 0, 2] += 0.3  # the sample after leg 0's touchdown sample (200): a box under it
+    assert gait_metrics(after_touchdown, fell=False).foot_clearance_m == before
+
+
+def test_below_a_millimetre_a_second_the_dog_counts_as_standing():
+    t = np.arange(501) * DT  # 1 s
+    rec = {"time_s": t, "torso_m": np.zeros((501, 3)), "rpy_rad": np.zeros((501, 3)),
+           "feet_m": np.zeros((501, 4, 3)), "hips_m": np.zeros((501, 4, 3)), "contacts": np.ones((501, 4), dtype=bool)}
+    rec["torso_m"][:, 0] = 1e-3 * t / t[-1]  # exactly 1 mm in the second
+    rec["feet_m"][:, :, 0] = 1e-3 * t[:, None] / t[-1]  # every foot sliding at 1 mm/s
+    m = gait_metrics(rec, fell=False)
+    assert m.forward_speed_mps == pytest.approx(1e-3, rel=1e-12) and m.stance_slip_mps == pytest.approx(1e-3, rel=1e-9)
+    assert m.slip_ratio in (0.0, float("inf")), "no ratio to a speed of 1 mm/s"
+    t = np.array([0.0, 0.5, 1.0])  # steps whose foot travel and speed are exact in binary
+    still = {"time_s": t, "torso_m": np.zeros((3, 3)), "rpy_rad": np.zeros((3, 3)), "feet_m": np.zeros((3, 4, 3)),
+             "hips_m": np.zeros((3, 4, 3)), "contacts": np.ones((3, 4), dtype=bool)}
+    still["feet_m"][:, :, 0] = np.array([0.0, 0.0005, 0.001])[:, None]
+    m = gait_metrics(still, fell=False)
+    assert m.stance_slip_mps == 1e-3 and m.slip_ratio == 0.0, "1 mm/s of slip under a still torso is none"
