@@ -98,3 +98,13 @@ def test_a_policy_for_a_users_robot_gets_an_env_on_that_robots_spec_file(tmp_pat
     assert BionicDogEnv(config).physics.robot.name == "my_dog"
     with pytest.raises(PolicyContractError, match=r"the policy drives robot 'my_dog', which is not a bundled robot"):
         env_config_for(contract)
+
+
+def test_a_command_set_on_the_env_is_the_one_it_rewards_and_observes_until_the_schedule_changes_it():
+    env = BionicDogEnv(EnvConfig(episode_s=2.0, **COMMAND))
+    schedule = (Segment("walk", 1.0, VelocityCommand(0.6, 0.0)), Segment("stop", 2.0, STOP))
+    env.reset(seed=1, options={"schedule": schedule})
+    env.set_command(VelocityCommand(0.3, 0.2))
+    assert env.command == VelocityCommand(0.3, 0.2)
+    _, _, _, _, info = env.step(env.trot_action())
+    assert (info["command_forward_mps"], info["command_yaw_rate_radps"]) == (0.3, 0.2)
