@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from dog_learning.curriculum import CurriculumConfig, TerrainCurriculum
 from dog_learning.env import BionicDogEnv, EnvConfig
 from sim_bridge.physics import DogPhysics, PhysicsConfig
 from dog_common.attitude import has_fallen
@@ -328,3 +329,37 @@ def test_stairs_start_at_the_end_of_the_flat_and_climb_a_step_per_run():
     # 4 steps of 0.04 m over 0.4 m runs up from x = 1 m, then 4 down.
     assert [at[v] for v in (0.975, 1.0, 1.2, 1.6, 2.0, 2.4, 2.8, 3.2)] == pytest.approx(
         [0.0, 0.04, 0.04, 0.08, 0.12, 0.16, 0.12, 0.08])
+
+
+@pytest.mark.parametrize("levels, start", [(0, 0), (3, 4), (3, -1)])
+def test_curriculum_levels_and_start_are_checked(levels, start):
+    with pytest.raises(ValueError, match=rf"^need levels >= 1 and 0 <= start_level <= levels, got {levels}, {start}$"):
+        CurriculumConfig(levels=levels, start_level=start)
+
+
+@pytest.mark.parametrize("name", ["promote_speed_mps", "promote_fraction"])
+@pytest.mark.parametrize("bad", [0.0, -0.5, math.inf, math.nan])
+def test_curriculum_promotion_settings_are_finite_and_positive(name, bad):
+    with pytest.raises(ValueError, match=rf"^{name} must be a finite number > 0, got {bad!r}$"):
+        CurriculumConfig(**{name: bad})
+
+
+def test_a_curriculum_of_one_level_may_start_at_the_top_and_drops_no_lower_than_0():
+    config = CurriculumConfig(levels=1, start_level=1)
+    curriculum = TerrainCurriculum(config, 2.0)
+    assert curriculum.difficulty == 2.0
+    assert curriculum.update(fell=True, distance_m=0.0, episode_s=10.0) == 0
+    assert curriculum.update(fell=True, distance_m=0.0, episode_s=10.0) == 0, "a fall at level 0 stays at 0"
+
+
+@pytest.mark.parametrize("level", [0, 10])
+def test_a_curriculum_resumes_at_any_level_from_0_to_levels(level):
+    curriculum = TerrainCurriculum(CurriculumConfig(), 1.0)
+    curriculum.load_state_dict({"level": level})
+    assert curriculum.level == level and curriculum.state_dict() == {"level": level}
+
+
+@pytest.mark.parametrize("level", [-1, 11])
+def test_a_curriculum_refuses_a_level_outside_its_range(level):
+    with pytest.raises(ValueError, match=rf"^curriculum level {level} is outside 0\.\.10$"):
+        TerrainCurriculum(CurriculumConfig(), 1.0).load_state_dict({"level": level})

@@ -91,7 +91,7 @@ def test_workers_and_in_process_give_the_same_run(tmp_path, monkeypatch, num_env
     monkeypatch.setattr(DQNAgent, "restore", lambda self, saved: (undone.append(1), restore(self, saved))[1])
     here = _run(tmp_path / "here", {"train_freq": train_freq}, num_envs=num_envs, env_workers=False)
     assert not undone
-    monkeypatch.setattr(vector, "_cores", lambda: 8)  # as if the cores were idle: every episode goes to a worker
+    monkeypatch.setattr(vector, "cores", lambda: 8)  # as if the cores were idle: every episode goes to a worker
     there = _run(tmp_path / "there", {"train_freq": train_freq}, num_envs=num_envs)
     assert undone and len(undone) < there.updates  # some guesses failed, most held
     assert (here.decisions, here.updates) == (there.decisions, there.updates)
@@ -122,7 +122,7 @@ def test_core_gate_yields_to_other_work_and_comes_back(monkeypatch):
         points.append((t + 1.0, busy + 1.5 + load, ours + 1.5))  # the pool's processes use 1.5 cores
     samples = iter(points)
     monkeypatch.setattr(vector._CoreGate, "_sample", lambda self: next(samples))
-    monkeypatch.setattr(vector, "_cores", lambda: 2)
+    monkeypatch.setattr(vector, "cores", lambda: 2)
     allowed = type("Flag", (), {"value": 0})()
     gate = vector._CoreGate(allowed, [12345])
     assert allowed.value and gate.spare == 0
@@ -232,7 +232,7 @@ def test_one_env_run_overlaps_the_learner_with_the_worker(tmp_path, monkeypatch)
     learn, store = DQNAgent.learn, train_module._store_and_learn
     monkeypatch.setattr(DQNAgent, "learn", lambda self, idx: (learned.append(1), learn(self, idx))[1])
     monkeypatch.setattr(train_module, "_store_and_learn", lambda *a: (stored.append(1), store(*a))[1])
-    monkeypatch.setattr(vector, "_cores", lambda: 8)
+    monkeypatch.setattr(vector, "cores", lambda: 8)
     result = _run(tmp_path / "one", {"buffer_size": 2000, "batch_size": 4, "episodes": 12}, num_envs=1)
     print(f"{len(learned)} of {result.updates} gradient steps from learn(), {len(stored)} of {result.decisions} "
           "decisions through _store_and_learn")

@@ -188,3 +188,12 @@ def test_the_env_renders_the_tracking_camera_only_in_rgb_array_mode():
     plain = BionicDogEnv(CONFIG)
     plain.reset(seed=0)
     assert plain.render() is None
+
+
+def test_cores_count_the_affinity_not_the_machine():
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(allowed)})
+    try:
+        assert cores() == 1
+    finally:
+        os.sched_setaffinity(0, allowed)

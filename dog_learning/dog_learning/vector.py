@@ -12,7 +12,7 @@ import numpy as np
 
 from dqn_decision.observation import observation_size
 
-from .batched import stop_workers
+from .batched import cores, stop_workers
 from .env import BionicDogEnv, EnvConfig
 
 TERM_COLUMNS = {"forward": {t: t for t in ("r_forward", "r_roll", "r_pitch", "r_step")},
@@ -97,10 +97,6 @@ def _wait(conn, allowed) -> None:
             pass
 
 
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
 class _CoreGate:
     """Whether the pool's processes have their cores to themselves (judged from Linux /proc every PERIOD_S).
 
@@ -114,7 +110,7 @@ class _CoreGate:
 
     def __init__(self, allowed, pids: list[int]) -> None:
         self.allowed, self.pids = allowed, pids
-        self.spare = _cores() - len(pids) - 1
+        self.spare = cores() - len(pids) - 1
         self.quiet = 0
         self.last = self._sample()
         allowed.value = self.last is not None and self.spare >= 0
@@ -185,7 +181,7 @@ def _worker(conn, parent_end, config: EnvConfig, obs_buffer, rows: range, flush_
 
 def default_processes(n: int) -> int:
     """Worker processes for `n` environments: one per core left over by the learner (at least one)."""
-    return max(1, min(n, _cores() - 1))
+    return max(1, min(n, cores() - 1))
 
 
 class EnvPool:
