@@ -196,14 +196,21 @@ class BatchedEnv:
         return len(self._procs)
 
     def _run(self, request: bytes, here) -> None:
-        for conn in self._conns:
-            conn.send_bytes(request)
+        for w, conn in enumerate(self._conns):
+            try:
+                conn.send_bytes(request)
+            except (BrokenPipeError, ConnectionResetError):
+                self._died(w)
         here()
         for w, conn in enumerate(self._conns):
             try:
                 _receive(conn)
-            except EOFError:
-                raise RuntimeError(f"batch worker {w} died (exit code {self._procs[w].exitcode})") from None
+            except (EOFError, ConnectionResetError):  # reset: it died with our request unread
+                self._died(w)
+
+    def _died(self, w: int):
+        self._procs[w].join(timeout=1.0)
+        raise RuntimeError(f"batch worker {w} died (exit code {self._procs[w].exitcode})") from None
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
         """Start an episode in each environment with a seed >= 0 (seeds: one per environment); all observations."""

@@ -244,7 +244,10 @@ class EnvPool:
             w, k = self._owner[i]
             parts.setdefault(w, []).append(_REQUEST.pack(k, value))
         for w, chunks in parts.items():
-            self._conns[w].send_bytes(b"".join(chunks))
+            try:
+                self._conns[w].send_bytes(b"".join(chunks))
+            except (BrokenPipeError, ConnectionResetError):
+                self._died(w)
         return list(parts)
 
     def reset(self, seeds: dict[int, int], terrain_difficulty: dict[int, float] | None = None) -> dict[int, np.ndarray]:
@@ -291,8 +294,12 @@ class EnvPool:
         try:
             _wait(self._conns[w], self._spin)
             return self._conns[w].recv_bytes()
-        except EOFError:
-            raise RuntimeError(f"environment worker {w} died (exit code {self._procs[w].exitcode})") from None
+        except (EOFError, ConnectionResetError):  # reset: it died with a request of ours unread
+            self._died(w)
+
+    def _died(self, w: int):
+        self._procs[w].join(timeout=1.0)
+        raise RuntimeError(f"environment worker {w} died (exit code {self._procs[w].exitcode})") from None
 
     def close(self) -> None:
         for env in self._local:
