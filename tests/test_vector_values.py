@@ -96,10 +96,10 @@ def scripted_gate(spare: int) -> _CoreGate:
 
 
 def measure(gate: _CoreGate, others_cores: float) -> bool:
-    """One update a second after the last measurement, with `others_cores` of other processes' load in it."""
-    now = time.perf_counter()
-    gate.last = (now - 1.0, 10.0, 4.0)
-    gate._sample = lambda: (now, 10.0 + 0.5 + others_cores, 4.0 + 0.5)  # 0.5 s of the pool's own CPU
+    """One update over half a second, with `others_cores` of other processes' load in it (times exact in binary)."""
+    start = float(int(time.perf_counter()) - 2)  # over PERIOD_S ago
+    gate.last = (start, 10.0, 4.0)
+    gate._sample = lambda: (start + 0.5, 10.0 + 0.5 * (1.0 + others_cores), 4.0 + 0.5)  # 1 core of the pool's own
     gate.update()
     return gate.allowed.value
 
@@ -107,11 +107,17 @@ def measure(gate: _CoreGate, others_cores: float) -> bool:
 def test_the_gate_moves_episodes_here_under_other_load_and_back_after_quiet_periods():
     gate = scripted_gate(spare=0)
     assert measure(gate, 0.2) is True, "0.2 cores of other load: the workers keep stepping"
-    assert measure(gate, 0.3) is False, "0.3 cores (over spare + 0.25): new episodes step here"
+    assert measure(gate, 0.25) is False, "a quarter core over the spare ones: new episodes step here"
     quiet = [measure(gate, 0.0) for _ in range(_CoreGate.RECOVER)]
     assert quiet == [False] * (_CoreGate.RECOVER - 1) + [True], f"back after {_CoreGate.RECOVER} quiet periods"
     spare = scripted_gate(spare=1)
     assert measure(spare, 1.2) is True and measure(spare, 1.3) is False, "a spare core takes one core of load"
+
+
+def test_a_pool_with_no_core_to_spare_steps_new_episodes_here_from_the_start(monkeypatch):
+    monkeypatch.setattr(vector, "cores", lambda: 2)
+    assert _CoreGate(Flag(True), [os.getpid()]).allowed.value is True, "2 cores: the learner and one worker"
+    assert _CoreGate(Flag(True), [os.getpid()] * 2).allowed.value is False, "2 workers and the learner on 2 cores"
 
 
 def test_the_gate_waits_a_period_between_measurements_and_stops_when_it_cannot_measure():
