@@ -1,0 +1,418 @@
+"""The values a user of a bag relies on: the schema text each topic is written with (checked against the installed
+.msg files and rosidl's parser), the metadata.yaml rosbag2 reads, what a reader and a repair give back and say."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dog_tools.bag import BagError, BagReader, BagWriter, message_definition, read_metadata
+
+T0_NS = 1_700_000_000_000_000_000
+SEPARATOR = "=" * 80
+
+
+@pytest.fixture(autouse=True)
+def fresh_definitions():
+    """Each test computes the definitions it writes (message_definition caches them per process)."""
+    message_definition.cache_clear()
+    yield
+    message_definition.cache_clear()
+
+
+def _installed_text(package: str, name: str) -> str:
+    return (Path(sys.prefix) / "share" / package / "msg" / f"{name}.msg").read_text()
+
+
+def _expected_definition(type_name: str, text_of=_installed_text) -> str:
+    """rosbag2's schema of a type, built with rosidl's .msg parser: the type's text, then each type it uses (depth
+    first, in field order, each once) under a separator and `MSG: pkg/Type`."""
+    from rosidl_adapter.parser import parse_message_string
+
+    package, _, name = type_name.split("/")
+    seen, pieces = {(package, name)}, [text_of(package, name).rstrip("\n")]
+
+    def visit(package: str, name: str) -> None:
+        for field in parse_message_string(package, name, text_of(package, name)).fields:
+            if field.type.is_primitive_type():
+                continue
+            dep = ("std_msgs", "Header") if field.type.type == "Header" else (field.type.pkg_name, field.type.type)
+            if dep not in seen:
+                seen.add(dep)
+                pieces.append(f"{SEPARATOR}\nMSG: {dep[0]}/{dep[1]}\n{text_of(*dep).rstrip(chr(10))}")
+                visit(*dep)
+
+    visit(package, name)
+    return "\n".join(pieces) + "\n"
+
+
+def _schemas(folder: Path) -> dict[str, tuple[str, str, str]]:
+    """topic → (schema name, encoding, text) as the mcap library reads them from a bag's first file."""
+    from mcap.reader import make_reader
+
+    with open(sorted(folder.glob("*.mcap"))[0], "rb") as f:
+        summary = make_reader(f).get_summary()
+    return {c.topic: (summary.schemas[c.schema_id].name, summary.schemas[c.schema_id].encoding,
+                      summary.schemas[c.schema_id].data.decode()) for c in summary.channels.values()}
+
+
+# --------------------------------------------------------------------- message definitions
+INSTALLED_TYPES = ("std_msgs/msg/Header", "sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry",
+                   "diagnostic_msgs/msg/DiagnosticArray", "sensor_msgs/msg/Imu", "std_msgs/msg/Float64MultiArray",
+                   "rosgraph_msgs/msg/Clock", "geometry_msgs/msg/PoseWithCovarianceStamped")
+
+
+def test_a_bag_holds_the_schema_rosbag2_writes_for_each_installed_type(tmp_path):
+    bag = BagWriter(tmp_path / "types", "none")
+    for i, kind in enumerate(INSTALLED_TYPES):
+        bag.add_topic(f"/t{i}", kind)
+    bag.close()
+    schemas = _schemas(tmp_path / "types")
+    for i, kind in enumerate(INSTALLED_TYPES):
+        assert schemas[f"/t{i}"] == (kind, "ros2msg", _expected_definition(kind)), kind
+    header = _installed_text("std_msgs", "Header").rstrip("\n")
+    time = _installed_text("builtin_interfaces", "Time").rstrip("\n")
+    assert schemas["/t0"][2] == f"{header}\n{SEPARATOR}\nMSG: builtin_interfaces/Time\n{time}\n"
+
+
+FAKE_MSGS = {
+    ("fake_msgs", "Outer"): "# an outer message\n"
+                            "  \n"
+                            "Header header  # ROS 1 spelling of std_msgs/Header\n"
+                            "int32 LIMIT=5\n"
+                            "string NAME = \"a=b\"\n"
+                            "string<=8 label \"x=y\"\n"
+                            "float64[<=3] gains\n"
+                            "Inner[] inners\n"
+                            "Inner[2] pair\n"
+                            "other_msgs/Leaf<=4 leaves\n"
+                            "other_msgs/msg/Twig twig\n"
+                            "   # an indented comment\n"
+                            "Inner last\n",
+    ("fake_msgs", "Inner"): "other_msgs/Leaf leaf\nbuiltin_interfaces/Time stamp\n",
+    ("other_msgs", "Leaf"): "uint8 value\n",
+    ("other_msgs", "Twig"): "Leaf tip\nwstring name\n",
+}
+
+
+@pytest.fixture()
+def fake_prefixes(tmp_path, monkeypatch):
+    """Two install prefixes on AMENT_PREFIX_PATH (an empty entry between them): fake_msgs in the first, other_msgs
+    and a shadowed fake_msgs/Inner in the second; std_msgs and builtin_interfaces from sys.prefix."""
+    first, second = tmp_path / "first", tmp_path / "second"
+    for (package, name), text in FAKE_MSGS.items():
+        folder = (first if package == "fake_msgs" else second) / "share" / package / "msg"
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"{name}.msg").write_text(text)
+    (second / "share" / "fake_msgs" / "msg").mkdir(parents=True)
+    (second / "share" / "fake_msgs" / "msg" / "Inner.msg").write_text("int8 shadowed\n")
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{first}{os.pathsep}{os.pathsep}{second}")
+    return first, second
+
+
+def _fake_text(package: str, name: str) -> str:
+    if (package, name) in FAKE_MSGS:
+        return FAKE_MSGS[(package, name)]
+    return _installed_text(package, name)
+
+
+def test_the_schema_of_a_type_from_the_ament_prefixes_lists_each_type_it_uses_once(fake_prefixes, tmp_path):
+    inner, leaf, twig = FAKE_MSGS[("fake_msgs", "Inner")], FAKE_MSGS[("other_msgs", "Leaf")], FAKE_MSGS[("other_msgs", "Twig")]
+    header, time = _installed_text("std_msgs", "Header"), _installed_text("builtin_interfaces", "Time")
+    expected = "\n".join([
+        FAKE_MSGS[("fake_msgs", "Outer")].rstrip("\n"),
+        f"{SEPARATOR}\nMSG: std_msgs/Header\n{header.rstrip()}",
+        f"{SEPARATOR}\nMSG: builtin_interfaces/Time\n{time.rstrip()}",
+        f"{SEPARATOR}\nMSG: fake_msgs/Inner\n{inner.rstrip()}",
+        f"{SEPARATOR}\nMSG: other_msgs/Leaf\n{leaf.rstrip()}",
+        f"{SEPARATOR}\nMSG: other_msgs/Twig\n{twig.rstrip()}",
+    ]) + "\n"
+    bag = BagWriter(tmp_path / "fake", "lz4")
+    bag.add_topic("/outer", "fake_msgs/msg/Outer")
+    bag.add_topic("/twig", "other_msgs/msg/Twig")
+    bag.close()
+    schemas = _schemas(tmp_path / "fake")
+    assert schemas["/outer"] == ("fake_msgs/msg/Outer", "ros2msg", expected)
+    assert schemas["/twig"][2] == f"{twig.rstrip()}\n{SEPARATOR}\nMSG: other_msgs/Leaf\n{leaf.rstrip()}\n"
+    assert message_definition("fake_msgs/msg/Inner") == _expected_definition("fake_msgs/msg/Inner", _fake_text)
+
+
+def test_the_installed_prefix_is_searched_after_the_ament_prefixes(tmp_path, monkeypatch):
+    monkeypatch.setenv("AMENT_PREFIX_PATH", "")
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "no_prefix"))
+    with pytest.raises(BagError) as exc:
+        message_definition("std_msgs/msg/Header")
+    assert "std_msgs/msg/Header.msg" in str(exc.value) and str(tmp_path / "no_prefix" / "share") in str(exc.value)
+    (tmp_path / "no_prefix" / "share" / "std_msgs" / "msg").mkdir(parents=True)
+    (tmp_path / "no_prefix" / "share" / "std_msgs" / "msg" / "Header.msg").write_text("uint32 seq\n")
+    message_definition.cache_clear()
+    assert message_definition("std_msgs/msg/Header") == "uint32 seq\n"
+
+
+def test_a_type_that_is_not_installed_or_not_a_message_is_a_bag_error(fake_prefixes):
+    first, second = fake_prefixes
+    with pytest.raises(BagError) as exc:
+        message_definition("fake_msgs/msg/Absent")
+    searched = [str(first / "share"), str(second / "share"), str(Path(sys.prefix) / "share")]
+    assert "fake_msgs/msg/Absent.msg" in str(exc.value) and str(searched) in str(exc.value)
+    (first / "share" / "fake_msgs" / "msg" / "Broken.msg").write_text("NotThere field\n")
+    with pytest.raises(BagError, match="fake_msgs/msg/NotThere.msg"):
+        message_definition("fake_msgs/msg/Broken")
+    (first / "share" / "fake_msgs" / "msg" / "Dir.msg").mkdir()
+    with pytest.raises(BagError, match="fake_msgs/msg/Dir.msg"):
+        message_definition("fake_msgs/msg/Dir")
+    for name in ("std_msgs/msg", "std_msgs/Header", "std_msgs/srv/Header", "std_msgs/msg/Header/x"):
+        with pytest.raises(BagError, match="is not a message type"):
+            message_definition(name)
+
+
+# --------------------------------------------------------------------- metadata.yaml
+QOS_YAML = "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n"
+
+
+def test_metadata_yaml_is_what_rosbag2_reads_for_a_split_bag(tmp_path):
+    folder = tmp_path / "meta"
+    bag = BagWriter(folder, "zstd", 1024, split_duration_ns=1_000_000_000)
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32", QOS_YAML, "RIHS01_abc")
+    bag.add_topic("/dog/note", "std_msgs/msg/String")
+    bag.add_topic("/dog/quiet", "std_msgs/msg/Bool")
+    times = {"/dog/reward": [T0_NS + 500, T0_NS + 100, T0_NS + 1_500_000_000, T0_NS + 1_200_000_000],
+             "/dog/note": [T0_NS + 200, T0_NS + 1_300_000_000]}
+    order = sorted((t, topic) for topic, ts in times.items() for t in ts)
+    order[0], order[1] = order[1], order[0]  # one message out of time order
+    for t, topic in order:
+        bag.write(topic, b"\x00\x01\x00\x00" + bytes(4), t)
+    bag.close()
+    text = (folder / "metadata.yaml").read_text()
+    assert text.startswith("rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n")
+    first_end, second_start = T0_NS + 500, T0_NS + 1_200_000_000
+    assert yaml.safe_load(text) == {"rosbag2_bagfile_information": {
+        "version": 8,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": 1_500_000_000 - 100},
+        "starting_time": {"nanoseconds_since_epoch": T0_NS + 100},
+        "message_count": 6,
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": "/dog/reward", "type": "std_msgs/msg/Float32", "serialization_format": "cdr",
+                                "offered_qos_profiles": QOS_YAML, "type_description_hash": "RIHS01_abc"},
+             "message_count": 4},
+            {"topic_metadata": {"name": "/dog/note", "type": "std_msgs/msg/String", "serialization_format": "cdr",
+                                "offered_qos_profiles": "", "type_description_hash": ""},
+             "message_count": 2},
+            {"topic_metadata": {"name": "/dog/quiet", "type": "std_msgs/msg/Bool", "serialization_format": "cdr",
+                                "offered_qos_profiles": "", "type_description_hash": ""},
+             "message_count": 0}],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": ["meta_0.mcap", "meta_1.mcap"],
+        "files": [{"path": "meta_0.mcap", "starting_time": {"nanoseconds_since_epoch": T0_NS + 100},
+                   "duration": {"nanoseconds": first_end - (T0_NS + 100)}, "message_count": 3},
+                  {"path": "meta_1.mcap", "starting_time": {"nanoseconds_since_epoch": second_start},
+                   "duration": {"nanoseconds": 1_500_000_000 - 1_200_000_000}, "message_count": 3}],
+        "custom_data": {},
+        "ros_distro": "jazzy",
+    }}
+
+
+def _info(*entries) -> dict:
+    return {"topics_with_message_count": list(entries)}
+
+
+def _entry(name="/dog/odom", type_name="nav_msgs/msg/Odometry", count=3, **meta) -> dict:
+    return {"topic_metadata": {"name": name, "type": type_name, **meta}, "message_count": count}
+
+
+def test_the_topics_of_metadata_yaml_are_read_with_their_qos_hash_and_count():
+    from dog_tools.bag import TopicMetadata, metadata_topics
+
+    topics = metadata_topics(_info(
+        _entry(offered_qos_profiles=QOS_YAML, type_description_hash="RIHS01_abc"),
+        _entry("/dog/listed", "std_msgs/msg/String", 0, offered_qos_profiles=[{"reliability": "Best_Effort "}],
+               type_description_hash=7),
+        {"topic_metadata": {"name": "/dog/uncounted", "type": "std_msgs/msg/Bool"}}))
+    assert topics == {
+        "/dog/odom": TopicMetadata("/dog/odom", "nav_msgs/msg/Odometry", QOS_YAML,
+                                   ({"history": 1, "depth": 10, "reliability": 1, "durability": 2},), "RIHS01_abc", 3),
+        "/dog/listed": TopicMetadata("/dog/listed", "std_msgs/msg/String", "", ({"reliability": 2},), "", 0),
+        "/dog/uncounted": TopicMetadata("/dog/uncounted", "std_msgs/msg/Bool", "", (), "", 0),
+    }
+    assert list(topics) == ["/dog/odom", "/dog/listed", "/dog/uncounted"]
+    assert metadata_topics({}) == {} and metadata_topics({"topics_with_message_count": None}) == {}
+
+
+MALFORMED_TOPICS = {
+    "topics_with_message_count is a dict, not a list": {"topics_with_message_count": {"a": 1}},
+    "topics_with_message_count[1] has no topic_metadata mapping": _info(_entry(), {"message_count": 1}),
+    "topics_with_message_count[0] has no topic_metadata mapping": _info(["topic_metadata"]),
+    "topics_with_message_count[2] has no topic_metadata mapping": _info(_entry(), _entry("/b"), {"topic_metadata": "x"}),
+    "topics_with_message_count[1] has no topic name": _info(_entry(), _entry(name="")),
+    "topics_with_message_count[0] has no topic name": _info(_entry(name=5)),
+    "topic /dog/odom: no message type": _info(_entry(type_name="")),
+    "topic /dog/x: no message type": _info(_entry("/dog/x", type_name=["nav_msgs/msg/Odometry"])),
+    "topic /dog/odom: message_count -1 is not a count": _info(_entry(count=-1)),
+    "topic /dog/odom: message_count True is not a count": _info(_entry(count=True)),
+    "topic /dog/odom: message_count '3' is not a count": _info(_entry(count="3")),
+    "topic /dog/odom: offered_qos_profiles is a dict, not a list of QoS profiles":
+        _info(_entry(offered_qos_profiles="reliability: 1\n")),
+    "topic /dog/q: offered_qos_profiles[1] is a int, not a QoS profile": _info(_entry("/dog/q", offered_qos_profiles="- {}\n- 3\n")),
+    "topic /dog/odom: offered_qos_profiles[0].reliability 'sometimes' is neither an integer nor one of "
+    "['best_available', 'best_effort', 'reliable', 'system_default', 'unknown']":
+        _info(_entry(offered_qos_profiles=[{"reliability": "sometimes"}])),
+    "topic /dog/odom: offered_qos_profiles[1].durability True is neither an integer nor one of "
+    "['best_available', 'system_default', 'transient_local', 'unknown', 'volatile']":
+        _info(_entry(offered_qos_profiles=[{}, {"durability": True}])),
+    "topic /dog/odom: offered_qos_profiles[0].durability 1.0 is neither an integer nor one of "
+    "['best_available', 'system_default', 'transient_local', 'unknown', 'volatile']":
+        _info(_entry(offered_qos_profiles=[{"durability": 1.0}])),
+}
+
+
+@pytest.mark.parametrize("message", sorted(MALFORMED_TOPICS))
+def test_a_malformed_topic_entry_is_refused_with_what_is_wrong_where(tmp_path, message):
+    from dog_tools.bag import metadata_topics
+
+    with pytest.raises(ValueError) as exc:
+        metadata_topics(MALFORMED_TOPICS[message])
+    assert str(exc.value) == message
+    (tmp_path / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": MALFORMED_TOPICS[message]}))
+    with pytest.raises(BagError) as exc:
+        read_metadata(tmp_path)
+    assert str(exc.value) == f"{tmp_path / 'metadata.yaml'}: {message}"
+
+
+def test_qos_policies_are_read_by_name_or_number_in_any_case():
+    from dog_tools.bag import offered_qos_profiles
+
+    reliability = {"system_default": 0, "reliable": 1, "best_effort": 2, "unknown": 3, "best_available": 4}
+    durability = {"system_default": 0, "transient_local": 1, "volatile": 2, "unknown": 3, "best_available": 4}
+    for name, value in reliability.items():
+        assert offered_qos_profiles([{"reliability": f" {name.upper()} "}]) == ({"reliability": value},)
+    for name, value in durability.items():
+        assert offered_qos_profiles(f"- durability: {name}\n  depth: 5\n") == ({"durability": value, "depth": 5},)
+    assert offered_qos_profiles([{"reliability": 7, "durability": 0, "history": "keep_last"}]) == (
+        {"reliability": 7, "durability": 0, "history": "keep_last"},)
+    given = [{"reliability": "reliable"}]
+    assert offered_qos_profiles(given) == ({"reliability": 1},) and given == [{"reliability": "reliable"}]
+    for empty in (None, "", "~\n", "null", []):
+        assert offered_qos_profiles(empty) == ()
+    for bad, message in (("- [unclosed", "offered_qos_profiles is not YAML (while parsing"),
+                         ("[" * 5000 + "]" * 5000, "offered_qos_profiles is nested too deep"),
+                         (5, "offered_qos_profiles is a int, not a list of QoS profiles"),
+                         ([{}, "reliable"], "offered_qos_profiles[1] is a str, not a QoS profile")):
+        with pytest.raises(ValueError) as exc:
+            offered_qos_profiles(bad)
+        assert str(exc.value).startswith(message), (bad, str(exc.value))
+
+
+def test_read_metadata_refuses_what_is_not_rosbag2_metadata(tmp_path, monkeypatch):
+    path = tmp_path / "metadata.yaml"
+    with pytest.raises(BagError) as exc:
+        read_metadata(tmp_path)
+    assert str(exc.value) == f"{tmp_path}: no metadata.yaml (not a rosbag2 folder)"
+    for text in ("- a list\n", "rosbag2_bagfile_information: 3\n", "other: {}\n"):
+        path.write_text(text)
+        with pytest.raises(BagError) as exc:
+            read_metadata(tmp_path)
+        assert str(exc.value) == f"{path}: not rosbag2 metadata (no rosbag2_bagfile_information mapping)"
+    path.write_text("rosbag2_bagfile_information: {message_count: 0}\n")
+    assert read_metadata(tmp_path) == {"message_count": 0}
+
+    def unreadable(self):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(Path, "read_bytes", unreadable)
+    with pytest.raises(BagError) as exc:
+        read_metadata(tmp_path)
+    assert str(exc.value) == f"{path}: Input/output error"
+
+
+# --------------------------------------------------------------------- repair
+def _payload(topic: str, i: int) -> bytes:
+    return f"{topic}:{i}:".encode() * (1 + i % 5)
+
+
+def _write_bag(folder: Path, compression: str, messages: int, **split) -> list[tuple[str, int, int, bytes]]:
+    """A bag of two topics (QoS and hash on one); (topic, log time, publish time, data) of each message sent."""
+    bag = BagWriter(folder, compression, 1024, **split)
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32", QOS_YAML, "RIHS01_reward")
+    bag.add_topic("/dog/note", "std_msgs/msg/String")
+    sent = []
+    for i in range(messages):
+        topic = "/dog/note" if i % 4 == 3 else "/dog/reward"
+        log_ns = T0_NS - 3_000 if i == 1 else T0_NS + i * 1_000_000  # one message out of time order
+        sent.append((topic, log_ns, log_ns - 7, _payload(topic, i)))
+        bag.write(topic, sent[-1][3], log_ns, log_ns - 7)
+    bag.close()
+    return sent
+
+
+def _file_records(path: Path) -> list[tuple[str, str, str, int, int, int, bytes]]:
+    """(topic, schema name, schema text, sequence, log time, publish time, data) of each message, by the mcap library."""
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(c.topic, s.name if s else "", s.data.decode() if s else "", m.sequence, m.log_time, m.publish_time,
+                 m.data) for s, c, m in make_reader(f).iter_messages(log_time_order=False)]
+
+
+def _chunks(path: Path) -> list[tuple[int, int, str]]:
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        return [(i.chunk_start_offset, i.chunk_start_offset + i.chunk_length, i.compression)
+                for i in make_reader(f).get_summary().chunk_indexes]
+
+
+def _topic_entries(folder: Path) -> dict[str, tuple[str, str, str, int]]:
+    info = read_metadata(folder)
+    return {e["topic_metadata"]["name"]: (e["topic_metadata"]["type"], e["topic_metadata"]["offered_qos_profiles"],
+                                          e["topic_metadata"]["type_description_hash"], e["message_count"])
+            for e in info["topics_with_message_count"]}
+
+
+@pytest.mark.parametrize("compression", ["none", "zstd"])
+def test_a_repair_rewrites_only_the_damaged_file_as_it_was_written_up_to_the_damage(tmp_path, compression):
+    from dog_tools.bag import repair
+
+    folder = tmp_path / "bag"
+    sent = _write_bag(folder, compression, 60, split_duration_ns=30_000_000)
+    files = sorted(folder.glob("*.mcap"))
+    assert [p.name for p in files] == ["bag_0.mcap", "bag_1.mcap"]
+    first, last = files[0].read_bytes(), files[1].read_bytes()
+    original = _file_records(files[1])
+    start, end, _ = _chunks(files[1])[-1]
+    files[1].write_bytes(last[:end - 20])  # the recorder killed inside the last chunk
+    reader = BagReader(folder)
+    kept = list(reader.messages())
+    assert len(reader.damage) == 1 and 0 < len(kept) < len(sent)
+
+    report = repair(folder)
+    assert report.kept == len(kept) and report.lost == 0 and report.rewritten == ("bag_1.mcap",)
+    assert report.damage == tuple(reader.damage) and report.note == ""
+    assert str(report) == f"{len(kept)} messages kept, 0 known lost; files rewritten: bag_1.mcap; dropped: {reader.damage[0]}"
+    assert files[0].read_bytes() == first, "the sound file is untouched"
+    repaired = _file_records(files[1])
+    assert repaired == original[:len(repaired)] and len(repaired) == len(kept) - len(_file_records(files[0]))
+    assert {c for _, _, c in _chunks(files[1])} == {"" if compression == "none" else compression}
+    after = BagReader(folder)
+    assert [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in after.messages()] == sent[:len(kept)]
+    assert after.complete and after.damage == []
+
+    info = read_metadata(folder)
+    first_n = len(_file_records(files[0]))
+    assert info["message_count"] == len(kept)
+    assert info["starting_time"] == {"nanoseconds_since_epoch": min(t for _, t, _, _ in sent[:len(kept)])}
+    assert info["duration"] == {"nanoseconds": sent[len(kept) - 1][1] - min(t for _, t, _, _ in sent)}
+    assert [(f["path"], f["message_count"], f["starting_time"]["nanoseconds_since_epoch"], f["duration"]["nanoseconds"])
+            for f in info["files"]] == [
+        ("bag_0.mcap", first_n, sent[1][1], sent[first_n - 1][1] - sent[1][1]),
+        ("bag_1.mcap", len(kept) - first_n, sent[first_n][1], sent[len(kept) - 1][1] - sent[first_n][1])]
+    counts = {topic: sum(1 for m in sent[:len(kept)] if m[0] == topic) for topic in ("/dog/reward", "/dog/note")}
+    assert _topic_entries(folder) == {
+        "/dog/reward": ("std_msgs/msg/Float32", QOS_YAML, "RIHS01_reward", counts["/dog/reward"]),
+        "/dog/note": ("std_msgs/msg/String", "", "", counts["/dog/note"])}
+    assert sorted(p.name for p in folder.iterdir()) == ["bag_0.mcap", "bag_1.mcap", "metadata.yaml"]
