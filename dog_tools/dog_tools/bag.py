@@ -499,6 +499,8 @@ class BagMessage:
     log_time_ns: int
     data: bytes
     publish_time_ns: int = 0
+    sequence: int = 0
+    """The writer's sequence number of the message on its topic (a repair keeps it: a gap shows what was lost)."""
 
 
 @dataclass(frozen=True)
@@ -640,14 +642,14 @@ class BagReader:
             with stream:
                 size = os.fstat(stream.fileno()).st_size
                 self._file, self._finished = path.name, False
-                for channel_id, log_time, publish_time, data in self._file_messages(stream, size):
+                for channel_id, sequence, log_time, publish_time, data in self._file_messages(stream, size):
                     channel = self.channels.get(channel_id)
                     if channel is None:
                         self.orphans += 1
                         continue
                     self.read += 1
                     if wanted is None or channel[0] in wanted:
-                        yield BagMessage(channel[0], channel[1], log_time, data, publish_time)
+                        yield BagMessage(channel[0], channel[1], log_time, data, publish_time, sequence)
                 finished += self._finished
         self.complete = finished == len(self.paths)
 
@@ -655,7 +657,8 @@ class BagReader:
         self.damage.append(Damage(self._file, offset, length, messages, reason))
 
     def _file_messages(self, stream, size: int):
-        """(channel, log time, publish time, data) of each message of one file; schemas and channels as they come."""
+        """(channel, sequence, log time, publish time, data) of each message of one file; schemas and channels as they
+        come."""
         import io
 
         from mcap.data_stream import ReadDataStream
@@ -778,8 +781,7 @@ class BagReader:
                 if len(body) < _MESSAGE_FIELDS.size:
                     self._lose(pos, len(body), "a message record too short: corrupt", 1)
                     continue
-                channel, _, log_time, publish_time = _MESSAGE_FIELDS.unpack_from(body)
-                yield channel, log_time, publish_time, bytes(body[_MESSAGE_FIELDS.size:])
+                yield *_MESSAGE_FIELDS.unpack_from(body), bytes(body[_MESSAGE_FIELDS.size:])
             elif kind in (3, 4):
                 try:
                     record = (Schema if kind == 3 else Channel).read(ReadDataStream(io.BytesIO(body)))
@@ -950,13 +952,9 @@ def _rewrite(source: Path, target: Path, topics: dict, known: dict) -> tuple[Bag
     if not sound:
         out = McapFileWriter(target, reader.compression or "lz4", 512 * 1024)
         try:
-            sequence: dict[str, int] = {}
             for m in messages:
-                record = topics[m.topic]
-                if m.topic not in sequence:
-                    out.channel(record, schemas[m.topic][1] or _NO_SCHEMA)
-                out.write(record, m.data, m.log_time_ns, m.publish_time_ns, sequence.get(m.topic, 0))
-                sequence[m.topic] = sequence.get(m.topic, 0) + 1
+                out.channel(topics[m.topic], schemas[m.topic][1] or _NO_SCHEMA)  # registered with its schema once
+                out.write(topics[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
         finally:
             out.close()
     for m in messages:
