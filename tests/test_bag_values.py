@@ -89,12 +89,15 @@ FAKE_MSGS = {
                             "float64[<=3] gains\n"
                             "Inner[] inners\n"
                             "Inner[2] pair\n"
-                            "other_msgs/Leaf<=4 leaves\n"
+                            "other_msgs/Bud[<=4] buds  # only here\n"
+                            "string<=5[<=3] names\n"
+                            "## a comment # with two\n"
                             "other_msgs/msg/Twig twig\n"
                             "   # an indented comment\n"
                             "Inner last\n",
     ("fake_msgs", "Inner"): "other_msgs/Leaf leaf\nbuiltin_interfaces/Time stamp\n",
     ("other_msgs", "Leaf"): "uint8 value\n",
+    ("other_msgs", "Bud"): "bool open\n",
     ("other_msgs", "Twig"): "Leaf tip\nwstring name\n",
 }
 
@@ -129,6 +132,7 @@ def test_the_schema_of_a_type_from_the_ament_prefixes_lists_each_type_it_uses_on
         f"{SEPARATOR}\nMSG: builtin_interfaces/Time\n{time.rstrip()}",
         f"{SEPARATOR}\nMSG: fake_msgs/Inner\n{inner.rstrip()}",
         f"{SEPARATOR}\nMSG: other_msgs/Leaf\n{leaf.rstrip()}",
+        f"{SEPARATOR}\nMSG: other_msgs/Bud\nbool open",
         f"{SEPARATOR}\nMSG: other_msgs/Twig\n{twig.rstrip()}",
     ]) + "\n"
     bag = BagWriter(tmp_path / "fake", "lz4")
@@ -142,11 +146,11 @@ def test_the_schema_of_a_type_from_the_ament_prefixes_lists_each_type_it_uses_on
 
 
 def test_the_installed_prefix_is_searched_after_the_ament_prefixes(tmp_path, monkeypatch):
-    monkeypatch.setenv("AMENT_PREFIX_PATH", "")
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
     monkeypatch.setattr(sys, "prefix", str(tmp_path / "no_prefix"))
     with pytest.raises(BagError) as exc:
         message_definition("std_msgs/msg/Header")
-    assert "std_msgs/msg/Header.msg" in str(exc.value) and str(tmp_path / "no_prefix" / "share") in str(exc.value)
+    assert str(exc.value) == f"no message definition std_msgs/msg/Header.msg under {[str(tmp_path / 'no_prefix' / 'share')]}"
     (tmp_path / "no_prefix" / "share" / "std_msgs" / "msg").mkdir(parents=True)
     (tmp_path / "no_prefix" / "share" / "std_msgs" / "msg" / "Header.msg").write_text("uint32 seq\n")
     message_definition.cache_clear()

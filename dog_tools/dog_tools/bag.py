@@ -47,15 +47,12 @@ def _field_types(text: str, package: str) -> list[tuple[str, str]]:
     """(package, name) of each non-builtin field type in a .msg text, in order."""
     out = []
     for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
+        line = line.partition("#")[0].strip()
         if not line:
             continue
-        if "=" in line and len(line.split("=", 1)[0].split()) == 2:
-            continue  # a constant (always of a builtin type)
-        kind = line.split()[0]
-        base = re.split(r"[\[<]", kind, maxsplit=1)[0]
+        base = re.match(r"[\w/]*", line)[0]  # the type, without its array or string bound
         if base in BUILTIN_TYPES:
-            continue
+            continue  # constants too: they are always of a builtin type
         if base == "Header":
             out.append(("std_msgs", "Header"))
         elif "/" in base:
