@@ -420,3 +420,119 @@ def test_a_repair_rewrites_only_the_damaged_file_as_it_was_written_up_to_the_dam
         "/dog/reward": ("std_msgs/msg/Float32", QOS_YAML, "RIHS01_reward", counts["/dog/reward"]),
         "/dog/note": ("std_msgs/msg/String", "", "", counts["/dog/note"])}
     assert sorted(p.name for p in folder.iterdir()) == ["bag_0.mcap", "bag_1.mcap", "metadata.yaml"]
+
+
+def _corrupt_chunks(path: Path, which: list[int]) -> None:
+    """Flip a byte of the last message in each of those (uncompressed) chunks: they fail their CRC."""
+    data = bytearray(path.read_bytes())
+    for i in which:
+        data[_chunks(path)[i][1] - 1] ^= 0xFF  # the last byte of its last message
+    path.write_bytes(bytes(data))
+
+
+def test_a_repair_says_what_every_damaged_file_lost_and_that_metadata_yaml_was_rebuilt(tmp_path):
+    from dog_tools.bag import repair
+
+    folder = tmp_path / "bag"
+    sent = _write_bag(folder, "none", 120, split_duration_ns=60_000_000)
+    files = sorted(folder.glob("*.mcap"))
+    assert len(files) == 2 and len(_chunks(files[0])) >= 5 and len(_chunks(files[1])) >= 3
+    _corrupt_chunks(files[0], [1, 2, 3, 4])
+    _corrupt_chunks(files[1], [2])
+    (folder / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
+    before = BagReader(folder)
+    kept = [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in before.messages()]
+    damage = before.damage
+    assert [d.file for d in damage] == ["bag_0.mcap"] * 4 + ["bag_1.mcap"] and all(d.messages for d in damage)
+    assert len(kept) + before.lost == len(sent) and set(kept) <= set(sent)
+
+    report = repair(folder)
+    note = f"{folder / 'metadata.yaml'}: not YAML ("
+    assert report.note.startswith(note) and report.note.endswith("): rebuilt from the MCAP files")
+    assert (report.kept, report.lost, report.rewritten, report.damage) == (
+        len(kept), before.lost, ("bag_0.mcap", "bag_1.mcap"), tuple(damage))
+    assert str(report) == (f"{len(kept)} messages kept, {before.lost} known lost; files rewritten: bag_0.mcap, bag_1.mcap; "
+                           f"dropped: {damage[0]}; {damage[1]}; {damage[2]}; 2 more; {report.note}")
+    after = BagReader(folder)
+    assert [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in after.messages()] == kept
+    assert after.complete and not after.damage and read_metadata(folder)["message_count"] == len(kept)
+
+
+def test_a_repair_report_lists_up_to_three_drops_and_a_sound_bag_none(tmp_path):
+    from dog_tools.bag import repair
+
+    folder = tmp_path / "bag"
+    sent = _write_bag(folder, "none", 60)
+    report = repair(folder)
+    assert str(report) == f"{len(sent)} messages kept, 0 known lost; files rewritten: none (every file was sound)"
+    _corrupt_chunks(folder / "bag_0.mcap", [0, 1, 2])
+    damage = BagReader(folder)
+    lost = len(sent) - len(list(damage.messages()))
+    report = repair(folder)
+    assert str(report) == (f"{len(sent) - lost} messages kept, {lost} known lost; files rewritten: bag_0.mcap; "
+                           f"dropped: {damage.damage[0]}; {damage.damage[1]}; {damage.damage[2]}")
+
+
+def _refused(folder: Path, staging: Path, kept: Path) -> None:
+    from dog_tools.bag import repair
+
+    with pytest.raises(BagError) as exc:
+        repair(folder)
+    assert str(exc.value) == f"{staging} exists and is not what a repair leaves: move it away first"
+    assert kept.exists(), "left as it was"
+
+
+def test_a_repair_refuses_a_missing_bag_and_a_staging_path_it_did_not_leave(tmp_path):
+    from dog_tools.bag import repair
+
+    with pytest.raises(BagError) as exc:
+        repair(tmp_path / "absent")
+    assert str(exc.value) == f"{tmp_path / 'absent'}: no such bag folder"
+    folder, staging = tmp_path / "bag", tmp_path / ".bag.repair"
+    _write_bag(folder, "lz4", 10)
+    staging.write_text("a file")
+    _refused(folder, staging, staging)
+    staging.unlink()
+    staging.mkdir()
+    (staging / "notes.txt").write_text("mine")
+    _refused(folder, staging, staging / "notes.txt")
+    (staging / "notes.txt").unlink()
+    (staging / "old.mcap").mkdir()
+    _refused(folder, staging, staging / "old.mcap")
+    (staging / "old.mcap").rmdir()
+    for name in ("bag_0.mcap", "metadata.yaml", ".metadata.yaml.tmp"):
+        (staging / name).write_text("left by a killed repair")
+    assert repair(folder).kept == 10 and not staging.exists()
+
+
+def test_a_repaired_bag_spans_from_its_earliest_kept_message_to_its_latest_in_any_file(tmp_path):
+    from dog_tools.bag import repair
+
+    folder = tmp_path / "bag"
+    bag = BagWriter(folder, "none", 1024, split_bytes=1800)
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    times = [T0_NS + 10_000_000_000] + [T0_NS + i * 1_000_000 for i in range(1, 60)]  # a clock jump, then back
+    for t in times:
+        bag.write("/dog/reward", bytes(40), t)
+    bag.close()
+    files = sorted(folder.glob("*.mcap"), key=lambda p: int(p.stem.rpartition("_")[2]))
+    assert len(files) >= 3
+    counts = [len(_file_records(p)) for p in files]
+    files[-1].write_bytes(files[-1].read_bytes()[:_chunks(files[-1])[-1][1] - 10])
+    kept = len(list(BagReader(folder).messages()))
+    assert sum(counts[:-1]) <= kept < sum(counts)
+    repair(folder)
+    info = read_metadata(folder)
+    assert info["starting_time"] == {"nanoseconds_since_epoch": T0_NS + 1_000_000}
+    assert info["duration"] == {"nanoseconds": 10_000_000_000 - 1_000_000}
+    assert info["message_count"] == kept
+
+    files[0].write_bytes(files[0].read_bytes()[:8])  # a first file with nothing in it
+    files[-1].write_bytes(files[-1].read_bytes()[:_chunks(files[-1])[0][1] - 10])
+    repair(folder)
+    info = read_metadata(folder)
+    second = times[counts[0]:counts[0] + counts[1]]
+    assert info["files"][0] == {"path": files[0].name, "starting_time": {"nanoseconds_since_epoch": 0},
+                                "duration": {"nanoseconds": 0}, "message_count": 0}
+    assert info["starting_time"] == {"nanoseconds_since_epoch": second[0]}
+    assert info["message_count"] == len(list(BagReader(folder).messages())) >= len(second)
