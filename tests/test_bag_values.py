@@ -536,3 +536,43 @@ def test_a_repaired_bag_spans_from_its_earliest_kept_message_to_its_latest_in_an
                                 "duration": {"nanoseconds": 0}, "message_count": 0}
     assert info["starting_time"] == {"nanoseconds_since_epoch": second[0]}
     assert info["message_count"] == len(list(BagReader(folder).messages())) >= len(second)
+
+
+# --------------------------------------------------------------------- the size a recording stops at
+def test_the_size_bound_of_a_compressed_chunk_is_what_lz4_takes_for_incompressible_data():
+    import random
+
+    import lz4.frame
+    import zstandard
+
+    from dog_tools.bag import _compressed_bound
+
+    rng = random.Random(3)
+    for size in (1, 31, 4000, 65535, 65536, 65537, 131072, 131073, 300000):
+        data = rng.randbytes(size)
+        assert _compressed_bound(size) == len(lz4.frame.compress(data)) >= len(zstandard.compress(data)), size
+
+
+@pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
+def test_bytes_after_is_the_data_a_recording_takes_exactly_when_nothing_compresses(tmp_path, compression):
+    import random
+
+    rng = random.Random(5)
+    bag = BagWriter(tmp_path / "size", compression, 1024)
+    bag.add_topic("/dog/camera", "sensor_msgs/msg/Image")
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    bag.write("/dog/reward", bytes(8), T0_NS)  # the schemas' text compresses: in a chunk of its own
+    bag.flush()
+    bag.flush()  # nothing open: nothing written
+    sizes = (70_000, 65_536 - 31, 140_000, 3_000) + ((0,) if compression == "none" else ())  # 31 bytes of fields compress
+    for i, size in enumerate(sizes):
+        data = rng.randbytes(size)
+        predicted = bag.bytes_after(size)
+        assert isinstance(predicted, int)
+        bag.write("/dog/camera", data, T0_NS + i + 1)
+        bag.flush()
+        if compression == "zstd":
+            assert predicted - 40 <= bag.file_bytes <= predicted, (size, predicted - bag.file_bytes)
+        else:
+            assert bag.file_bytes == predicted, (size, predicted - bag.file_bytes)
+    bag.close()

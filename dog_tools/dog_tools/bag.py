@@ -135,8 +135,9 @@ def _atomic_text(path: Path, text: str) -> None:
 
 
 def _compressed_bound(size: int) -> int:
-    """The most an lz4 or zstd frame of `size` bytes takes (incompressible data is stored raw, a few bytes a block)."""
-    return size + 32 + 4 * (size // 65536 + 1)
+    """The most an lz4 or zstd frame of `size` bytes takes: lz4's of incompressible data, whose blocks are stored raw
+    (a 15-byte frame header, 4 bytes before each 64 KiB block, a 4-byte end mark); zstd's raw blocks take less."""
+    return size + 19 + 4 * -(-size // 65536)
 
 
 _NO_SCHEMA = object()
