@@ -646,3 +646,40 @@ def test_a_repair_drops_messages_on_undeclared_channels_and_counts_them_lost(tmp
     after = BagReader(folder)
     assert len(list(after.messages())) == 6 and after.orphans == 0 and after.complete
     assert str(report).startswith("6 messages kept, 1 known lost; files rewritten: foreign_0.mcap")
+
+
+def _data_end(path: Path) -> int:
+    """Where a finished MCAP file's data section ends: the offset of its Data End record."""
+    import struct
+
+    data, at = path.read_bytes(), 8
+    while data[at] != 0x0F:
+        at += 9 + struct.unpack_from("<Q", data, at + 1)[0]
+    return at
+
+
+def test_bytes_after_counts_every_file_of_a_split_bag(tmp_path):
+    bag = BagWriter(tmp_path / "split", "none", 1024, split_bytes=3000)
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    for i in range(40):
+        data = bytes(100 + i)
+        predicted, files = bag.bytes_after(len(data)), len(bag.files)
+        bag.write("/dog/reward", data, T0_NS + i)
+        bag.flush()
+        if len(bag.files) == files:  # else the message went to a new file, with its own header
+            assert predicted == sum(_data_end(f.path) for f in bag.files[:-1]) + bag.files[-1].file_bytes, i
+    assert len(bag.files) >= 3
+    bag.close()
+
+
+def test_a_yaml_error_is_told_on_one_line_of_at_most_200_characters(tmp_path):
+    text = ("rosbag2_bagfile_information:\n  version: 8\n  starting_time: {nanoseconds_since_epoch: 1700000000000000000}\n"
+            " extra: [1, 2]\n")  # one space short of its indent
+    with pytest.raises(yaml.YAMLError) as raised:
+        yaml.safe_load(text.encode())  # as read_metadata reads it
+    words = " ".join(str(raised.value).split())
+    assert len(words) > 200
+    (tmp_path / "metadata.yaml").write_text(text)
+    with pytest.raises(BagError) as exc:
+        read_metadata(tmp_path)
+    assert str(exc.value) == f"{tmp_path / 'metadata.yaml'}: not YAML ({words[:200]})"
