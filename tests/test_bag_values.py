@@ -189,8 +189,9 @@ def test_metadata_yaml_is_what_rosbag2_reads_for_a_split_bag(tmp_path):
     order = sorted((t, topic) for topic, ts in times.items() for t in ts)
     order[0], order[1] = order[1], order[0]  # one message out of time order
     for t, topic in order:
-        bag.write(topic, b"\x00\x01\x00\x00" + bytes(4), t)
+        bag.write(topic, b"\x00\x01\x00\x00" + bytes(4 + len(topic)), t)
     bag.close()
+    assert (bag.stats.messages, bag.stats.bytes_in) == (6, 4 * (8 + 11) + 2 * (8 + 9)), "what dog-record's progress shows"
     text = (folder / "metadata.yaml").read_text()
     assert text.startswith("rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n")
     first_end, second_start = T0_NS + 500, T0_NS + 1_200_000_000
@@ -462,7 +463,7 @@ def test_a_repair_report_lists_up_to_three_drops_and_a_sound_bag_none(tmp_path):
     from dog_tools.bag import repair
 
     folder = tmp_path / "bag"
-    sent = _write_bag(folder, "none", 60)
+    sent = _write_bag(folder, "none", 100)
     report = repair(folder)
     assert str(report) == f"{len(sent)} messages kept, 0 known lost; files rewritten: none (every file was sound)"
     _corrupt_chunks(folder / "bag_0.mcap", [0, 1, 2])
@@ -471,6 +472,32 @@ def test_a_repair_report_lists_up_to_three_drops_and_a_sound_bag_none(tmp_path):
     report = repair(folder)
     assert str(report) == (f"{len(sent) - lost} messages kept, {lost} known lost; files rewritten: bag_0.mcap; "
                            f"dropped: {damage.damage[0]}; {damage.damage[1]}; {damage.damage[2]}")
+    folder = tmp_path / "again" / "bag"
+    _write_bag(folder, "none", 100)
+    _corrupt_chunks(folder / "bag_0.mcap", [0, 1, 2, 3])
+    damage = BagReader(folder)
+    kept = len(list(damage.messages()))
+    assert str(repair(folder)) == (f"{kept} messages kept, {damage.lost} known lost; files rewritten: bag_0.mcap; "
+                                   f"dropped: {damage.damage[0]}; {damage.damage[1]}; {damage.damage[2]}; 1 more")
+
+
+def test_a_failed_repair_raises_what_stopped_it_even_when_its_staging_folder_is_gone(tmp_path, monkeypatch):
+    import shutil
+
+    from dog_tools import bag as bag_module
+
+    folder = tmp_path / "bag"
+    _write_bag(folder, "none", 30)
+    _corrupt_chunks(folder / "bag_0.mcap", [-1])
+
+    def full_disk(self, *args, **kwargs):
+        shutil.rmtree(self.path.parent)  # and someone cleared it away
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(bag_module.McapFileWriter, "write", full_disk)
+    with pytest.raises(OSError) as exc:
+        bag_module.repair(folder)
+    assert exc.value.errno == 28
 
 
 def _refused(folder: Path, staging: Path, kept: Path) -> None:

@@ -915,7 +915,6 @@ def repair(folder) -> RepairReport:
             if not sound:
                 rewritten.append(source.name)
             total.messages += stats.messages
-            total.bytes_in += stats.bytes_in
             if stats.messages:
                 total.start_ns = stats.start_ns if total.messages == stats.messages else min(total.start_ns, stats.start_ns)
                 total.end_ns = max(total.end_ns, stats.end_ns)
