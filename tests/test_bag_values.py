@@ -608,7 +608,8 @@ def test_bytes_after_is_the_data_a_recording_takes_exactly_when_nothing_compress
 def _foreign_bag(folder: Path, orphan: bool = False) -> list[tuple[int, int, bytes, int]]:
     """A bag another tool wrote: unchunked, a schema-less channel without QoS and one with its schema; unfinished, or
     (`orphan`) finished with a message on a channel it never declared. metadata.yaml names the schema-less topic's
-    type, QoS and hash. (topic, log time, data, sequence) of each message on a declared channel."""
+    type, QoS and hash (and another type for the other: the file's schema wins). (topic, log time, data, sequence) of
+    each message on a declared channel."""
     from mcap.writer import Writer
 
     folder.mkdir()
@@ -617,10 +618,11 @@ def _foreign_bag(folder: Path, orphan: bool = False) -> list[tuple[int, int, byt
     mcap.start(profile="ros2", library="another recorder")
     schema = mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n")
     bare = mcap.register_channel("/bare", "cdr", 0)
-    typed = mcap.register_channel("/typed", "cdr", schema, {"offered_qos_profiles": QOS_YAML})
+    unknown = mcap.register_channel("/unknown", "cdr", 0, {"topic_type_hash": "RIHS01_unknown"})
+    typed = mcap.register_channel("/typed", "cdr", schema, {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"})
     sent = []
-    for i in range(6):
-        topic, channel = ("/bare", bare) if i % 2 else ("/typed", typed)
+    for i in range(7):
+        topic, channel = ("/unknown", unknown) if i == 6 else ("/bare", bare) if i % 2 else ("/typed", typed)
         sent.append((topic, T0_NS + i, b"\x00\x01\x00\x00" + bytes([i]) * 4, 10 + i))
         mcap.add_message(channel, sent[-1][1], sent[-1][2], sent[-1][1], sequence=sent[-1][3])
         if orphan and i == 2:
@@ -629,7 +631,7 @@ def _foreign_bag(folder: Path, orphan: bool = False) -> list[tuple[int, int, byt
     info = {"topics_with_message_count": [
         {"topic_metadata": {"name": "/bare", "type": "std_msgs/msg/String", "offered_qos_profiles": "- depth: 3\n",
                             "type_description_hash": "RIHS01_bare"}, "message_count": 3},
-        {"topic_metadata": {"name": "/typed", "type": "std_msgs/msg/Float32", "offered_qos_profiles": "- depth: 9\n",
+        {"topic_metadata": {"name": "/typed", "type": "std_msgs/msg/Float64", "offered_qos_profiles": "- depth: 9\n",
                             "type_description_hash": "RIHS01_typed"}, "message_count": 3}]}
     (folder / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": info}))
     return sent
@@ -643,20 +645,25 @@ def test_a_repair_of_another_tools_bag_keeps_what_it_declared_and_takes_the_rest
     folder = tmp_path / "foreign"
     sent = _foreign_bag(folder)
     report = repair(folder)
-    assert (report.kept, report.lost, report.rewritten) == (6, 0, ("foreign_0.mcap",))
+    assert (report.kept, report.lost, report.rewritten) == (7, 0, ("foreign_0.mcap",))
     with open(folder / "foreign_0.mcap", "rb") as f:
         reader = make_reader(f)
         channels = {c.topic: c for c in reader.get_summary().channels.values()}
         got = [(c.topic, m.log_time, m.data, m.sequence, s.name if s else None)
                for s, c, m in reader.iter_messages(log_time_order=False)]
         chunks = {i.compression for i in reader.get_summary().chunk_indexes}
-    assert got == [(topic, t, d, seq, None if topic == "/bare" else "std_msgs/msg/Float32") for topic, t, d, seq in sent]
+    assert got == [(topic, t, d, seq, "std_msgs/msg/Float32" if topic == "/typed" else None) for topic, t, d, seq in sent]
     assert channels["/bare"].schema_id == 0, "still without a schema"
-    assert channels["/typed"].metadata == {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_typed"}
+    assert channels["/typed"].metadata == {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"}, "its own"
     assert channels["/bare"].metadata == {"offered_qos_profiles": "- depth: 3\n", "topic_type_hash": "RIHS01_bare"}
     assert chunks == {"lz4"}, "an unchunked file is rewritten in lz4 chunks"
-    assert _topic_entries(folder) == {"/typed": ("std_msgs/msg/Float32", QOS_YAML, "RIHS01_typed", 3),
-                                      "/bare": ("std_msgs/msg/String", "- depth: 3\n", "RIHS01_bare", 3)}
+    entries = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert [(e["topic_metadata"]["name"], e["topic_metadata"]["type"], e["topic_metadata"]["offered_qos_profiles"],
+             e["topic_metadata"]["type_description_hash"], e["message_count"])
+            for e in entries["topics_with_message_count"]] == [
+        ("/typed", "std_msgs/msg/Float32", QOS_YAML, "RIHS01_t", 3),
+        ("/bare", "std_msgs/msg/String", "- depth: 3\n", "RIHS01_bare", 3),
+        ("/unknown", "", "", "RIHS01_unknown", 1)]  # nothing names its type
 
 
 def test_a_repair_drops_messages_on_undeclared_channels_and_counts_them_lost(tmp_path):
@@ -669,10 +676,10 @@ def test_a_repair_drops_messages_on_undeclared_channels_and_counts_them_lost(tmp
     list(reader.messages())
     assert reader.complete and reader.damage == [] and reader.orphans == 1
     report = repair(folder)
-    assert (report.kept, report.lost, report.rewritten) == (6, 1, ("foreign_0.mcap",))
+    assert (report.kept, report.lost, report.rewritten) == (7, 1, ("foreign_0.mcap",))
     after = BagReader(folder)
-    assert len(list(after.messages())) == 6 and after.orphans == 0 and after.complete
-    assert str(report).startswith("6 messages kept, 1 known lost; files rewritten: foreign_0.mcap")
+    assert len(list(after.messages())) == 7 and after.orphans == 0 and after.complete
+    assert str(report).startswith("7 messages kept, 1 known lost; files rewritten: foreign_0.mcap")
 
 
 def _data_end(path: Path) -> int:

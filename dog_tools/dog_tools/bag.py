@@ -943,8 +943,8 @@ def _rewrite(source: Path, target: Path, topics: dict, known: dict) -> tuple[Bag
         if topic not in topics:
             info = known.get(topic)
             topics[topic] = TopicRecord(topic, schema.name if schema is not None else (info.type_name if info else ""),
-                                        meta.get("offered_qos_profiles", "") or (info.offered_qos_yaml if info else ""),
-                                        meta.get("topic_type_hash", "") or (info.type_hash if info else ""))
+                                        meta.get("offered_qos_profiles") or (info.offered_qos_yaml if info else ""),
+                                        meta.get("topic_type_hash") or (info.type_hash if info else ""))
     stats = BagStats()
     if not sound:
         out = McapFileWriter(target, reader.compression or "lz4", 512 * 1024)
