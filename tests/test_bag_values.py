@@ -649,10 +649,11 @@ def test_a_repair_of_another_tools_bag_keeps_what_it_declared_and_takes_the_rest
     with open(folder / "foreign_0.mcap", "rb") as f:
         reader = make_reader(f)
         channels = {c.topic: c for c in reader.get_summary().channels.values()}
-        got = [(c.topic, m.log_time, m.data, m.sequence, s.name if s else None)
+        got = [(c.topic, m.log_time, m.data, m.sequence, (s.name, s.data) if s else None)
                for s, c, m in reader.iter_messages(log_time_order=False)]
         chunks = {i.compression for i in reader.get_summary().chunk_indexes}
-    assert got == [(topic, t, d, seq, "std_msgs/msg/Float32" if topic == "/typed" else None) for topic, t, d, seq in sent]
+    its_schema = ("std_msgs/msg/Float32", b"float32 data\n")  # the file's, not the installed one
+    assert got == [(topic, t, d, seq, its_schema if topic == "/typed" else None) for topic, t, d, seq in sent]
     assert channels["/bare"].schema_id == 0, "still without a schema"
     assert channels["/typed"].metadata == {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"}, "its own"
     assert channels["/bare"].metadata == {"offered_qos_profiles": "- depth: 3\n", "topic_type_hash": "RIHS01_bare"}

@@ -93,6 +93,8 @@ _MESSAGE_RECORD = 9 + 22
 _INDEX_ENTRY = 16
 _INDEX_RECORD = 9 + 2 + 4
 _CHUNK_RECORD = 9 + 8 + 8 + 8 + 4 + 4 + 8
+CHUNK_SIZE_BYTES = 512 * 1024
+"""The chunk size a writer collects by default (and a repair rewrites with)."""
 MAX_CHUNK_SIZE_BYTES = 64 * 2**20
 """The largest chunk a writer collects: well within what a reader takes in (MAX_RECORD_BYTES)."""
 
@@ -240,7 +242,7 @@ class BagWriter:
     """Writes a rosbag2 folder: `NAME_0.mcap` (chunked, each chunk on disk once closed; NAME_1.mcap... when split)
     and `metadata.yaml`."""
 
-    def __init__(self, folder, compression: str = "lz4", chunk_size_bytes: int = 512 * 1024, split_bytes: int = 0, split_duration_ns: int = 0) -> None:
+    def __init__(self, folder, compression: str = "lz4", chunk_size_bytes: int = CHUNK_SIZE_BYTES, split_bytes: int = 0, split_duration_ns: int = 0) -> None:
         if compression not in COMPRESSIONS:
             raise BagError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
         if not 1024 <= chunk_size_bytes <= MAX_CHUNK_SIZE_BYTES:
@@ -947,7 +949,7 @@ def _rewrite(source: Path, target: Path, topics: dict, known: dict) -> tuple[Bag
                                         meta.get("topic_type_hash") or (info.type_hash if info else ""))
     stats = BagStats()
     if not sound:
-        out = McapFileWriter(target, reader.compression or "lz4", 512 * 1024)
+        out = McapFileWriter(target, reader.compression or "lz4", CHUNK_SIZE_BYTES)
         try:
             for m in messages:
                 out.channel(topics[m.topic], schemas[m.topic][1] or _NO_SCHEMA)  # registered with its schema once
