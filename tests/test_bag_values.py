@@ -718,3 +718,126 @@ def test_a_yaml_error_is_told_on_one_line_of_at_most_200_characters(tmp_path):
     with pytest.raises(BagError) as exc:
         read_metadata(tmp_path)
     assert str(exc.value) == f"{tmp_path / 'metadata.yaml'}: not YAML ({words[:200]})"
+
+
+# --------------------------------------------------------------------- what a reader says it lost
+def _top_level(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, opcode, length) of each top-level record of an MCAP file, up to its footer."""
+    import struct
+
+    out, at = [], 8
+    while at < len(data) - 8:
+        opcode, length = struct.unpack_from("<BQ", data, at)
+        out.append((at, opcode, length))
+        at += 9 + length
+    return out
+
+
+def _read_damaged(path: Path, data: bytes) -> tuple[int, list[tuple[int, int, int, str]], BagReader]:
+    path.write_bytes(data)
+    reader = BagReader(path)
+    read = len(list(reader.messages()))
+    assert all(d.file == path.name for d in reader.damage)
+    return read, [(d.offset, d.length, d.messages, d.reason) for d in reader.damage], reader
+
+
+@pytest.fixture(scope="module")
+def sound_file(tmp_path_factory):
+    """An uncompressed bag file of 20 messages in three chunks: its bytes, top-level records and messages per chunk."""
+    folder = tmp_path_factory.mktemp("sound") / "bag"
+    _write_bag(folder, "none", 20)
+    data = (folder / "bag_0.mcap").read_bytes()
+    records = _top_level(data)
+    chunks = [(at, length) for at, opcode, length in records if opcode == 6]
+    counts = [len(_file_records(folder / "bag_0.mcap"))]
+    return data, records, chunks, counts[0]
+
+
+def _first(records, opcode: int) -> tuple[int, int]:
+    return next((at, length) for at, op, length in records if op == opcode)
+
+
+def test_the_damage_of_a_cut_file_is_told_where_and_why(sound_file, tmp_path):
+    data, records, chunks, total = sound_file
+    path = tmp_path / "cut.mcap"
+    assert _read_damaged(path, data[:5])[:2] == (0, [(0, 5, 0, "cut inside the file's magic")])
+    assert _read_damaged(path, b"")[:2] == (0, [(0, 0, 0, "cut inside the file's magic")])
+    for junk in (b"\x89MX", b"not an mcap file at all"):
+        path.write_bytes(junk)
+        with pytest.raises(BagError) as exc:
+            list(BagReader(path).messages())
+        assert str(exc.value) == "cut.mcap: not an MCAP file"
+    chunk, _ = chunks[1]
+    read, damage, _ = _read_damaged(path, data[:chunk + 4])
+    assert damage == [(chunk, 4, 0, "cut inside a record's opcode and length")]
+    statistics, _ = _first(records, 11)
+    read, damage, reader = _read_damaged(path, data[:statistics + 4])
+    assert (read, damage) == (total, [(statistics, 4, 0, "cut inside a record's opcode and length (index only)")])
+    header, header_length = _first(records, 1)
+    assert _read_damaged(path, data[:header + 20])[1] == [(header, 20, 0, "cut inside a header record")]
+    index, index_length = _first(records, 7)
+    assert _read_damaged(path, data[:index + 12])[1] == [(index, 12, 0, "cut inside a message index record")]
+    chunk_index, _ = _first(records, 8)
+    assert _read_damaged(path, data[:chunk_index + 12])[1] == [(chunk_index, 12, 0, "cut inside an index record (index only)")]
+    footer, _ = _first(records, 2)
+    for cut in (footer + 9 + 5, len(data) - 1):
+        assert _read_damaged(path, data[:cut])[1] == [(footer, cut - footer, 0,
+                                                       "cut inside the footer or the closing magic (index only)")]
+    read, damage, reader = _read_damaged(path, data)
+    assert (read, damage, reader.complete) == (total, [], True)
+
+
+def test_the_damage_of_a_corrupt_file_is_told_where_and_why(sound_file, tmp_path):
+    import struct
+
+    data, records, chunks, total = sound_file
+    path = tmp_path / "corrupt.mcap"
+    footer, _ = _first(records, 2)
+    read, damage, reader = _read_damaged(path, data + b"tail")
+    assert damage == [(footer, len(data) + 4 - footer, 0, "a footer before the end of the file: corrupt, the rest is unread")]
+    assert read == total and not reader.complete
+
+    second, _ = chunks[1]
+    unknown = bytearray(data)
+    unknown[second] = 0x80  # an opcode no reader knows: skipped, and its messages missed
+    read, damage, reader = _read_damaged(path, bytes(unknown))
+    missed = total - read
+    assert missed > 0 and reader.complete
+    assert damage == [(footer, 0, missed, f"the summary counts {total} messages, the data section holds {read}")]
+
+    huge = bytearray(data)
+    struct.pack_into("<Q", huge, second + 1, 2**40)
+    assert _read_damaged(path, bytes(huge))[1] == [
+        (second, len(data) - second, 0, "a record claims 1099511627776 bytes: corrupt, the rest is unreadable")]
+
+    chunk_index, length = _first(records, 8)
+    moved = bytearray(data)
+    moved[chunk_index] = 5
+    read, damage, _ = _read_damaged(path, bytes(moved))
+    assert (read, damage) == (total, [(chunk_index, 9 + length, 0, "a message record in the summary section: corrupt")])
+    moved[chunk_index] = 6
+    assert _read_damaged(path, bytes(moved))[1] == [(chunk_index, 9 + length, 0, "a chunk record in the summary section: corrupt")]
+
+    statistics, length = _first(records, 11)
+    bad = bytearray(data)
+    struct.pack_into("<I", bad, statistics + 9 + 8 + 4 * 4 + 8 * 2, 2**31)  # its map of counts claims 2 GB
+    read, damage, _ = _read_damaged(path, bytes(bad))
+    assert (read, damage) == (total, [(statistics, 9 + length, 0, "a statistics record that does not parse (index only)")])
+
+
+def test_a_record_longer_than_any_reader_takes_is_damage_even_when_the_file_holds_it(sound_file, tmp_path):
+    import struct
+
+    from dog_tools.bag import MAX_RECORD_BYTES
+
+    data, records, chunks, total = sound_file
+    second, _ = chunks[1]
+    claimed = MAX_RECORD_BYTES + 1
+    path = tmp_path / "sparse.mcap"
+    with open(path, "wb") as f:
+        f.write(data[:second] + struct.pack("<BQ", 5, claimed))
+        f.truncate(second + 9 + claimed + 100)  # sparse: the bytes are there, never written
+    reader = BagReader(path)
+    assert len(list(reader.messages())) < total
+    assert [(d.offset, d.length, d.reason) for d in reader.damage] == [
+        (second, 9 + claimed + 100, f"a record claims {claimed} bytes: corrupt, the rest is unreadable")]
