@@ -841,3 +841,161 @@ def test_a_record_longer_than_any_reader_takes_is_damage_even_when_the_file_hold
     assert len(list(reader.messages())) < total
     assert [(d.offset, d.length, d.reason) for d in reader.damage] == [
         (second, 9 + claimed + 100, f"a record claims {claimed} bytes: corrupt, the rest is unreadable")]
+
+
+def test_a_closing_magic_that_is_wrong_is_told_and_a_statistics_record_over_1_mib_is_not_parsed(sound_file, tmp_path):
+    import struct
+
+    data, records, chunks, total = sound_file
+    path = tmp_path / "end.mcap"
+    footer, _ = _first(records, 2)
+    bad = bytearray(data)
+    bad[-1] ^= 0xFF
+    assert _read_damaged(path, bytes(bad))[1] == [(footer, len(data) - footer,  0,
+                                                   "cut inside the footer or the closing magic (index only)")]
+    zeros = f"the summary counts 0 messages, the data section holds {total}"
+    for length, damage in ((1 << 20, [(footer + 9 + (1 << 20), 0, 0, zeros)]), ((1 << 20) + 1, [])):
+        extra = struct.pack("<BQ", 11, length) + bytes(length)  # a statistics record of zeros, after the real one
+        read, got, _ = _read_damaged(path, data[:footer] + extra + data[footer:])
+        assert (read, got) == (total, damage), length
+
+
+def _chunk_damage(data: bytes, chunk: int, path: Path, edit) -> tuple[int, list[tuple[int, int, int, str]]]:
+    damaged = bytearray(data)
+    edit(damaged, chunk + 9)
+    return _read_damaged(path, bytes(damaged))[:2]
+
+
+def test_the_damage_of_a_chunk_is_told_with_the_messages_it_lost(sound_file, tmp_path):
+    import struct
+
+    from dog_tools.bag import MAX_RECORD_BYTES
+
+    data, records, chunks, total = sound_file
+    path = tmp_path / "chunk.mcap"
+    (chunk, length), (second, second_length) = chunks[1], chunks[2]
+    span = 9 + length
+    in_chunk = sum(1 for opcode, _ in _framed_records(data[chunk + 9 + 40:chunk + span]) if opcode == 5)
+    assert in_chunk > 0
+
+    def records_length(b, body):
+        struct.pack_into("<Q", b, body + 32, length - 40 + 1)
+
+    def too_big(b, body):
+        struct.pack_into("<Q", b, body + 16, MAX_RECORD_BYTES + 1)
+
+    def crc(b, body):
+        b[chunk + span - 1] ^= 0xFF
+
+    def no_crc_size_off(b, body):
+        struct.pack_into("<I", b, body + 24, 0)
+        struct.pack_into("<Q", b, body + 16, length - 40 + 5)
+
+    footer, _ = _first(records, 2)
+    counted = (footer, 0, in_chunk, f"the summary counts {total} messages, the data section holds {total - in_chunk}")
+    assert _chunk_damage(data, chunk, path, records_length) == (
+        total - in_chunk, [(chunk, span, 0, "a chunk whose lengths do not agree: corrupt"), counted])
+    assert _chunk_damage(data, chunk, path, too_big) == (
+        total - in_chunk, [(chunk, span, 0, f"a chunk claims {MAX_RECORD_BYTES + 1} bytes uncompressed: corrupt"), counted])
+    for edit in (crc, no_crc_size_off):
+        assert _chunk_damage(data, chunk, path, edit) == (
+            total - in_chunk, [(chunk, span, in_chunk, "a chunk that fails its CRC: its messages are dropped")])
+    read, damage = _read_damaged(path, data[:chunk + 20])[:2]
+    assert damage == [(chunk, 20, 0, "a chunk cut or corrupt inside its header")]
+    cut = chunk + span - 10
+    read, damage = _read_damaged(path, data[:cut])[:2]
+    assert damage == [(chunk, cut - chunk, 0, f"cut inside a chunk ({in_chunk - 1} complete messages recovered from it, "
+                                              f"{cut - chunk - 9 - 40} of its {length - 40} bytes decompressed)")]
+    assert read == total - sum(1 for opcode, _ in _framed_records(data[second + 9 + 40:second + 9 + second_length])
+                               if opcode == 5) - 1
+
+    damaged = bytearray(data)
+    crc(damaged, chunk + 9)
+    path.write_bytes(bytes(damaged))
+    reader = BagReader(path)
+    list(reader.messages())
+    assert str(reader.damage[0]) == (f"chunk.mcap: a chunk that fails its CRC: its messages are dropped "
+                                     f"(bytes {chunk}..{chunk + span}, {in_chunk} messages lost)")
+    assert str(reader.damage[0].__class__("a.mcap", 3, 4, 0, "why")) == "a.mcap: why (bytes 3..7)"
+
+
+def _framed_records(data: bytes) -> list[tuple[int, bytes]]:
+    import struct
+
+    out, at = [], 0
+    while at + 9 <= len(data):
+        opcode, length = struct.unpack_from("<BQ", data, at)
+        if at + 9 + length > len(data):
+            break
+        out.append((opcode, data[at + 9:at + 9 + length]))
+        at += 9 + length
+    return out
+
+
+def test_a_compressed_chunk_that_is_not_lz4_or_zstd_or_does_not_decompress_is_told(tmp_path):
+    import struct
+
+    folder = tmp_path / "lz4"
+    _write_bag(folder, "lz4", 20)
+    data = (folder / "lz4_0.mcap").read_bytes()
+    chunks = [(at, length) for at, opcode, length in _top_level(data) if opcode == 6]
+    chunk, length = chunks[1]
+    body = chunk + 9
+    assert data[body + 32:body + 35] == b"lz4"
+    path = tmp_path / "damaged.mcap"
+    renamed = bytearray(data)
+    renamed[body + 32:body + 35] = b"lzz"
+    read, damage, _ = _read_damaged(path, bytes(renamed))
+    assert damage[0] == (chunk, 9 + length, 0, "a chunk compressed with unknown 'lzz'")
+    assert damage[1:] == [(_first(_top_level(data), 2)[0], 0, 20 - read, f"the summary counts 20 messages, the data section holds {read}")]
+    garbled = bytearray(data)
+    garbled[body + 35 + 8:body + 35 + 12] = b"\x00\x00\x00\x00"  # the lz4 frame's magic
+    read, damage, reader = _read_damaged(path, bytes(garbled))
+    assert [(d[0], d[1], d[2]) for d in damage] == [(chunk, 9 + length, 0), (_first(_top_level(data), 2)[0], 0, 20 - read)]
+    assert damage[0][3].startswith("a chunk that does not decompress (") and "\n" not in damage[0][3]
+    assert reader.compression == "lz4"
+    assert struct.unpack_from("<I", data, body + 28)[0] == 3
+
+
+def test_top_level_records_that_do_not_parse_are_told(tmp_path):
+    import struct
+
+    from mcap.writer import Writer
+
+    path = tmp_path / "flat.mcap"
+    with open(path, "wb") as f:
+        mcap = Writer(f, use_chunking=False)
+        mcap.start(profile="ros2", library="test")
+        schema = mcap.register_schema("std_msgs/msg/Bool", "ros2msg", b"bool data\n")
+        channel = mcap.register_channel("/flag", "cdr", schema)
+        mcap.add_message(channel, T0_NS, b"\x00\x01\x00\x00\x01", T0_NS)
+        f.flush()
+        at = f.tell()
+    bad = [struct.pack("<BQ", 5, 10) + bytes(10), struct.pack("<BQH", 3, 6, 7) + struct.pack("<I", 1000),
+           struct.pack("<BQH", 4, 6, 8) + struct.pack("<I", 1000)]
+    with open(path, "ab") as f:
+        f.write(b"".join(bad))
+    reader = BagReader(path)
+    assert [(m.topic, m.type_name, m.data) for m in reader.messages()] == [("/flag", "std_msgs/msg/Bool", b"\x00\x01\x00\x00\x01")]
+    assert [(d.offset, d.length, d.messages, d.reason) for d in reader.damage] == [
+        (at, 10, 1, "a message record too short: corrupt"),
+        (at + 19, 6, 0, "a schema record that does not parse"),
+        (at + 34, 6, 0, "a channel record that does not parse")]
+    assert reader.report() == (f"damaged bag: 1 messages recovered, 1 known lost; flat.mcap: a message record too short: "
+                               f"corrupt (bytes {at}..{at + 10}, 1 messages lost); flat.mcap: a schema record that does not "
+                               f"parse (bytes {at + 19}..{at + 25}); flat.mcap: a channel record that does not parse "
+                               f"(bytes {at + 34}..{at + 40})")
+    assert reader.topics() == {"/flag": "std_msgs/msg/Bool"} and reader.schema_of(channel).data == b"bool data\n"
+
+
+def test_an_unknown_compression_is_named_in_at_most_20_characters(sound_file, tmp_path):
+    import struct
+
+    data, records, chunks, total = sound_file
+    chunk, length = chunks[1]
+    body = data[chunk + 9:chunk + 9 + length]
+    name = b"a-compression-nobody-knows"
+    renamed = struct.pack("<BQ", 6, length + len(name)) + body[:28] + struct.pack("<I", len(name)) + name + body[32:]
+    path = tmp_path / "named.mcap"
+    read, damage, _ = _read_damaged(path, data[:chunk] + renamed + data[chunk + 9 + length:])
+    assert damage[0] == (chunk, 9 + length + len(name), 0, f"a chunk compressed with unknown {name.decode()[:20]!r}")
