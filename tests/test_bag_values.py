@@ -618,7 +618,7 @@ def _foreign_bag(folder: Path, orphan: bool = False) -> list[tuple[int, int, byt
     mcap.start(profile="ros2", library="another recorder")
     schema = mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n")
     bare = mcap.register_channel("/bare", "cdr", 0)
-    unknown = mcap.register_channel("/unknown", "cdr", 0, {"topic_type_hash": "RIHS01_unknown"})
+    unknown = mcap.register_channel("/unknown", "cdr", 0)
     typed = mcap.register_channel("/typed", "cdr", schema, {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"})
     sent = []
     for i in range(7):
@@ -664,7 +664,7 @@ def test_a_repair_of_another_tools_bag_keeps_what_it_declared_and_takes_the_rest
             for e in entries["topics_with_message_count"]] == [
         ("/typed", "std_msgs/msg/Float32", QOS_YAML, "RIHS01_t", 3),
         ("/bare", "std_msgs/msg/String", "- depth: 3\n", "RIHS01_bare", 3),
-        ("/unknown", "", "", "RIHS01_unknown", 1)]  # nothing names its type
+        ("/unknown", "", "", "", 1)]  # nothing names its type or hash
 
 
 def test_a_repair_drops_messages_on_undeclared_channels_and_counts_them_lost(tmp_path):
@@ -999,3 +999,42 @@ def test_an_unknown_compression_is_named_in_at_most_20_characters(sound_file, tm
     path = tmp_path / "named.mcap"
     read, damage, _ = _read_damaged(path, data[:chunk] + renamed + data[chunk + 9 + length:])
     assert damage[0] == (chunk, 9 + length + len(name), 0, f"a chunk compressed with unknown {name.decode()[:20]!r}")
+
+
+# --------------------------------------------------------------------- the files of a bag, decoded messages
+def test_the_files_of_a_bag_are_found_in_recording_order(tmp_path):
+    from dog_tools.bag import mcap_file, mcap_files
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    for name in ("run_10.mcap", "run_2.mcap", "run_0.mcap", "notes.txt", "extra.mcap"):
+        (folder / name).write_bytes(b"")
+    (folder / "dir.mcap").mkdir()
+    assert [p.name for p in mcap_files(folder)] == ["extra.mcap", "run_0.mcap", "run_2.mcap", "run_10.mcap"]
+    assert mcap_file(folder) == folder / "extra.mcap"
+    assert mcap_files(folder / "run_2.mcap") == [folder / "run_2.mcap"] and mcap_file(folder / "run_10.mcap") == folder / "run_10.mcap"
+    for bad, message in ((tmp_path / "absent", "no such bag (a rosbag2 folder or an .mcap file)"),
+                         (folder / "notes.txt", "no such bag (a rosbag2 folder or an .mcap file)"),
+                         (folder / "dir.mcap", "no .mcap file in this folder (not an MCAP rosbag2 bag)")):
+        for find in (mcap_files, mcap_file):
+            with pytest.raises(BagError) as exc:
+                find(bad)
+            assert str(exc.value) == f"{bad}: {message}"
+
+
+def test_decoded_gives_the_values_of_the_topics_asked_for(tmp_path):
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float32, String
+
+    from dog_tools.bag import decoded
+
+    bag = BagWriter(tmp_path / "values", "zstd")
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    bag.add_topic("/dog/note", "std_msgs/msg/String")
+    for i in range(4):
+        bag.write("/dog/reward", serialize_message(Float32(data=i / 2)), T0_NS + i)
+        bag.write("/dog/note", serialize_message(String(data=f"n{i}")), T0_NS + i)
+    bag.close()
+    assert [(topic, t, m.data) for topic, t, m in decoded(tmp_path / "values", ["/dog/reward"])] == [
+        ("/dog/reward", T0_NS + i, i / 2) for i in range(4)]
+    assert [m.data for _, _, m in decoded(tmp_path / "values", None)] == [v for i in range(4) for v in (i / 2, f"n{i}")]
