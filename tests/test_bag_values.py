@@ -1038,3 +1038,124 @@ def test_decoded_gives_the_values_of_the_topics_asked_for(tmp_path):
     assert [(topic, t, m.data) for topic, t, m in decoded(tmp_path / "values", ["/dog/reward"])] == [
         ("/dog/reward", T0_NS + i, i / 2) for i in range(4)]
     assert [m.data for _, _, m in decoded(tmp_path / "values", None)] == [v for i in range(4) for v in (i / 2, f"n{i}")]
+
+
+def test_decoded_skips_and_counts_what_does_not_decode(tmp_path):
+    from mcap.writer import Writer
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float32
+
+    path = tmp_path / "mixed.mcap"
+    with open(path, "wb") as f:
+        mcap = Writer(f)
+        mcap.start(profile="ros2", library="test")
+        good = mcap.register_channel("/good", "cdr", mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n"))
+        broken = mcap.register_channel("/broken", "cdr", mcap.register_schema("x/msg/Y", "ros2msg", b"no_such/Type z\n"))
+        bare = mcap.register_channel("/bare", "cdr", 0)
+        for i in range(3):
+            mcap.add_message(good, T0_NS + i, serialize_message(Float32(data=float(i))) if i != 1 else b"\x00", T0_NS)
+            mcap.add_message(broken, T0_NS + i, b"\x00\x01\x00\x00" + bytes(4), T0_NS)
+            mcap.add_message(bare, T0_NS + i, b"\x00\x01\x00\x00" + bytes(4), T0_NS)
+        mcap.finish()
+    reader = BagReader(path)
+    assert [(topic, t, m.data) for topic, t, m in reader.decoded()] == [("/good", T0_NS, 0.0), ("/good", T0_NS + 2, 2.0)]
+    assert reader.undecodable == 7
+    assert [m.data for _, _, m in reader.decoded(["/good"])] == [0.0, 2.0] and reader.undecodable == 1
+
+
+# --------------------------------------------------------------------- writing
+def test_a_writer_refuses_bad_settings_and_a_folder_in_use(tmp_path):
+    from dog_tools.bag import MAX_CHUNK_SIZE_BYTES
+
+    for kwargs, message in (({"compression": "rar"}, "compression must be one of ('none', 'lz4', 'zstd'), got 'rar'"),
+                            ({"chunk_size_bytes": 1023}, "the chunk size must be between 1 KB and 64 MiB"),
+                            ({"chunk_size_bytes": MAX_CHUNK_SIZE_BYTES + 1}, "the chunk size must be between 1 KB and 64 MiB"),
+                            ({"split_bytes": -1}, "split sizes and durations must be >= 0"),
+                            ({"split_duration_ns": -1}, "split sizes and durations must be >= 0")):
+        with pytest.raises(BagError) as exc:
+            BagWriter(tmp_path / "bad", **kwargs)
+        assert str(exc.value) == message and not (tmp_path / "bad").exists()
+    for size in (1024, MAX_CHUNK_SIZE_BYTES):
+        BagWriter(tmp_path / f"ok{size}", chunk_size_bytes=size).close()
+    (tmp_path / "empty").mkdir()
+    BagWriter(tmp_path / "empty").close()
+    (tmp_path / "file").write_text("x")
+    for used in (tmp_path / "empty", tmp_path / "file"):
+        with pytest.raises(BagError) as exc:
+            BagWriter(used)
+        assert str(exc.value) == f"{used}: exists and is not an empty folder (a bag is never overwritten)"
+    assert BagWriter(tmp_path / "deep" / "er" / "bag").file == tmp_path / "deep" / "er" / "bag" / "bag_0.mcap"
+
+
+def test_a_writer_numbers_each_topics_messages_across_files_and_keeps_publish_times(tmp_path):
+    bag = BagWriter(tmp_path / "seq", "none", 1024, split_duration_ns=10)
+    first = bag.add_topic("/a", "std_msgs/msg/Bool")
+    assert bag.add_topic("/a", "std_msgs/msg/Float32") is first and first.type_name == "std_msgs/msg/Bool"
+    bag.add_topic("/b", "std_msgs/msg/Bool")
+    for i in range(12):
+        bag.write("/a" if i % 3 else "/b", bytes([i]), T0_NS + i, None if i % 2 else T0_NS - i if i else 0)
+    bag.write("/a", b"late", T0_NS + 12)
+    bag.close()
+    bag.close()
+    files = sorted((tmp_path / "seq").glob("*.mcap"), key=lambda p: int(p.stem.rpartition("_")[2]))
+    assert [p.name for p in files] == ["seq_0.mcap", "seq_1.mcap"], "a new file once 10 ns have passed"
+    got = [r for p in files for r in _file_records(p)]
+    counts = {"/a": 0, "/b": 0}
+    expected = []
+    for i in range(12):
+        topic = "/a" if i % 3 else "/b"
+        expected.append((topic, counts[topic], T0_NS + i, T0_NS + i if i % 2 else T0_NS - i if i else 0, bytes([i])))
+        counts[topic] += 1
+    expected.append(("/a", counts["/a"], T0_NS + 12, T0_NS + 12, b"late"))
+    assert [(t, seq, log, pub, d) for t, _, _, seq, log, pub, d in got] == expected
+    assert [len(_file_records(p)) for p in files] == [10, 3]
+    assert [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.data) for m in BagReader(files[1]).messages()] == (
+        expected[10:])
+
+
+@pytest.mark.parametrize("compression", ["lz4", "zstd"])
+def test_a_chunk_of_several_mib_reads_back_whole(tmp_path, compression):
+    import random
+
+    rng = random.Random(7)
+    bag = BagWriter(tmp_path / "big", compression, 8 * 2**20)
+    bag.add_topic("/dog/camera", "sensor_msgs/msg/Image")
+    sent = [rng.randbytes(100_000) + bytes(200_000) for _ in range(10)]  # 3 MB, in one chunk
+    for i, data in enumerate(sent):
+        bag.write("/dog/camera", data, T0_NS + i)
+    bag.close()
+    assert len(_chunks(bag.file)) == 1
+    reader = BagReader(tmp_path / "big")
+    assert [m.data for m in reader.messages()] == sent and reader.damage == []
+
+
+def test_a_bag_file_that_went_away_is_a_bag_error(tmp_path):
+    folder = tmp_path / "gone"
+    _write_bag(folder, "lz4", 5)
+    reader = BagReader(folder)
+    (folder / "gone_0.mcap").unlink()
+    with pytest.raises(BagError) as exc:
+        list(reader.messages())
+    assert str(exc.value) == f"{folder / 'gone_0.mcap'}: No such file or directory"
+
+
+def test_a_split_is_due_once_the_file_would_pass_its_size_and_never_for_its_first_message(tmp_path):
+    bag = BagWriter(tmp_path / "sizes", "none", 1024, split_bytes=1)
+    bag.add_topic("/a", "std_msgs/msg/Bool")
+    bag.write("/a", bytes(50), T0_NS)
+    assert len(bag.files) == 1, "a file's first message stays in it, however big"
+    bag.write("/a", bytes(50), T0_NS + 1)
+    assert len(bag.files) == 2
+    bag.close()
+    probe = BagWriter(tmp_path / "probe", "none", 1024)
+    probe.add_topic("/a", "std_msgs/msg/Bool")
+    probe.write("/a", bytes(50), T0_NS)
+    limit = probe.current.data_bytes(50)
+    probe.close()
+    for split_bytes, files in ((limit, 1), (limit - 1, 2)):
+        bag = BagWriter(tmp_path / f"at{split_bytes}", "none", 1024, split_bytes=split_bytes)
+        bag.add_topic("/a", "std_msgs/msg/Bool")
+        bag.write("/a", bytes(50), T0_NS)
+        bag.write("/a", bytes(50), T0_NS + 1)
+        assert len(bag.files) == files, split_bytes
+        bag.close()
