@@ -588,8 +588,10 @@ def test_bytes_after_is_the_data_a_recording_takes_exactly_when_nothing_compress
     bag = BagWriter(tmp_path / "size", compression, 1024)
     bag.add_topic("/dog/camera", "sensor_msgs/msg/Image")
     bag.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    predicted = bag.bytes_after(8)
     bag.write("/dog/reward", bytes(8), T0_NS)  # the schemas' text compresses: in a chunk of its own
     bag.flush()
+    assert compression != "none" or bag.file_bytes == predicted, "schemas and channels counted"
     bag.flush()  # nothing open: nothing written
     sizes = (70_000, 65_536 - 31, 140_000, 3_000) + ((0,) if compression == "none" else ())  # 31 bytes of fields compress
     for i, size in enumerate(sizes):
