@@ -397,7 +397,7 @@ def offered_qos_profiles(value) -> tuple:
     """The QoS profiles of a topic_metadata's offered_qos_profiles (a YAML string, as Jazzy writes it, or a list)."""
     import yaml
 
-    if value is None or value == "":
+    if value is None:
         return ()
     if isinstance(value, str):
         try:
@@ -406,7 +406,7 @@ def offered_qos_profiles(value) -> tuple:
             raise ValueError(f"offered_qos_profiles is not YAML ({_first_line(exc)})") from None
         except RecursionError:
             raise ValueError("offered_qos_profiles is nested too deep") from None
-        if value is None:
+        if value is None:  # an empty or null string
             return ()
     if not isinstance(value, list):
         raise ValueError(f"offered_qos_profiles is a {type(value).__name__}, not a list of QoS profiles")
@@ -474,7 +474,7 @@ def metadata_topics(info: dict) -> dict[str, TopicMetadata]:
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise ValueError(f"topic {name}: message_count {count!r} is not a count")
         raw = meta.get("offered_qos_profiles")
-        type_hash = meta.get("type_description_hash", "")
+        type_hash = meta.get("type_description_hash")
         topics[name] = TopicMetadata(name, type_name, raw if isinstance(raw, str) else "", qos,
                                      type_hash if isinstance(type_hash, str) else "", count)
     return topics
