@@ -1161,3 +1161,24 @@ def test_a_split_is_due_once_the_file_would_pass_its_size_and_never_for_its_firs
         bag.write("/a", bytes(50), T0_NS + 1)
         assert len(bag.files) == files, split_bytes
         bag.close()
+
+
+def test_a_bag_file_is_what_rosbag2_writes_a_profile_channels_and_size_for(tmp_path):
+    from mcap.reader import make_reader
+
+    folder = tmp_path / "file"
+    _write_bag(folder, "lz4", 8, split_duration_ns=4_000_000)
+    with open(folder / "file_0.mcap", "rb") as f:
+        reader = make_reader(f)
+        header, summary = reader.get_header(), reader.get_summary()
+    assert (header.profile, header.library) == ("ros2", "bionic-dog dog-record")
+    assert sorted((c.topic, c.message_encoding, c.metadata["offered_qos_profiles"], c.metadata["topic_type_hash"])
+                  for c in summary.channels.values()) == [("/dog/note", "cdr", "", ""),
+                                                          ("/dog/reward", "cdr", QOS_YAML, "RIHS01_reward")]
+    bag = BagWriter(tmp_path / "open", "none")
+    bag.add_topic("/a", "std_msgs/msg/Bool")
+    bag.write("/a", bytes(10), T0_NS)
+    bag.flush()
+    assert bag.file_bytes == bag.file.stat().st_size
+    bag.close()
+    assert bag.file_bytes == bag.file.stat().st_size > 0
