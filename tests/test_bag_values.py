@@ -1182,3 +1182,18 @@ def test_a_bag_file_is_what_rosbag2_writes_a_profile_channels_and_size_for(tmp_p
     assert bag.file_bytes == bag.file.stat().st_size
     bag.close()
     assert bag.file_bytes == bag.file.stat().st_size > 0
+
+
+def test_decoded_builds_each_topics_decoder_once(tmp_path, monkeypatch):
+    from mcap_ros2.decoder import DecoderFactory
+
+    folder = tmp_path / "bag"
+    _write_bag(folder, "lz4", 12, split_duration_ns=5_000_000)
+    built = []
+    decoder_for = DecoderFactory.decoder_for
+    monkeypatch.setattr(DecoderFactory, "decoder_for", lambda self, encoding, schema: (
+        built.append(schema.name), decoder_for(self, encoding, schema))[1])
+    reader = BagReader(folder)
+    values = list(reader.decoded())
+    assert len(values) + reader.undecodable == 12 and len({p.name for p in folder.glob("*.mcap")}) == 3
+    assert built == ["std_msgs/msg/Float32", "std_msgs/msg/String"]

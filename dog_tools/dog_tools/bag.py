@@ -807,16 +807,14 @@ class BagReader:
         decoders: dict[str, object] = {}
         self.undecodable = 0
         for message in self.messages(topics):
-            decode = decoders.get(message.topic)
-            if decode is None:
-                channel = next((i for i, c in self.channels.items() if c[0] == message.topic), -1)
-                schema = self.schema_of(channel)
+            if message.topic not in decoders:  # the channel of each message is in the file being read
+                channel = next(i for i, c in self.channels.items() if c[0] == message.topic)
                 try:
-                    decode = factory.decoder_for(MESSAGE_ENCODING, schema) if schema is not None else False
+                    decoders[message.topic] = factory.decoder_for(MESSAGE_ENCODING, self.schema_of(channel))
                 except Exception:  # mcap_ros2 raises what its .msg parser hits on a damaged schema
-                    decode = False
-                decoders[message.topic] = decode
-            if decode is False:
+                    decoders[message.topic] = None
+            decode = decoders[message.topic]
+            if decode is None:  # no schema, or one that does not parse
                 self.undecodable += 1
                 continue
             try:
