@@ -621,7 +621,7 @@ class BagReader:
 
     def schema_of(self, channel_id: int):
         """The mcap Schema record of a channel of the file being read (None: none, or lost)."""
-        return self.schemas.get(self._schema_of.get(channel_id, 0))
+        return self.schemas.get(self._schema_of.get(channel_id))
 
     def topics(self) -> dict[str, str]:
         """topic → type of every channel seen so far (all of them once messages() has run to the end)."""
