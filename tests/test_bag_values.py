@@ -1009,10 +1009,11 @@ def test_the_files_of_a_bag_are_found_in_recording_order(tmp_path):
 
     folder = tmp_path / "run"
     folder.mkdir()
-    for name in ("run_10.mcap", "run_2.mcap", "run_0.mcap", "notes.txt", "extra.mcap"):
+    for name in ("run_10.mcap", "run_2.mcap", "run_0.mcap", "notes.txt", "extra.mcap", "run.mcap", "run_x.mcap"):
         (folder / name).write_bytes(b"")
     (folder / "dir.mcap").mkdir()
-    assert [p.name for p in mcap_files(folder)] == ["extra.mcap", "run_0.mcap", "run_2.mcap", "run_10.mcap"]
+    assert [p.name for p in mcap_files(folder)] == ["extra.mcap", "run.mcap", "run_0.mcap", "run_2.mcap", "run_10.mcap",
+                                                    "run_x.mcap"]
     assert mcap_file(folder) == folder / "extra.mcap"
     assert mcap_files(folder / "run_2.mcap") == [folder / "run_2.mcap"] and mcap_file(folder / "run_10.mcap") == folder / "run_10.mcap"
     for bad, message in ((tmp_path / "absent", "no such bag (a rosbag2 folder or an .mcap file)"),
