@@ -124,7 +124,8 @@ def _fake_text(package: str, name: str) -> str:
 
 
 def test_the_schema_of_a_type_from_the_ament_prefixes_lists_each_type_it_uses_once(fake_prefixes, tmp_path):
-    inner, leaf, twig = FAKE_MSGS[("fake_msgs", "Inner")], FAKE_MSGS[("other_msgs", "Leaf")], FAKE_MSGS[("other_msgs", "Twig")]
+    inner, leaf = FAKE_MSGS[("fake_msgs", "Inner")], FAKE_MSGS[("other_msgs", "Leaf")]
+    twig = FAKE_MSGS[("other_msgs", "Twig")]
     header, time = _installed_text("std_msgs", "Header"), _installed_text("builtin_interfaces", "Time")
     expected = "\n".join([
         FAKE_MSGS[("fake_msgs", "Outer")].rstrip("\n"),
@@ -150,7 +151,8 @@ def test_the_installed_prefix_is_searched_after_the_ament_prefixes(tmp_path, mon
     monkeypatch.setattr(sys, "prefix", str(tmp_path / "no_prefix"))
     with pytest.raises(BagError) as exc:
         message_definition("std_msgs/msg/Header")
-    assert str(exc.value) == f"no message definition std_msgs/msg/Header.msg under {[str(tmp_path / 'no_prefix' / 'share')]}"
+    searched = [str(tmp_path / "no_prefix" / "share")]
+    assert str(exc.value) == f"no message definition std_msgs/msg/Header.msg under {searched}"
     (tmp_path / "no_prefix" / "share" / "std_msgs" / "msg").mkdir(parents=True)
     (tmp_path / "no_prefix" / "share" / "std_msgs" / "msg" / "Header.msg").write_text("uint32 seq\n")
     message_definition.cache_clear()
@@ -191,7 +193,7 @@ def test_metadata_yaml_is_what_rosbag2_reads_for_a_split_bag(tmp_path):
     for t, topic in order:
         bag.write(topic, b"\x00\x01\x00\x00" + bytes(4 + len(topic)), t)
     bag.close()
-    assert (bag.stats.messages, bag.stats.bytes_in) == (6, 4 * (8 + 11) + 2 * (8 + 9)), "what dog-record's progress shows"
+    assert (bag.stats.messages, bag.stats.bytes_in) == (6, 4 * (8 + 11) + 2 * (8 + 9)), "dog-record's progress line"
     text = (folder / "metadata.yaml").read_text()
     assert text.startswith("rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n")
     first_end, second_start = T0_NS + 500, T0_NS + 1_200_000_000
@@ -253,7 +255,8 @@ MALFORMED_TOPICS = {
     "topics_with_message_count is a dict, not a list": {"topics_with_message_count": {"a": 1}},
     "topics_with_message_count[1] has no topic_metadata mapping": _info(_entry(), {"message_count": 1}),
     "topics_with_message_count[0] has no topic_metadata mapping": _info(["topic_metadata"]),
-    "topics_with_message_count[2] has no topic_metadata mapping": _info(_entry(), _entry("/b"), {"topic_metadata": "x"}),
+    "topics_with_message_count[2] has no topic_metadata mapping":
+        _info(_entry(), _entry("/b"), {"topic_metadata": "x"}),
     "topics_with_message_count[1] has no topic name": _info(_entry(), _entry(name="")),
     "topics_with_message_count[0] has no topic name": _info(_entry(name=5)),
     "topic /dog/odom: no message type": _info(_entry(type_name="")),
@@ -263,7 +266,8 @@ MALFORMED_TOPICS = {
     "topic /dog/odom: message_count '3' is not a count": _info(_entry(count="3")),
     "topic /dog/odom: offered_qos_profiles is a dict, not a list of QoS profiles":
         _info(_entry(offered_qos_profiles="reliability: 1\n")),
-    "topic /dog/q: offered_qos_profiles[1] is a int, not a QoS profile": _info(_entry("/dog/q", offered_qos_profiles="- {}\n- 3\n")),
+    "topic /dog/q: offered_qos_profiles[1] is a int, not a QoS profile":
+        _info(_entry("/dog/q", offered_qos_profiles="- {}\n- 3\n")),
     "topic /dog/odom: offered_qos_profiles[0].reliability 'sometimes' is neither an integer nor one of "
     "['best_available', 'best_effort', 'reliable', 'system_default', 'unknown']":
         _info(_entry(offered_qos_profiles=[{"reliability": "sometimes"}])),
@@ -356,7 +360,7 @@ def _write_bag(folder: Path, compression: str, messages: int, **split) -> list[t
 
 
 def _file_records(path: Path) -> list[tuple[str, str, str, int, int, int, bytes]]:
-    """(topic, schema name, schema text, sequence, log time, publish time, data) of each message, by the mcap library."""
+    """(topic, schema name, schema text, sequence, log time, publish time, data) of each message (the mcap library)."""
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
@@ -398,7 +402,8 @@ def test_a_repair_rewrites_only_the_damaged_file_as_it_was_written_up_to_the_dam
     report = repair(folder)
     assert report.kept == len(kept) and report.lost == 0 and report.rewritten == ("bag_1.mcap",)
     assert report.damage == tuple(reader.damage) and report.note == ""
-    assert str(report) == f"{len(kept)} messages kept, 0 known lost; files rewritten: bag_1.mcap; dropped: {reader.damage[0]}"
+    assert str(report) == (f"{len(kept)} messages kept, 0 known lost; files rewritten: bag_1.mcap; "
+                           f"dropped: {reader.damage[0]}")
     assert files[0].read_bytes() == first, "the sound file is untouched"
     repaired = _file_records(files[1])
     assert repaired == original[:len(repaired)] and len(repaired) == len(kept) - len(_file_records(files[0]))
@@ -452,7 +457,8 @@ def test_a_repair_says_what_every_damaged_file_lost_and_that_metadata_yaml_was_r
     assert report.note.startswith(note) and report.note.endswith("): rebuilt from the MCAP files")
     assert (report.kept, report.lost, report.rewritten, report.damage) == (
         len(kept), before.lost, ("bag_0.mcap", "bag_1.mcap"), tuple(damage))
-    assert str(report) == (f"{len(kept)} messages kept, {before.lost} known lost; files rewritten: bag_0.mcap, bag_1.mcap; "
+    assert str(report) == (f"{len(kept)} messages kept, {before.lost} known lost; "
+                           f"files rewritten: bag_0.mcap, bag_1.mcap; "
                            f"dropped: {damage[0]}; {damage[1]}; {damage[2]}; 2 more; {report.note}")
     after = BagReader(folder)
     assert [(m.topic, m.log_time_ns, m.publish_time_ns, m.data) for m in after.messages()] == kept
@@ -593,7 +599,7 @@ def test_bytes_after_is_the_data_a_recording_takes_exactly_when_nothing_compress
     bag.flush()
     assert compression != "none" or bag.file_bytes == predicted, "schemas and channels counted"
     bag.flush()  # nothing open: nothing written
-    sizes = (70_000, 65_536 - 31, 140_000, 3_000) + ((0,) if compression == "none" else ())  # 31 bytes of fields compress
+    sizes = (70_000, 65_536 - 31, 140_000, 3_000) + ((0,) if compression == "none" else ())  # 31 field bytes compress
     for i, size in enumerate(sizes):
         data = rng.randbytes(size)
         predicted = bag.bytes_after(size)
@@ -621,7 +627,8 @@ def _foreign_bag(folder: Path, orphan: bool = False) -> list[tuple[int, int, byt
     schema = mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n")
     bare = mcap.register_channel("/bare", "cdr", 0)
     unknown = mcap.register_channel("/unknown", "cdr", 0)
-    typed = mcap.register_channel("/typed", "cdr", schema, {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"})
+    typed = mcap.register_channel("/typed", "cdr", schema,
+                                  {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"})
     sent = []
     for i in range(7):
         topic, channel = ("/unknown", unknown) if i == 6 else ("/bare", bare) if i % 2 else ("/typed", typed)
@@ -710,7 +717,8 @@ def test_bytes_after_counts_every_file_of_a_split_bag(tmp_path):
 
 
 def test_a_yaml_error_is_told_on_one_line_of_at_most_200_characters(tmp_path):
-    text = ("rosbag2_bagfile_information:\n  version: 8\n  starting_time: {nanoseconds_since_epoch: 1700000000000000000}\n"
+    text = ("rosbag2_bagfile_information:\n  version: 8\n"
+            "  starting_time: {nanoseconds_since_epoch: 1700000000000000000}\n"
             " extra: [1, 2]\n")  # one space short of its indent
     with pytest.raises(yaml.YAMLError) as raised:
         yaml.safe_load(text.encode())  # as read_metadata reads it
@@ -780,7 +788,8 @@ def test_the_damage_of_a_cut_file_is_told_where_and_why(sound_file, tmp_path):
     index, index_length = _first(records, 7)
     assert _read_damaged(path, data[:index + 12])[1] == [(index, 12, 0, "cut inside a message index record")]
     chunk_index, _ = _first(records, 8)
-    assert _read_damaged(path, data[:chunk_index + 12])[1] == [(chunk_index, 12, 0, "cut inside an index record (index only)")]
+    assert _read_damaged(path, data[:chunk_index + 12])[1] == [
+        (chunk_index, 12, 0, "cut inside an index record (index only)")]
     footer, _ = _first(records, 2)
     for cut in (footer + 9 + 5, len(data) - 1):
         assert _read_damaged(path, data[:cut])[1] == [(footer, cut - footer, 0,
@@ -796,7 +805,8 @@ def test_the_damage_of_a_corrupt_file_is_told_where_and_why(sound_file, tmp_path
     path = tmp_path / "corrupt.mcap"
     footer, _ = _first(records, 2)
     read, damage, reader = _read_damaged(path, data + b"tail")
-    assert damage == [(footer, len(data) + 4 - footer, 0, "a footer before the end of the file: corrupt, the rest is unread")]
+    assert damage == [
+        (footer, len(data) + 4 - footer, 0, "a footer before the end of the file: corrupt, the rest is unread")]
     assert read == total and not reader.complete
 
     second, _ = chunks[1]
@@ -818,13 +828,15 @@ def test_the_damage_of_a_corrupt_file_is_told_where_and_why(sound_file, tmp_path
     read, damage, _ = _read_damaged(path, bytes(moved))
     assert (read, damage) == (total, [(chunk_index, 9 + length, 0, "a message record in the summary section: corrupt")])
     moved[chunk_index] = 6
-    assert _read_damaged(path, bytes(moved))[1] == [(chunk_index, 9 + length, 0, "a chunk record in the summary section: corrupt")]
+    assert _read_damaged(path, bytes(moved))[1] == [
+        (chunk_index, 9 + length, 0, "a chunk record in the summary section: corrupt")]
 
     statistics, length = _first(records, 11)
     bad = bytearray(data)
     struct.pack_into("<I", bad, statistics + 9 + 8 + 4 * 4 + 8 * 2, 2**31)  # its map of counts claims 2 GB
     read, damage, _ = _read_damaged(path, bytes(bad))
-    assert (read, damage) == (total, [(statistics, 9 + length, 0, "a statistics record that does not parse (index only)")])
+    assert (read, damage) == (
+        total, [(statistics, 9 + length, 0, "a statistics record that does not parse (index only)")])
 
 
 def test_a_record_longer_than_any_reader_takes_is_damage_even_when_the_file_holds_it(sound_file, tmp_path):
@@ -898,7 +910,8 @@ def test_the_damage_of_a_chunk_is_told_with_the_messages_it_lost(sound_file, tmp
     assert _chunk_damage(data, chunk, path, records_length) == (
         total - in_chunk, [(chunk, span, 0, "a chunk whose lengths do not agree: corrupt"), counted])
     assert _chunk_damage(data, chunk, path, too_big) == (
-        total - in_chunk, [(chunk, span, 0, f"a chunk claims {MAX_RECORD_BYTES + 1} bytes uncompressed: corrupt"), counted])
+        total - in_chunk,
+        [(chunk, span, 0, f"a chunk claims {MAX_RECORD_BYTES + 1} bytes uncompressed: corrupt"), counted])
     for edit in (crc, no_crc_size_off):
         assert _chunk_damage(data, chunk, path, edit) == (
             total - in_chunk, [(chunk, span, in_chunk, "a chunk that fails its CRC: its messages are dropped")])
@@ -906,7 +919,8 @@ def test_the_damage_of_a_chunk_is_told_with_the_messages_it_lost(sound_file, tmp
     assert damage == [(chunk, 20, 0, "a chunk cut or corrupt inside its header")]
     cut = chunk + span - 10
     read, damage = _read_damaged(path, data[:cut])[:2]
-    assert damage == [(chunk, cut - chunk, 0, f"cut inside a chunk ({in_chunk - 1} complete messages recovered from it, "
+    recovered = f"{in_chunk - 1} complete messages recovered from it"
+    assert damage == [(chunk, cut - chunk, 0, f"cut inside a chunk ({recovered}, "
                                               f"{cut - chunk - 9 - 40} of its {length - 40} bytes decompressed)")]
     assert read == total - sum(1 for opcode, _ in _framed_records(data[second + 9 + 40:second + 9 + second_length])
                                if opcode == 5) - 1
@@ -949,11 +963,12 @@ def test_a_compressed_chunk_that_is_not_lz4_or_zstd_or_does_not_decompress_is_to
     renamed[body + 32:body + 35] = b"lzz"
     read, damage, _ = _read_damaged(path, bytes(renamed))
     assert damage[0] == (chunk, 9 + length, 0, "a chunk compressed with unknown 'lzz'")
-    assert damage[1:] == [(_first(_top_level(data), 2)[0], 0, 20 - read, f"the summary counts 20 messages, the data section holds {read}")]
+    footer = _first(_top_level(data), 2)[0]
+    assert damage[1:] == [(footer, 0, 20 - read, f"the summary counts 20 messages, the data section holds {read}")]
     garbled = bytearray(data)
     garbled[body + 35 + 8:body + 35 + 12] = b"\x00\x00\x00\x00"  # the lz4 frame's magic
     read, damage, reader = _read_damaged(path, bytes(garbled))
-    assert [(d[0], d[1], d[2]) for d in damage] == [(chunk, 9 + length, 0), (_first(_top_level(data), 2)[0], 0, 20 - read)]
+    assert [(d[0], d[1], d[2]) for d in damage] == [(chunk, 9 + length, 0), (footer, 0, 20 - read)]
     assert damage[0][3].startswith("a chunk that does not decompress (") and "\n" not in damage[0][3]
     assert reader.compression == "lz4"
     assert struct.unpack_from("<I", data, body + 28)[0] == 3
@@ -978,15 +993,16 @@ def test_top_level_records_that_do_not_parse_are_told(tmp_path):
     with open(path, "ab") as f:
         f.write(b"".join(bad))
     reader = BagReader(path)
-    assert [(m.topic, m.type_name, m.data) for m in reader.messages()] == [("/flag", "std_msgs/msg/Bool", b"\x00\x01\x00\x00\x01")]
+    assert [(m.topic, m.type_name, m.data) for m in reader.messages()] == [
+        ("/flag", "std_msgs/msg/Bool", b"\x00\x01\x00\x00\x01")]
     assert [(d.offset, d.length, d.messages, d.reason) for d in reader.damage] == [
         (at, 10, 1, "a message record too short: corrupt"),
         (at + 19, 6, 0, "a schema record that does not parse"),
         (at + 34, 6, 0, "a channel record that does not parse")]
-    assert reader.report() == (f"damaged bag: 1 messages recovered, 1 known lost; flat.mcap: a message record too short: "
-                               f"corrupt (bytes {at}..{at + 10}, 1 messages lost); flat.mcap: a schema record that does not "
-                               f"parse (bytes {at + 19}..{at + 25}); flat.mcap: a channel record that does not parse "
-                               f"(bytes {at + 34}..{at + 40})")
+    assert reader.report() == (f"damaged bag: 1 messages recovered, 1 known lost; flat.mcap: a message record too "
+                               f"short: corrupt (bytes {at}..{at + 10}, 1 messages lost); flat.mcap: a schema record "
+                               f"that does not parse (bytes {at + 19}..{at + 25}); flat.mcap: a channel record that "
+                               f"does not parse (bytes {at + 34}..{at + 40})")
     assert reader.topics() == {"/flag": "std_msgs/msg/Bool"} and reader.schema_of(channel).data == b"bool data\n"
 
 
@@ -1015,7 +1031,8 @@ def test_the_files_of_a_bag_are_found_in_recording_order(tmp_path):
     assert [p.name for p in mcap_files(folder)] == ["extra.mcap", "run.mcap", "run_0.mcap", "run_2.mcap", "run_10.mcap",
                                                     "run_x.mcap"]
     assert mcap_file(folder) == folder / "extra.mcap"
-    assert mcap_files(folder / "run_2.mcap") == [folder / "run_2.mcap"] and mcap_file(folder / "run_10.mcap") == folder / "run_10.mcap"
+    assert mcap_files(folder / "run_2.mcap") == [folder / "run_2.mcap"]
+    assert mcap_file(folder / "run_10.mcap") == folder / "run_10.mcap"
     for bad, message in ((tmp_path / "absent", "no such bag (a rosbag2 folder or an .mcap file)"),
                          (folder / "notes.txt", "no such bag (a rosbag2 folder or an .mcap file)"),
                          (folder / "dir.mcap", "no .mcap file in this folder (not an MCAP rosbag2 bag)")):
@@ -1052,8 +1069,10 @@ def test_decoded_skips_and_counts_what_does_not_decode(tmp_path):
     with open(path, "wb") as f:
         mcap = Writer(f)
         mcap.start(profile="ros2", library="test")
-        good = mcap.register_channel("/good", "cdr", mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n"))
-        broken = mcap.register_channel("/broken", "cdr", mcap.register_schema("x/msg/Y", "ros2msg", b"no_such/Type z\n"))
+        float32 = mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n")
+        good = mcap.register_channel("/good", "cdr", float32)
+        damaged = mcap.register_schema("x/msg/Y", "ros2msg", b"no_such/Type z\n")
+        broken = mcap.register_channel("/broken", "cdr", damaged)
         bare = mcap.register_channel("/bare", "cdr", 0)
         for i in range(3):
             mcap.add_message(good, T0_NS + i, serialize_message(Float32(data=float(i))) if i != 1 else b"\x00", T0_NS)
@@ -1061,7 +1080,8 @@ def test_decoded_skips_and_counts_what_does_not_decode(tmp_path):
             mcap.add_message(bare, T0_NS + i, b"\x00\x01\x00\x00" + bytes(4), T0_NS)
         mcap.finish()
     reader = BagReader(path)
-    assert [(topic, t, m.data) for topic, t, m in reader.decoded()] == [("/good", T0_NS, 0.0), ("/good", T0_NS + 2, 2.0)]
+    assert [(topic, t, m.data) for topic, t, m in reader.decoded()] == [
+        ("/good", T0_NS, 0.0), ("/good", T0_NS + 2, 2.0)]
     assert reader.undecodable == 7
     assert [m.data for _, _, m in reader.decoded(["/good"])] == [0.0, 2.0] and reader.undecodable == 1
 
@@ -1070,9 +1090,10 @@ def test_decoded_skips_and_counts_what_does_not_decode(tmp_path):
 def test_a_writer_refuses_bad_settings_and_a_folder_in_use(tmp_path):
     from dog_tools.bag import MAX_CHUNK_SIZE_BYTES
 
+    chunk_size = "the chunk size must be between 1 KB and 64 MiB"
     for kwargs, message in (({"compression": "rar"}, "compression must be one of ('none', 'lz4', 'zstd'), got 'rar'"),
-                            ({"chunk_size_bytes": 1023}, "the chunk size must be between 1 KB and 64 MiB"),
-                            ({"chunk_size_bytes": MAX_CHUNK_SIZE_BYTES + 1}, "the chunk size must be between 1 KB and 64 MiB"),
+                            ({"chunk_size_bytes": 1023}, chunk_size),
+                            ({"chunk_size_bytes": MAX_CHUNK_SIZE_BYTES + 1}, chunk_size),
                             ({"split_bytes": -1}, "split sizes and durations must be >= 0"),
                             ({"split_duration_ns": -1}, "split sizes and durations must be >= 0")):
         with pytest.raises(BagError) as exc:
@@ -1112,8 +1133,8 @@ def test_a_writer_numbers_each_topics_messages_across_files_and_keeps_publish_ti
     expected.append(("/a", counts["/a"], T0_NS + 12, T0_NS + 12, b"late"))
     assert [(t, seq, log, pub, d) for t, _, _, seq, log, pub, d in got] == expected
     assert [len(_file_records(p)) for p in files] == [10, 3]
-    assert [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.data) for m in BagReader(files[1]).messages()] == (
-        expected[10:])
+    second = BagReader(files[1]).messages()
+    assert [(m.topic, m.sequence, m.log_time_ns, m.publish_time_ns, m.data) for m in second] == expected[10:]
 
 
 @pytest.mark.parametrize("compression", ["lz4", "zstd"])
