@@ -485,6 +485,9 @@ def test_a_repair_report_lists_up_to_three_drops_and_a_sound_bag_none(tmp_path):
     kept = len(list(damage.messages()))
     assert str(repair(folder)) == (f"{kept} messages kept, {damage.lost} known lost; files rewritten: bag_0.mcap; "
                                    f"dropped: {damage.damage[0]}; {damage.damage[1]}; {damage.damage[2]}; 1 more")
+    assert damage.orphans and damage.report() == (
+        f"damaged bag: {kept} messages recovered, {damage.lost} known lost; {damage.damage[0]}; {damage.damage[1]}; "
+        f"{damage.damage[2]}; 1 more; {damage.orphans} messages on undeclared channels skipped")
 
 
 def test_a_failed_repair_raises_what_stopped_it_even_when_its_staging_folder_is_gone(tmp_path, monkeypatch):
@@ -1023,16 +1026,17 @@ def test_an_unknown_compression_is_named_in_at_most_20_characters(sound_file, tm
 def test_the_files_of_a_bag_are_found_in_recording_order(tmp_path):
     from dog_tools.bag import mcap_file, mcap_files
 
-    folder = tmp_path / "run"
+    folder = tmp_path / "dog_run"
     folder.mkdir()
-    for name in ("run_10.mcap", "run_2.mcap", "run_0.mcap", "notes.txt", "extra.mcap", "run.mcap", "run_x.mcap"):
+    for name in ("dog_run_10.mcap", "dog_run_2.mcap", "dog_run_0.mcap", "notes.txt", "extra.mcap", "dog_run.mcap",
+                 "dog_run_x.mcap"):
         (folder / name).write_bytes(b"")
     (folder / "dir.mcap").mkdir()
-    assert [p.name for p in mcap_files(folder)] == ["extra.mcap", "run.mcap", "run_0.mcap", "run_2.mcap", "run_10.mcap",
-                                                    "run_x.mcap"]
-    assert mcap_file(folder) == folder / "extra.mcap"
-    assert mcap_files(folder / "run_2.mcap") == [folder / "run_2.mcap"]
-    assert mcap_file(folder / "run_10.mcap") == folder / "run_10.mcap"
+    assert [p.name for p in mcap_files(folder)] == ["dog_run.mcap", "dog_run_0.mcap", "dog_run_2.mcap", "dog_run_10.mcap",
+                                                    "dog_run_x.mcap", "extra.mcap"]
+    assert mcap_file(folder) == folder / "dog_run.mcap"
+    assert mcap_files(folder / "dog_run_2.mcap") == [folder / "dog_run_2.mcap"]
+    assert mcap_file(folder / "dog_run_10.mcap") == folder / "dog_run_10.mcap"
     for bad, message in ((tmp_path / "absent", "no such bag (a rosbag2 folder or an .mcap file)"),
                          (folder / "notes.txt", "no such bag (a rosbag2 folder or an .mcap file)"),
                          (folder / "dir.mcap", "no .mcap file in this folder (not an MCAP rosbag2 bag)")):

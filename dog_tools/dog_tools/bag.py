@@ -521,7 +521,7 @@ class Damage:
 
 def _natural(path: Path):
     stem, _, index = path.stem.rpartition("_")
-    return (stem, int(index)) if index.isdigit() else (path.stem, -1)
+    return (stem, int(index)) if index.isdigit() else (path.stem,)  # NAME before NAME_0
 
 
 def mcap_files(folder) -> list[Path]:
