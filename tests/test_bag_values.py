@@ -1032,8 +1032,8 @@ def test_the_files_of_a_bag_are_found_in_recording_order(tmp_path):
                  "dog_run_x.mcap"):
         (folder / name).write_bytes(b"")
     (folder / "dir.mcap").mkdir()
-    assert [p.name for p in mcap_files(folder)] == ["dog_run.mcap", "dog_run_0.mcap", "dog_run_2.mcap", "dog_run_10.mcap",
-                                                    "dog_run_x.mcap", "extra.mcap"]
+    assert [p.name for p in mcap_files(folder)] == [
+        "dog_run.mcap", "dog_run_0.mcap", "dog_run_2.mcap", "dog_run_10.mcap", "dog_run_x.mcap", "extra.mcap"]
     assert mcap_file(folder) == folder / "dog_run.mcap"
     assert mcap_files(folder / "dog_run_2.mcap") == [folder / "dog_run_2.mcap"]
     assert mcap_file(folder / "dog_run_10.mcap") == folder / "dog_run_10.mcap"
