@@ -793,6 +793,9 @@ def test_the_damage_of_a_cut_file_is_told_where_and_why(sound_file, tmp_path):
     chunk_index, _ = _first(records, 8)
     assert _read_damaged(path, data[:chunk_index + 12])[1] == [
         (chunk_index, 12, 0, "cut inside an index record (index only)")]
+    unknown = bytearray(data[:chunk + 30])
+    unknown[chunk] = 0x80
+    assert _read_damaged(path, bytes(unknown))[1] == [(chunk, 30, 0, "cut inside a unknown (opcode 128) record")]
     footer, _ = _first(records, 2)
     for cut in (footer + 9 + 5, len(data) - 1):
         assert _read_damaged(path, data[:cut])[1] == [(footer, cut - footer, 0,
@@ -1223,3 +1226,23 @@ def test_decoded_builds_each_topics_decoder_once(tmp_path, monkeypatch):
     values = list(reader.decoded())
     assert len(values) + reader.undecodable == 12 and len({p.name for p in folder.glob("*.mcap")}) == 3
     assert built == ["std_msgs/msg/Float32", "std_msgs/msg/String"]
+
+
+def test_an_empty_message_record_at_the_end_of_a_chunk_is_told_and_counted(sound_file, tmp_path):
+    import struct
+    import zlib
+
+    data, records, chunks, total = sound_file
+    chunk, length = chunks[1]
+    body = data[chunk + 9:chunk + 9 + length]
+    raw = body[40:] + struct.pack("<BQ", 5, 0)  # a message record of no bytes closes the chunk
+    rebuilt = (struct.pack("<BQ", 6, length + 9) + body[:16] + struct.pack("<QI", len(raw), zlib.crc32(raw))
+               + body[28:32] + struct.pack("<Q", len(raw)) + raw)
+    path = tmp_path / "empty.mcap"
+    read, damage, reader = _read_damaged(path, data[:chunk] + rebuilt + data[chunk + 9 + length:])
+    assert damage[0] == (chunk, 0, 1, "a message record too short: corrupt")  # at its chunk, its own length
+    flipped = bytearray(rebuilt)
+    flipped[-10] ^= 0xFF  # the chunk fails its CRC: the empty record counted among its messages
+    in_chunk = sum(1 for opcode, _ in _framed_records(raw) if opcode == 5)
+    read, damage, reader = _read_damaged(path, data[:chunk] + bytes(flipped) + data[chunk + 9 + length:])
+    assert damage[0] == (chunk, 9 + length + 9, in_chunk, "a chunk that fails its CRC: its messages are dropped")
