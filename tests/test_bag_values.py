@@ -1246,3 +1246,60 @@ def test_an_empty_message_record_at_the_end_of_a_chunk_is_told_and_counted(sound
     in_chunk = sum(1 for opcode, _ in _framed_records(raw) if opcode == 5)
     read, damage, reader = _read_damaged(path, data[:chunk] + bytes(flipped) + data[chunk + 9 + length:])
     assert damage[0] == (chunk, 9 + length + 9, in_chunk, "a chunk that fails its CRC: its messages are dropped")
+
+
+def _chunk_claiming(data: bytes, chunk: int, uncompressed_size: int) -> bytes:
+    """The file with that chunk claiming `uncompressed_size` bytes and no CRC (0: none computed)."""
+    import struct
+
+    damaged = bytearray(data)
+    struct.pack_into("<QI", damaged, chunk + 9 + 16, uncompressed_size, 0)
+    return bytes(damaged)
+
+
+@pytest.mark.parametrize("compression", ["lz4", "zstd"])
+def test_a_chunk_is_decompressed_no_further_than_it_claims(tmp_path, compression):
+    import random
+    import struct
+    import tracemalloc
+
+    import lz4.frame
+    import zstandard
+
+    rng = random.Random(11)
+    bag = BagWriter(tmp_path / "big", compression, 8 * 2**20)
+    bag.add_topic("/dog/camera", "sensor_msgs/msg/Image")
+    for i in range(30):
+        bag.write("/dog/camera", rng.randbytes(50_000) + bytes(50_000), T0_NS + i)
+    bag.close()
+    data = bag.file.read_bytes()
+    (chunk, length), = [(at, length) for at, opcode, length in _top_level(data) if opcode == 6]
+    name = struct.unpack_from("<I", data, chunk + 9 + 28)[0]
+    compressed = data[chunk + 9 + 32 + name + 8:chunk + 9 + length]
+    raw = lz4.frame.decompress(compressed) if compression == "lz4" else zstandard.decompress(compressed)
+    claimed = 3 * 2**19  # 1.5 MiB of the 3 MB it holds
+    ends, at = [], 0
+    for opcode, body in _framed_records(raw):
+        at += 9 + len(body)
+        ends.append((opcode, at))
+    within = sum(1 for opcode, end in ends if opcode == 5 and end <= claimed)
+    path = tmp_path / "claims.mcap"
+    read, damage, _ = _read_damaged(path, _chunk_claiming(data, chunk, claimed))
+    assert 0 < read == within < 30, "the messages within what it claims, and no more"
+    assert [d[3] for d in damage] == [f"the summary counts 30 messages, the data section holds {within}"]
+    read, damage, _ = _read_damaged(path, _chunk_claiming(data, chunk, len(raw) + 100))
+    assert (read, damage) == (0, [(chunk, 9 + length, 30, "a chunk that fails its CRC: its messages are dropped")])
+
+    zeros = bytes(64 * 2**20)  # compresses to next to nothing
+    bomb = lz4.frame.compress(zeros) if compression == "lz4" else zstandard.compress(zeros)
+    del zeros
+    record = (struct.pack("<QQQI", T0_NS, T0_NS, 1000, 0) + struct.pack("<I", len(compression)) + compression.encode()
+              + struct.pack("<Q", len(bomb)) + bomb)
+    tracemalloc.start()
+    try:
+        read, damage, _ = _read_damaged(path, data[:chunk] + struct.pack("<BQ", 6, len(record)) + record)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 16 * 2**20, f"{peak / 2**20:.0f} MiB for a chunk claiming 1000 bytes"
+    assert (read, damage) == (0, []), "1000 zero bytes: records of an unknown opcode, skipped"

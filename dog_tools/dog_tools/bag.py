@@ -552,7 +552,7 @@ def _decompress(compression: str, data: bytes, limit: int) -> bytes:
         import lz4.frame
 
         decoder, pending = lz4.frame.LZ4FrameDecompressor(), bytes(data)
-        while total < limit and not decoder.eof:
+        while total < limit:  # past the frame's end, a piece is empty
             piece = decoder.decompress(pending, max_length=min(_READ_PIECE, limit - total))
             pending = b""
             if not piece:
