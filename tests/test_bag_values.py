@@ -904,6 +904,9 @@ def test_the_damage_of_a_chunk_is_told_with_the_messages_it_lost(sound_file, tmp
     def too_big(b, body):
         struct.pack_into("<Q", b, body + 16, MAX_RECORD_BYTES + 1)
 
+    def at_most(b, body):
+        struct.pack_into("<QI", b, body + 16, MAX_RECORD_BYTES, 0)
+
     def crc(b, body):
         b[chunk + span - 1] ^= 0xFF
 
@@ -918,7 +921,7 @@ def test_the_damage_of_a_chunk_is_told_with_the_messages_it_lost(sound_file, tmp
     assert _chunk_damage(data, chunk, path, too_big) == (
         total - in_chunk,
         [(chunk, span, 0, f"a chunk claims {MAX_RECORD_BYTES + 1} bytes uncompressed: corrupt"), counted])
-    for edit in (crc, no_crc_size_off):
+    for edit in (crc, no_crc_size_off, at_most):  # at_most: as much as a reader takes, and more than the chunk holds
         assert _chunk_damage(data, chunk, path, edit) == (
             total - in_chunk, [(chunk, span, in_chunk, "a chunk that fails its CRC: its messages are dropped")])
     read, damage = _read_damaged(path, data[:chunk + 20])[:2]
@@ -1303,3 +1306,29 @@ def test_a_chunk_is_decompressed_no_further_than_it_claims(tmp_path, compression
         tracemalloc.stop()
     assert peak < 16 * 2**20, f"{peak / 2**20:.0f} MiB for a chunk claiming 1000 bytes"
     assert (read, damage) == (0, []), "1000 zero bytes: records of an unknown opcode, skipped"
+
+
+def test_a_cut_lz4_chunk_gives_what_its_frame_holds_up_to_the_cut(tmp_path):
+    import random
+    import struct
+
+    import lz4.frame
+
+    rng = random.Random(13)
+    bag = BagWriter(tmp_path / "cut", "lz4", 8 * 2**20)
+    bag.add_topic("/dog/camera", "sensor_msgs/msg/Image")
+    sent = [rng.randbytes(30_000) for _ in range(10)]  # incompressible: the frame's blocks are stored as they are
+    for i, data in enumerate(sent):
+        bag.write("/dog/camera", data, T0_NS + i)
+    bag.close()
+    data = bag.file.read_bytes()
+    (chunk, length), = [(at, length) for at, opcode, length in _top_level(data) if opcode == 6]
+    start = chunk + 9 + 32 + 3 + 8
+    raw_size = struct.unpack_from("<Q", data, chunk + 9 + 16)[0]
+    cut = chunk + 9 + length // 2
+    held = lz4.frame.LZ4FrameDecompressor().decompress(data[start:cut])
+    complete = sum(1 for opcode, _ in _framed_records(held) if opcode == 5)
+    read, damage, _ = _read_damaged(tmp_path / "cut.mcap", data[:cut])
+    assert 0 < read == complete < 10
+    assert damage == [(chunk, cut - chunk, 0, f"cut inside a chunk ({complete} complete messages recovered from it, "
+                                              f"{len(held)} of its {raw_size} bytes decompressed)")]

@@ -552,11 +552,9 @@ def _decompress(compression: str, data: bytes, limit: int) -> bytes:
         import lz4.frame
 
         decoder, pending = lz4.frame.LZ4FrameDecompressor(), bytes(data)
-        while total < limit:  # past the frame's end, a piece is empty
-            piece = decoder.decompress(pending, max_length=min(_READ_PIECE, limit - total))
+        # A piece is empty once `limit` bytes are out (max_length 0), past the frame's end, or at a cut.
+        while piece := decoder.decompress(pending, max_length=min(_READ_PIECE, limit - total)):
             pending = b""
-            if not piece:
-                break
             out.append(piece)
             total += len(piece)
     else:
@@ -565,10 +563,7 @@ def _decompress(compression: str, data: bytes, limit: int) -> bytes:
         import zstandard
 
         with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data)) as reader:
-            while total < limit:
-                piece = reader.read(min(_READ_PIECE, limit - total))
-                if not piece:
-                    break
+            while piece := reader.read(min(_READ_PIECE, limit - total)):
                 out.append(piece)
                 total += len(piece)
     return b"".join(out)
@@ -740,7 +735,7 @@ class BagReader:
             self._lose(pos, span, "a chunk cut or corrupt inside its header")
             return
         header = _CHUNK_RECORD - _HEAD.size + len(chunk.compression.encode())
-        if not cut and struct.unpack_from("<Q", body, header - 8)[0] != length - header:
+        if not cut and int.from_bytes(body[header - 8:header], "little") != length - header:  # its records' length
             self._lose(pos, span, "a chunk whose lengths do not agree: corrupt")
             return
         if chunk.compression not in ("", "lz4", "zstd"):
