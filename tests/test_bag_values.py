@@ -1332,3 +1332,22 @@ def test_a_cut_lz4_chunk_gives_what_its_frame_holds_up_to_the_cut(tmp_path):
     assert 0 < read == complete < 10
     assert damage == [(chunk, cut - chunk, 0, f"cut inside a chunk ({complete} complete messages recovered from it, "
                                               f"{len(held)} of its {raw_size} bytes decompressed)")]
+
+
+def test_a_decompression_error_is_quoted_on_one_line_of_at_most_80_characters(tmp_path, monkeypatch):
+    import lz4.frame
+
+    folder = tmp_path / "lz4"
+    _write_bag(folder, "lz4", 10)
+    data = (folder / "lz4_0.mcap").read_bytes()
+    (chunk, length), = [(at, length) for at, opcode, length in _top_level(data) if opcode == 6][:1]
+    error = "LZ4F_decompress failed\n  with code: " + "ERROR_" * 20
+
+    class Failing:
+        def decompress(self, data, max_length):
+            raise RuntimeError(error)
+
+    monkeypatch.setattr(lz4.frame, "LZ4FrameDecompressor", Failing)
+    read, damage, _ = _read_damaged(tmp_path / "failing.mcap", data)
+    quoted = " ".join(error.split())[:80]
+    assert damage[0] == (chunk, 9 + length, 0, f"a chunk that does not decompress ({quoted})")
