@@ -1209,11 +1209,18 @@ def test_a_bag_file_is_what_rosbag2_writes_a_profile_channels_and_size_for(tmp_p
                                                           ("/dog/reward", "cdr", QOS_YAML, "RIHS01_reward")]
     bag = BagWriter(tmp_path / "open", "none")
     bag.add_topic("/a", "std_msgs/msg/Bool")
+    bag.add_topic("/b", "std_msgs/msg/Bool")
+    bag.add_topic("/untyped", "")
     bag.write("/a", bytes(10), T0_NS)
     bag.flush()
     assert bag.file_bytes == bag.file.stat().st_size
     bag.close()
     assert bag.file_bytes == bag.file.stat().st_size > 0
+    with open(bag.file, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert [(s.name, s.encoding) for s in summary.schemas.values()] == [("std_msgs/msg/Bool", "ros2msg")], "one a type"
+    assert {c.topic: c.schema_id for c in summary.channels.values()} == {
+        "/a": next(iter(summary.schemas)), "/b": next(iter(summary.schemas)), "/untyped": 0}
 
 
 def test_decoded_builds_each_topics_decoder_once(tmp_path, monkeypatch):
