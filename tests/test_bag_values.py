@@ -670,6 +670,10 @@ def test_a_repair_of_another_tools_bag_keeps_what_it_declared_and_takes_the_rest
     assert channels["/typed"].metadata == {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"}, "its own"
     assert channels["/bare"].metadata == {"offered_qos_profiles": "- depth: 3\n", "topic_type_hash": "RIHS01_bare"}
     assert chunks == {"lz4"}, "an unchunked file is rewritten in lz4 chunks"
+    reader = BagReader(folder)
+    assert {m.topic: m.type_name for m in reader.messages()} == {"/typed": "std_msgs/msg/Float32", "/bare": "",
+                                                                 "/unknown": ""}
+    assert reader.topics() == {"/typed": "std_msgs/msg/Float32", "/bare": "", "/unknown": ""}
     entries = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert [(e["topic_metadata"]["name"], e["topic_metadata"]["type"], e["topic_metadata"]["offered_qos_profiles"],
              e["topic_metadata"]["type_description_hash"], e["message_count"])
@@ -793,6 +797,8 @@ def test_the_damage_of_a_cut_file_is_told_where_and_why(sound_file, tmp_path):
     chunk_index, _ = _first(records, 8)
     assert _read_damaged(path, data[:chunk_index + 12])[1] == [
         (chunk_index, 12, 0, "cut inside an index record (index only)")]
+    read, damage, _ = _read_damaged(path, data[:chunk] + bytes([0x80]) + bytes(8))
+    assert damage == [] and not _read_damaged(path, data[:chunk] + bytes([0x80]) + bytes(7))[2].complete
     unknown = bytearray(data[:chunk + 30])
     unknown[chunk] = 0x80
     assert _read_damaged(path, bytes(unknown))[1] == [(chunk, 30, 0, "cut inside a unknown (opcode 128) record")]
@@ -1130,6 +1136,7 @@ def test_a_writer_numbers_each_topics_messages_across_files_and_keeps_publish_ti
         bag.write("/a" if i % 3 else "/b", bytes([i]), T0_NS + i, None if i % 2 else T0_NS - i if i else 0)
     bag.write("/a", b"late", T0_NS + 12)
     bag.close()
+    assert bag.closed
     bag.close()
     files = sorted((tmp_path / "seq").glob("*.mcap"), key=lambda p: int(p.stem.rpartition("_")[2]))
     assert [p.name for p in files] == ["seq_0.mcap", "seq_1.mcap"], "a new file once 10 ns have passed"
@@ -1358,3 +1365,21 @@ def test_a_decompression_error_is_quoted_on_one_line_of_at_most_80_characters(tm
     read, damage, _ = _read_damaged(tmp_path / "failing.mcap", data)
     quoted = " ".join(error.split())[:80]
     assert damage[0] == (chunk, 9 + length, 0, f"a chunk that does not decompress ({quoted})")
+
+
+def test_records_after_one_that_does_not_parse_in_a_chunk_are_still_read(sound_file, tmp_path):
+    import struct
+    import zlib
+
+    data, records, chunks, total = sound_file
+    chunk, length = chunks[1]
+    body = data[chunk + 9:chunk + 9 + length]
+    claims_1000 = struct.pack("<BQH", 3, 6, 9) + struct.pack("<I", 1000)  # a name longer than the record
+    for bad, reason, lost in ((struct.pack("<BQ", 5, 3) + bytes(3), "a message record too short: corrupt", 1),
+                              (claims_1000, "a schema record that does not parse", 0),
+                              (b"\x04" + claims_1000[1:], "a channel record that does not parse", 0)):
+        raw = bad + body[40:]
+        rebuilt = (struct.pack("<BQ", 6, 40 + len(raw)) + body[:16] + struct.pack("<QI", len(raw), zlib.crc32(raw))
+                   + body[28:32] + struct.pack("<Q", len(raw)) + raw)
+        read, damage, _ = _read_damaged(tmp_path / "bad.mcap", data[:chunk] + rebuilt + data[chunk + 9 + length:])
+        assert read == total and damage[0] == (chunk, len(bad) - 9, lost, reason), reason

@@ -124,7 +124,7 @@ class BagStats:
         self.messages += 1
         self.bytes_in += size
         self.start_ns = log_time_ns if self.messages == 1 else min(self.start_ns, log_time_ns)
-        self.end_ns = log_time_ns if self.messages == 1 else max(self.end_ns, log_time_ns)
+        self.end_ns = max(self.end_ns, log_time_ns)  # times are unsigned: the first one is above the 0 it starts at
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -663,7 +663,7 @@ class BagReader:
 
         head = stream.read(len(MAGIC))
         if head != MAGIC:
-            if len(head) < len(MAGIC) and MAGIC.startswith(head):
+            if MAGIC.startswith(head):  # shorter than the magic
                 self._lose(0, len(head), "cut inside the file's magic")
                 return
             raise BagError(f"{self._file}: not an MCAP file")
