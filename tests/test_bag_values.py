@@ -1383,3 +1383,22 @@ def test_records_after_one_that_does_not_parse_in_a_chunk_are_still_read(sound_f
                    + body[28:32] + struct.pack("<Q", len(raw)) + raw)
         read, damage, _ = _read_damaged(tmp_path / "bad.mcap", data[:chunk] + rebuilt + data[chunk + 9 + length:])
         assert read == total and damage[0] == (chunk, len(bad) - 9, lost, reason), reason
+
+
+def test_a_chunk_claiming_the_most_a_reader_takes_is_cut_and_the_summary_declares_nothing(sound_file, tmp_path):
+    import struct
+
+    from dog_tools.bag import MAX_RECORD_BYTES
+
+    data, records, chunks, total = sound_file
+    path = tmp_path / "claims.mcap"
+    chunk, _ = chunks[1]
+    claims = bytearray(data)
+    struct.pack_into("<Q", claims, chunk + 1, MAX_RECORD_BYTES)  # past the end of the file, and no more than allowed
+    read, damage, _ = _read_damaged(path, bytes(claims))
+    assert len(damage) == 1 and damage[0][:3] == (chunk, len(data) - chunk, 0)
+    assert damage[0][3].startswith("cut inside a chunk (")
+    lost = bytearray(data)
+    lost[chunks[0][0] + 9 + chunks[0][1] - 1] ^= 0xFF  # the chunk that declares the channels fails its CRC
+    read, damage, reader = _read_damaged(path, bytes(lost))
+    assert read == 0 and reader.orphans == total - damage[0][2] and reader.topics() == {}, "the summary's repeats unread"
