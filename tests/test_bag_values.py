@@ -1401,4 +1401,5 @@ def test_a_chunk_claiming_the_most_a_reader_takes_is_cut_and_the_summary_declare
     lost = bytearray(data)
     lost[chunks[0][0] + 9 + chunks[0][1] - 1] ^= 0xFF  # the chunk that declares the channels fails its CRC
     read, damage, reader = _read_damaged(path, bytes(lost))
-    assert read == 0 and reader.orphans == total - damage[0][2] and reader.topics() == {}, "the summary's repeats unread"
+    assert read == 0 and reader.orphans == total - damage[0][2]
+    assert reader.topics() == {}, "the channels the summary repeats are not read"
