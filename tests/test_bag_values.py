@@ -613,6 +613,14 @@ def test_bytes_after_is_the_data_a_recording_takes_exactly_when_nothing_compress
             assert predicted - 40 <= bag.file_bytes <= predicted, (size, predicted - bag.file_bytes)
         else:
             assert bag.file_bytes == predicted, (size, predicted - bag.file_bytes)
+    if compression == "none":  # three channels in one chunk: each counted
+        bag.add_topic("/dog/note", "std_msgs/msg/String")
+        bag.write("/dog/camera", bytes(10), T0_NS + 10)
+        bag.write("/dog/reward", bytes(10), T0_NS + 11)
+        predicted = bag.bytes_after(10)
+        bag.write("/dog/note", bytes(10), T0_NS + 12)
+        bag.flush()
+        assert bag.file_bytes == predicted
     bag.close()
 
 
@@ -627,7 +635,7 @@ def _foreign_bag(folder: Path, orphan: bool = False) -> list[tuple[int, int, byt
     stream = open(folder / "foreign_0.mcap", "wb")
     mcap = Writer(stream, use_chunking=False)
     mcap.start(profile="ros2", library="another recorder")
-    schema = mcap.register_schema("std_msgs/msg/Float32", "ros2msg", b"float32 data\n")
+    schema = mcap.register_schema("std_msgs/msg/Float32", "ros2idl", b"float32 data\n")  # an encoding kept as it is
     bare = mcap.register_channel("/bare", "cdr", 0)
     unknown = mcap.register_channel("/unknown", "cdr", 0)
     typed = mcap.register_channel("/typed", "cdr", schema,
@@ -661,10 +669,10 @@ def test_a_repair_of_another_tools_bag_keeps_what_it_declared_and_takes_the_rest
     with open(folder / "foreign_0.mcap", "rb") as f:
         reader = make_reader(f)
         channels = {c.topic: c for c in reader.get_summary().channels.values()}
-        got = [(c.topic, m.log_time, m.data, m.sequence, (s.name, s.data) if s else None)
+        got = [(c.topic, m.log_time, m.data, m.sequence, (s.name, s.encoding, s.data) if s else None)
                for s, c, m in reader.iter_messages(log_time_order=False)]
         chunks = {i.compression for i in reader.get_summary().chunk_indexes}
-    its_schema = ("std_msgs/msg/Float32", b"float32 data\n")  # the file's, not the installed one
+    its_schema = ("std_msgs/msg/Float32", "ros2idl", b"float32 data\n")  # the file's, not the installed one
     assert got == [(topic, t, d, seq, its_schema if topic == "/typed" else None) for topic, t, d, seq in sent]
     assert channels["/bare"].schema_id == 0, "still without a schema"
     assert channels["/typed"].metadata == {"offered_qos_profiles": QOS_YAML, "topic_type_hash": "RIHS01_t"}, "its own"
