@@ -1411,3 +1411,26 @@ def test_a_chunk_claiming_the_most_a_reader_takes_is_cut_and_the_summary_declare
     read, damage, reader = _read_damaged(path, bytes(lost))
     assert read == 0 and reader.orphans == total - damage[0][2]
     assert reader.topics() == {}, "the channels the summary repeats are not read"
+
+
+def test_a_repair_writes_each_file_with_its_own_schema_of_a_topic(tmp_path):
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    from dog_tools.bag import repair
+
+    folder = tmp_path / "changed"
+    folder.mkdir()
+    for i, (name, text) in enumerate((("std_msgs/msg/Float32", b"float32 data\n"),
+                                       ("std_msgs/msg/Float64", b"float64 data\n"))):
+        stream = open(folder / f"changed_{i}.mcap", "wb")
+        mcap = Writer(stream)
+        mcap.start(profile="ros2", library="another recorder")
+        channel = mcap.register_channel("/value", "cdr", mcap.register_schema(name, "ros2msg", text))
+        mcap.add_message(channel, T0_NS + i, b"\x00\x01\x00\x00" + bytes(8), T0_NS + i)
+        mcap.flush()
+        stream.flush()  # killed before its summary and footer
+    repair(folder)
+    for i, name in enumerate(("std_msgs/msg/Float32", "std_msgs/msg/Float64")):
+        with open(folder / f"changed_{i}.mcap", "rb") as f:
+            assert [s.name for s in make_reader(f).get_summary().schemas.values()] == [name]
