@@ -875,6 +875,13 @@ def test_a_record_longer_than_any_reader_takes_is_damage_even_when_the_file_hold
     assert len(list(reader.messages())) < total
     assert [(d.offset, d.length, d.reason) for d in reader.damage] == [
         (second, 9 + claimed + 100, f"a record claims {claimed} bytes: corrupt, the rest is unreadable")]
+    with open(path, "wb") as f:  # the most a reader takes: read (a schema record of zeros, then a cut record)
+        f.write(data[:second] + struct.pack("<BQ", 3, MAX_RECORD_BYTES))
+        f.truncate(second + 9 + MAX_RECORD_BYTES + 4)
+    reader = BagReader(path)
+    list(reader.messages())
+    assert [(d.offset, d.length, d.reason) for d in reader.damage] == [
+        (second + 9 + MAX_RECORD_BYTES, 4, "cut inside a record's opcode and length")]
 
 
 def test_a_closing_magic_that_is_wrong_is_told_and_a_statistics_record_over_1_mib_is_not_parsed(sound_file, tmp_path):
