@@ -596,7 +596,7 @@ def test_bytes_after_is_the_data_a_recording_takes_exactly_when_nothing_compress
     rng = random.Random(5)
     bag = BagWriter(tmp_path / "size", compression, 1024)
     bag.add_topic("/dog/camera", "sensor_msgs/msg/Image")
-    bag.add_topic("/dog/reward", "std_msgs/msg/Float32")
+    bag.add_topic("/dog/reward", "std_msgs/msg/Float32", QOS_YAML, "RIHS01_reward")  # channel metadata counted too
     predicted = bag.bytes_after(8)
     bag.write("/dog/reward", bytes(8), T0_NS)  # the schemas' text compresses: in a chunk of its own
     bag.flush()
