@@ -1441,3 +1441,16 @@ def test_a_repair_writes_each_file_with_its_own_schema_of_a_topic(tmp_path):
     for i, name in enumerate(("std_msgs/msg/Float32", "std_msgs/msg/Float64")):
         with open(folder / f"changed_{i}.mcap", "rb") as f:
             assert [s.name for s in make_reader(f).get_summary().schemas.values()] == [name]
+
+
+def test_a_reader_is_complete_only_once_it_has_read_every_file_to_its_footer(tmp_path):
+    folder = tmp_path / "bag"
+    _write_bag(folder, "lz4", 6, split_duration_ns=3_000_000)
+    reader = BagReader(folder)
+    assert (reader.path, reader.channels, reader.complete) == (folder / "bag_0.mcap", {}, False)
+    for _ in reader.messages():
+        assert not reader.complete
+        break
+    assert not reader.complete, "stopped before the end"
+    list(reader.messages())
+    assert reader.complete
