@@ -47,15 +47,12 @@ def _field_types(text: str, package: str) -> list[tuple[str, str]]:
     """(package, name) of each non-builtin field type in a .msg text, in order."""
     out = []
     for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
+        line = line.partition("#")[0].strip()
         if not line:
             continue
-        if "=" in line and len(line.split("=", 1)[0].split()) == 2:
-            continue  # a constant (always of a builtin type)
-        kind = line.split()[0]
-        base = re.split(r"[\[<]", kind, maxsplit=1)[0]
+        base = re.match(r"[\w/]*", line)[0]  # the type, without its array or string bound
         if base in BUILTIN_TYPES:
-            continue
+            continue  # constants too: they are always of a builtin type
         if base == "Header":
             out.append(("std_msgs", "Header"))
         elif "/" in base:
@@ -96,6 +93,8 @@ _MESSAGE_RECORD = 9 + 22
 _INDEX_ENTRY = 16
 _INDEX_RECORD = 9 + 2 + 4
 _CHUNK_RECORD = 9 + 8 + 8 + 8 + 4 + 4 + 8
+CHUNK_SIZE_BYTES = 512 * 1024
+"""The chunk size a writer collects by default (and a repair rewrites with)."""
 MAX_CHUNK_SIZE_BYTES = 64 * 2**20
 """The largest chunk a writer collects: well within what a reader takes in (MAX_RECORD_BYTES)."""
 
@@ -125,7 +124,7 @@ class BagStats:
         self.messages += 1
         self.bytes_in += size
         self.start_ns = log_time_ns if self.messages == 1 else min(self.start_ns, log_time_ns)
-        self.end_ns = log_time_ns if self.messages == 1 else max(self.end_ns, log_time_ns)
+        self.end_ns = max(self.end_ns, log_time_ns)  # times are unsigned: the first one is above the 0 it starts at
 
 
 def _atomic_text(path: Path, text: str) -> None:
@@ -138,8 +137,9 @@ def _atomic_text(path: Path, text: str) -> None:
 
 
 def _compressed_bound(size: int) -> int:
-    """The most an lz4 or zstd frame of `size` bytes takes (incompressible data is stored raw, a few bytes a block)."""
-    return size + 32 + 4 * (size // 65536 + 1)
+    """The most an lz4 or zstd frame of `size` bytes takes: lz4's of incompressible data, whose blocks are stored raw
+    (a 15-byte frame header, 4 bytes before each 64 KiB block, a 4-byte end mark); zstd's raw blocks take less."""
+    return size + 19 + 4 * -(-size // 65536)
 
 
 _NO_SCHEMA = object()
@@ -242,7 +242,7 @@ class BagWriter:
     """Writes a rosbag2 folder: `NAME_0.mcap` (chunked, each chunk on disk once closed; NAME_1.mcap... when split)
     and `metadata.yaml`."""
 
-    def __init__(self, folder, compression: str = "lz4", chunk_size_bytes: int = 512 * 1024, split_bytes: int = 0, split_duration_ns: int = 0) -> None:
+    def __init__(self, folder, compression: str = "lz4", chunk_size_bytes: int = CHUNK_SIZE_BYTES, split_bytes: int = 0, split_duration_ns: int = 0) -> None:
         if compression not in COMPRESSIONS:
             raise BagError(f"compression must be one of {COMPRESSIONS}, got {compression!r}")
         if not 1024 <= chunk_size_bytes <= MAX_CHUNK_SIZE_BYTES:
@@ -397,7 +397,7 @@ def offered_qos_profiles(value) -> tuple:
     """The QoS profiles of a topic_metadata's offered_qos_profiles (a YAML string, as Jazzy writes it, or a list)."""
     import yaml
 
-    if value is None or value == "":
+    if value is None:
         return ()
     if isinstance(value, str):
         try:
@@ -406,7 +406,7 @@ def offered_qos_profiles(value) -> tuple:
             raise ValueError(f"offered_qos_profiles is not YAML ({_first_line(exc)})") from None
         except RecursionError:
             raise ValueError("offered_qos_profiles is nested too deep") from None
-        if value is None:
+        if value is None:  # an empty or null string
             return ()
     if not isinstance(value, list):
         raise ValueError(f"offered_qos_profiles is a {type(value).__name__}, not a list of QoS profiles")
@@ -474,7 +474,7 @@ def metadata_topics(info: dict) -> dict[str, TopicMetadata]:
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise ValueError(f"topic {name}: message_count {count!r} is not a count")
         raw = meta.get("offered_qos_profiles")
-        type_hash = meta.get("type_description_hash", "")
+        type_hash = meta.get("type_description_hash")
         topics[name] = TopicMetadata(name, type_name, raw if isinstance(raw, str) else "", qos,
                                      type_hash if isinstance(type_hash, str) else "", count)
     return topics
@@ -499,6 +499,8 @@ class BagMessage:
     log_time_ns: int
     data: bytes
     publish_time_ns: int = 0
+    sequence: int = 0
+    """The writer's sequence number of the message on its topic (a repair keeps it: a gap shows what was lost)."""
 
 
 @dataclass(frozen=True)
@@ -519,7 +521,7 @@ class Damage:
 
 def _natural(path: Path):
     stem, _, index = path.stem.rpartition("_")
-    return (stem, int(index)) if index.isdigit() else (path.stem, -1)
+    return (stem, int(index)) if index.isdigit() else (path.stem,)  # NAME before NAME_0
 
 
 def mcap_files(folder) -> list[Path]:
@@ -550,11 +552,9 @@ def _decompress(compression: str, data: bytes, limit: int) -> bytes:
         import lz4.frame
 
         decoder, pending = lz4.frame.LZ4FrameDecompressor(), bytes(data)
-        while total < limit and not decoder.eof:
-            piece = decoder.decompress(pending, max_length=min(_READ_PIECE, limit - total))
+        # A piece is empty once `limit` bytes are out (max_length 0), past the frame's end, or at a cut.
+        while piece := decoder.decompress(pending, max_length=min(_READ_PIECE, limit - total)):
             pending = b""
-            if not piece:
-                break
             out.append(piece)
             total += len(piece)
     else:
@@ -563,10 +563,7 @@ def _decompress(compression: str, data: bytes, limit: int) -> bytes:
         import zstandard
 
         with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data)) as reader:
-            while total < limit:
-                piece = reader.read(min(_READ_PIECE, limit - total))
-                if not piece:
-                    break
+            while piece := reader.read(min(_READ_PIECE, limit - total)):
                 out.append(piece)
                 total += len(piece)
     return b"".join(out)
@@ -619,7 +616,7 @@ class BagReader:
 
     def schema_of(self, channel_id: int):
         """The mcap Schema record of a channel of the file being read (None: none, or lost)."""
-        return self.schemas.get(self._schema_of.get(channel_id, 0))
+        return self.schemas.get(self._schema_of.get(channel_id))
 
     def topics(self) -> dict[str, str]:
         """topic → type of every channel seen so far (all of them once messages() has run to the end)."""
@@ -640,14 +637,14 @@ class BagReader:
             with stream:
                 size = os.fstat(stream.fileno()).st_size
                 self._file, self._finished = path.name, False
-                for channel_id, log_time, publish_time, data in self._file_messages(stream, size):
+                for channel_id, sequence, log_time, publish_time, data in self._file_messages(stream, size):
                     channel = self.channels.get(channel_id)
                     if channel is None:
                         self.orphans += 1
                         continue
                     self.read += 1
                     if wanted is None or channel[0] in wanted:
-                        yield BagMessage(channel[0], channel[1], log_time, data, publish_time)
+                        yield BagMessage(channel[0], channel[1], log_time, data, publish_time, sequence)
                 finished += self._finished
         self.complete = finished == len(self.paths)
 
@@ -655,7 +652,8 @@ class BagReader:
         self.damage.append(Damage(self._file, offset, length, messages, reason))
 
     def _file_messages(self, stream, size: int):
-        """(channel, log time, publish time, data) of each message of one file; schemas and channels as they come."""
+        """(channel, sequence, log time, publish time, data) of each message of one file; schemas and channels as they
+        come."""
         import io
 
         from mcap.data_stream import ReadDataStream
@@ -665,7 +663,7 @@ class BagReader:
 
         head = stream.read(len(MAGIC))
         if head != MAGIC:
-            if len(head) < len(MAGIC) and MAGIC.startswith(head):
+            if MAGIC.startswith(head):  # shorter than the magic
                 self._lose(0, len(head), "cut inside the file's magic")
                 return
             raise BagError(f"{self._file}: not an MCAP file")
@@ -737,7 +735,7 @@ class BagReader:
             self._lose(pos, span, "a chunk cut or corrupt inside its header")
             return
         header = _CHUNK_RECORD - _HEAD.size + len(chunk.compression.encode())
-        if not cut and struct.unpack_from("<Q", body, header - 8)[0] != length - header:
+        if not cut and int.from_bytes(body[header - 8:header], "little") != length - header:  # its records' length
             self._lose(pos, span, "a chunk whose lengths do not agree: corrupt")
             return
         if chunk.compression not in ("", "lz4", "zstd"):
@@ -778,8 +776,7 @@ class BagReader:
                 if len(body) < _MESSAGE_FIELDS.size:
                     self._lose(pos, len(body), "a message record too short: corrupt", 1)
                     continue
-                channel, _, log_time, publish_time = _MESSAGE_FIELDS.unpack_from(body)
-                yield channel, log_time, publish_time, bytes(body[_MESSAGE_FIELDS.size:])
+                yield *_MESSAGE_FIELDS.unpack_from(body), bytes(body[_MESSAGE_FIELDS.size:])
             elif kind in (3, 4):
                 try:
                     record = (Schema if kind == 3 else Channel).read(ReadDataStream(io.BytesIO(body)))
@@ -805,16 +802,14 @@ class BagReader:
         decoders: dict[str, object] = {}
         self.undecodable = 0
         for message in self.messages(topics):
-            decode = decoders.get(message.topic)
-            if decode is None:
-                channel = next((i for i, c in self.channels.items() if c[0] == message.topic), -1)
-                schema = self.schema_of(channel)
+            if message.topic not in decoders:  # the channel of each message is in the file being read
+                channel = next(i for i, c in self.channels.items() if c[0] == message.topic)
                 try:
-                    decode = factory.decoder_for(MESSAGE_ENCODING, schema) if schema is not None else False
+                    decoders[message.topic] = factory.decoder_for(MESSAGE_ENCODING, self.schema_of(channel))
                 except Exception:  # mcap_ros2 raises what its .msg parser hits on a damaged schema
-                    decode = False
-                decoders[message.topic] = decode
-            if decode is False:
+                    decoders[message.topic] = None
+            decode = decoders[message.topic]
+            if decode is None:  # no schema, or one that does not parse
                 self.undecodable += 1
                 continue
             try:
@@ -915,7 +910,6 @@ def repair(folder) -> RepairReport:
             if not sound:
                 rewritten.append(source.name)
             total.messages += stats.messages
-            total.bytes_in += stats.bytes_in
             if stats.messages:
                 total.start_ns = stats.start_ns if total.messages == stats.messages else min(total.start_ns, stats.start_ns)
                 total.end_ns = max(total.end_ns, stats.end_ns)
@@ -944,19 +938,15 @@ def _rewrite(source: Path, target: Path, topics: dict, known: dict) -> tuple[Bag
         if topic not in topics:
             info = known.get(topic)
             topics[topic] = TopicRecord(topic, schema.name if schema is not None else (info.type_name if info else ""),
-                                        meta.get("offered_qos_profiles", "") or (info.offered_qos_yaml if info else ""),
-                                        meta.get("topic_type_hash", "") or (info.type_hash if info else ""))
+                                        meta.get("offered_qos_profiles") or (info.offered_qos_yaml if info else ""),
+                                        meta.get("topic_type_hash") or (info.type_hash if info else ""))
     stats = BagStats()
     if not sound:
-        out = McapFileWriter(target, reader.compression or "lz4", 512 * 1024)
+        out = McapFileWriter(target, reader.compression or "lz4", CHUNK_SIZE_BYTES)
         try:
-            sequence: dict[str, int] = {}
             for m in messages:
-                record = topics[m.topic]
-                if m.topic not in sequence:
-                    out.channel(record, schemas[m.topic][1] or _NO_SCHEMA)
-                out.write(record, m.data, m.log_time_ns, m.publish_time_ns, sequence.get(m.topic, 0))
-                sequence[m.topic] = sequence.get(m.topic, 0) + 1
+                out.channel(topics[m.topic], schemas[m.topic][1] or _NO_SCHEMA)  # registered with its schema once
+                out.write(topics[m.topic], m.data, m.log_time_ns, m.publish_time_ns, m.sequence)
         finally:
             out.close()
     for m in messages:
