@@ -111,7 +111,7 @@ def test_bad_batch_calls_are_refused():
     with BatchedEnv(EnvConfig(episode_s=0.2), 2, workers=1) as batch:
         with pytest.raises(RuntimeError, match=r"environments \[0, 1\] must be reset first"):
             batch.step([0, 0])
-        with pytest.raises(ValueError, match="need 2 seeds"):
+        with pytest.raises(ValueError, match="need 2 integer seeds"):
             batch.reset([1])
         batch.reset([1, 2])
         with pytest.raises(ValueError, match=r"need 2 integer actions in \[0, 12\)"):

@@ -197,3 +197,114 @@ def test_cores_count_the_affinity_not_the_machine():
         assert cores() == 1
     finally:
         os.sched_setaffinity(0, allowed)
+
+
+def test_a_pool_worker_reports_a_fall_and_its_episode():
+    config = EnvConfig(episode_s=1.0, fall_height_m=0.75)  # over the standing height: the first step falls
+    buffer = mp.get_context("fork").RawArray("f", BionicDogEnv(config).observation_space.shape[0])
+    ours, _, _, thread = start(pool_worker, config, buffer, range(0, 1), False, Spin())
+    alone = TalliedEnv(config)
+    alone.reset(5)
+    ask(ours, _REQUEST.pack(0, -1 - reset_code(5, None)))
+    (reward, terminated, truncated, episode), = pool_reply(ask(ours, _REQUEST.pack(0, 0)))
+    step = alone.step(0)
+    assert (terminated, truncated, episode["fell"], episode["steps"]) == (True, False, True, 1)
+    assert episode == pytest.approx(step.episode) and reward == step.reward
+    ours.send_bytes(b"")
+    thread.join(10)
+
+
+def test_a_batch_reports_a_diverged_step_as_ended_with_zeros_for_the_terms_it_has_not():
+    config = EnvConfig(episode_s=1.0)
+    keys = info_keys(config)
+    with BatchedEnv(config, 1, workers=0) as batch:
+        batch.reset([4])
+        batch.step([0])
+        batch._local.envs[0].physics.data.qvel[8] = 1e12  # MuJoCo counts a bad qvel in the next step
+        step = batch.step([0])
+    assert step.terminated.tolist() == [True] and step.truncated.tolist() == [False]
+    info = dict(zip(keys, step.info[0]))
+    assert (info["diverged"], info["fell"]) == (1.0, 1.0)
+    assert [info[k] for k in ("r_forward", "r_roll", "r_pitch", "r_step", "r_total")] == [0.0] * 5
+
+
+def test_a_batch_resets_seed_0_and_keeps_the_envs_it_is_not_asked_to_reset():
+    config = EnvConfig(episode_s=1.0)
+    alone = [BionicDogEnv(config), BionicDogEnv(config)]
+    with BatchedEnv(config, 2, workers=0) as batch:
+        obs = batch.reset([0, 0])
+        np.testing.assert_array_equal(obs[0], alone[0].reset(seed=0)[0])
+        alone[1].reset(seed=0)
+        batch.step([1, 1])
+        alone[0].step(1)
+        alone[1].step(1)
+        obs = batch.reset([-1, 7])
+        np.testing.assert_array_equal(obs[1], alone[1].reset(seed=7)[0])
+        step = batch.step([2, 2])  # env 0 goes on where it was
+        np.testing.assert_array_equal(step.obs[0], alone[0].step(2)[0])
+
+
+def test_a_batch_refuses_seeds_of_33_bits_and_negative_worker_counts():
+    config = EnvConfig(episode_s=1.0)
+    with BatchedEnv(config, 1, workers=0) as batch:
+        batch.reset([2**32 - 1])
+        with pytest.raises(ValueError, match=r"^reset seeds must be < 2\*\*32$"):
+            batch.reset([2**32])
+    with pytest.raises(ValueError, match=r"^workers must be >= 0, got -1$"):
+        BatchedEnv(config, 2, workers=-1)
+
+
+def test_a_batch_closes_twice_and_its_workers_die_with_the_program():
+    with BatchedEnv(CONFIG, 2, workers=1) as batch:
+        assert [p.daemon for p in batch._procs] == [True], "a script that never closes the batch still exits"
+        batch.close()
+    batch.close()
+
+
+def test_a_worker_that_cannot_start_fails_the_batch_with_its_own_error(monkeypatch):
+    def refuse(self):
+        raise OSError("no more processes")
+
+    monkeypatch.setattr(mp.get_context("fork").Process, "start", refuse)
+    with pytest.raises(OSError, match="^no more processes$"):
+        BatchedEnv(CONFIG, 2, workers=1)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_randomized_env_at_nominal_ranges_steps_as_the_nominal_env(compiled, monkeypatch):
+    from sim_bridge.randomization import RandomizationRanges
+
+    nominal = RandomizationRanges(friction=(1.0, 1.0))
+    randomized = BionicDogEnv(EnvConfig(randomize=("friction",), randomization=nominal, episode_s=1.0))
+    plain = BionicDogEnv(EnvConfig(episode_s=1.0))
+    plain._substeps = substeps.PDSubsteps(plain.physics, compiled=compiled and substeps.COMPILED)
+    np.testing.assert_array_equal(randomized.reset(seed=3)[0], plain.reset(seed=3)[0])
+    for k in range(10):
+        np.testing.assert_array_equal(randomized.step(k % 12)[0], plain.step(k % 12)[0])
+        np.testing.assert_array_equal(randomized.physics.data.qpos, plain.physics.data.qpos)
+
+
+def test_randomized_gains_keep_the_robots_own_torque_limits():
+    env = BionicDogEnv(EnvConfig.for_robot("go1", randomize=("gains",)))
+    env.reset(seed=1)
+    np.testing.assert_array_equal(env.pd.limit, env.physics.robot.torque_limits_nm)
+    assert not np.array_equal(env.pd.kp, EnvConfig.for_robot("go1").pd.vector("kp_nm_per_rad"))
+
+
+def test_a_randomized_episode_is_recorded_and_pushed_with_any_push_force():
+    config = EnvConfig(randomize=("friction",), episode_s=2.0, push_force_n=1.0, push_interval_s=0.3)
+    env = BionicDogEnv(config, record=True)
+    env.reset(seed=2)
+    pushed = False
+    for _ in range(20):
+        env.step(env.trot_action())
+        pushed |= bool(env.physics.data.xfrc_applied[env.physics.torso_body_id].any())
+    assert pushed, "a 1 N push is applied too"
+    assert len(env.recorder.arrays()["time_s"]) == 1 + 20 * env.n_substeps, "the reset, then every physics step"
+
+
+@pytest.mark.parametrize("seeds", [[1.5, 2.0], [1], [[1, 2]], ["1", "2"]])
+def test_a_batch_refuses_seeds_that_are_not_one_integer_per_env(seeds):
+    with BatchedEnv(CONFIG, 2, workers=0) as batch:
+        with pytest.raises(ValueError, match=r"^need 2 integer seeds, got array\("):
+            batch.reset(seeds)

@@ -214,9 +214,9 @@ class BatchedEnv:
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
         """Start an episode in each environment with a seed >= 0 (seeds: one per environment); all observations."""
-        seeds = np.asarray(seeds, dtype=np.int64)
-        if seeds.shape != (self.num_envs,):
-            raise ValueError(f"need {self.num_envs} seeds, got shape {seeds.shape}")
+        seeds = np.asarray(seeds)
+        if seeds.shape != (self.num_envs,) or seeds.dtype.kind not in "iu":
+            raise ValueError(f"need {self.num_envs} integer seeds, got {seeds!r}")
         if np.any(seeds >= 2**32):
             raise ValueError("reset seeds must be < 2**32")
         self._shared.seeds[:] = seeds
