@@ -1454,3 +1454,11 @@ def test_a_reader_is_complete_only_once_it_has_read_every_file_to_its_footer(tmp
     assert not reader.complete, "stopped before the end"
     list(reader.messages())
     assert reader.complete
+
+
+def test_a_reader_not_yet_read_reports_nothing_read_lost_or_seen(tmp_path):
+    _write_bag(tmp_path / "bag", "lz4", 5)
+    reader = BagReader(tmp_path / "bag")
+    assert (reader.read, reader.orphans, reader.undecodable, reader.lost, reader.report()) == (0, 0, 0, 0, "")
+    assert (reader.damage, reader.compression, reader.topics(), reader.schema_of(1)) == ([], "", {}, None)
+    assert not reader.complete
