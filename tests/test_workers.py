@@ -308,3 +308,21 @@ def test_a_batch_refuses_seeds_that_are_not_one_integer_per_env(seeds):
     with BatchedEnv(CONFIG, 2, workers=0) as batch:
         with pytest.raises(ValueError, match=r"^need 2 integer seeds, got array\("):
             batch.reset(seeds)
+
+
+def test_a_batch_worker_whose_pipe_refuses_a_request_is_named_with_its_exit_code():
+    with BatchedEnv(CONFIG, 2, workers=1) as batch:
+        batch.reset([1, 2])
+        real = batch._conns[0]
+
+        class Refusing:
+            def send_bytes(self, data):
+                raise BrokenPipeError(32, "Broken pipe")
+
+            def close(self):
+                real.close()
+
+        batch._conns[0] = Refusing()
+        batch._procs[0].kill()
+        with pytest.raises(RuntimeError, match=r"^batch worker 0 died \(exit code -9\)$"):
+            batch.step([0, 0])
