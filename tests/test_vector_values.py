@@ -181,3 +181,14 @@ def test_a_dead_batch_worker_is_named_with_its_exit_code(stopped):
         batch._procs[0].join()
         with pytest.raises(RuntimeError, match=r"^batch worker 0 died \(exit code -9\)$"):
             batch.step([0, 0])
+
+
+def test_a_diverged_step_adds_nothing_to_the_episodes_sums_and_ends_it_as_a_fall():
+    tallied = TalliedEnv(EnvConfig(episode_s=1.0))
+    tallied.reset(4)
+    before = [tallied.step(0), tallied.step(0)]
+    sums = dict(tallied.sums)
+    tallied.env.physics.data.qvel[8] = 1e12  # MuJoCo counts a bad qvel in the next step and resets the state
+    step = tallied.step(0)
+    assert before[-1].episode is None and (step.reward, step.terminated) == (0.0, True)
+    assert step.episode == {**sums, "steps": 3, "fell": True, "distance_m": step.episode["distance_m"]}
