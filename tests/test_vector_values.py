@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import os
 import signal
+import threading
 import time
 
 import numpy as np
@@ -168,17 +169,19 @@ def test_a_dead_worker_is_named_when_a_request_cannot_reach_it(monkeypatch):
             pool.reset({0: 3, 1: 4})
 
 
-@pytest.mark.parametrize("stopped", [True, False])
-def test_a_dead_batch_worker_is_named_with_its_exit_code(stopped):
+@pytest.mark.parametrize("while_stepping", [True, False])
+def test_a_dead_batch_worker_is_named_with_its_exit_code(while_stepping):
     from dog_learning.batched import BatchedEnv
 
     with BatchedEnv(EnvConfig(episode_s=0.2), 2, workers=1) as batch:
         batch.reset([1, 2])
         pid = batch._procs[0].pid
-        if stopped:
+        if while_stepping:  # stopped, it takes the request and dies before it answers
             os.kill(pid, signal.SIGSTOP)
-        os.kill(pid, signal.SIGKILL)
-        batch._procs[0].join()
+            threading.Timer(0.3, os.kill, (pid, signal.SIGKILL)).start()
+        else:
+            os.kill(pid, signal.SIGKILL)
+            batch._procs[0].join()
         with pytest.raises(RuntimeError, match=r"^batch worker 0 died \(exit code -9\)$"):
             batch.step([0, 0])
 
