@@ -209,6 +209,7 @@ class BatchedEnv:
                 self._died(w)
 
     def _died(self, w: int):
+        """RuntimeError naming worker `w`, which has died, and its exit code."""
         self._procs[w].join(timeout=1.0)
         raise RuntimeError(f"batch worker {w} died (exit code {self._procs[w].exitcode})") from None
 

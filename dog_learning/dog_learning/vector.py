@@ -298,6 +298,7 @@ class EnvPool:
             self._died(w)
 
     def _died(self, w: int):
+        """RuntimeError naming worker `w`, which has died, and its exit code."""
         self._procs[w].join(timeout=1.0)
         raise RuntimeError(f"environment worker {w} died (exit code {self._procs[w].exitcode})") from None
 
