@@ -1,6 +1,7 @@
 """Shared test set-up: offscreen rendering, localhost-only DDS discovery, and the groups of a parallel run."""
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -32,3 +33,13 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         name = Path(str(item.fspath)).name
         item.add_marker(pytest.mark.xdist_group("wall_clock" if name in WALL_CLOCK_FILES else name))
+
+
+@pytest.fixture(autouse=True)
+def _ieee_subnormals_after_each_test():
+    """A training run in the test process leaves torch's flush-to-zero mode on (as dog-train runs); the next test
+    gets IEEE subnormals back, which hypothesis's float strategies and MuJoCo's recorded digests assume."""
+    yield
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_flush_denormal(False)
