@@ -173,3 +173,13 @@ def test_planar_leg_kinematics_of_unequal_links_at_exact_angles():
     assert knee == pytest.approx(math.pi), "the toe at the hip height of the foot: the knee folds fully"
     hip, knee, ankle = kin.ik_planar(3.0, -0.10)
     assert 0.0 < knee < 0.01, "out of reach: pulled onto the boundary, the knee just bent"
+
+
+@pytest.mark.parametrize("method, args", [("ik_planar", (0.0, -0.3)), ("fk_planar", (0.0, 0.5, -1.0))])
+def test_the_planar_leg_functions_refuse_a_leg_with_abduction_naming_what_to_call(method, args):
+    from dog_common.robots import ROBOTS
+
+    kinematics = ROBOTS["go1"].kinematics
+    with pytest.raises(ValueError, match=rf"^{method} is the paper's planar leg \(pitch_pitch_pitch\), not a "
+                                         r"roll_pitch_pitch leg: use ik\(leg, x, y, z\) and fk\(leg, q0, q1, q2\)$"):
+        getattr(kinematics, method)(*args)
