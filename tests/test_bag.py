@@ -386,17 +386,10 @@ def test_recorder_compression_splits_and_an_unknown_type(tmp_path):
         assert f"{ns}/weird" not in counts
 
 
-def test_record_and_play_take_ros2_bag_spellings(tmp_path):
+def test_record_and_play_refuse_bad_command_lines_before_ros_starts(tmp_path):
     from dog_tools.play_node import main as play_main
-    from dog_tools.record_node import _parser, main as record_main, record_config
+    from dog_tools.record_node import main as record_main
 
-    config = record_config(_parser().parse_args(["-o", "run", "/dog/a", "/dog/b", "-d", "30", "-b", "1000000", "-s", "mcap"]))
-    assert (config.output, config.topics, config.max_bag_duration, config.max_bag_size, config.storage) == (
-        "run", ("/dog/a", "/dog/b"), 30.0, 1_000_000, "mcap")
-    assert record_config(_parser().parse_args(["--topics", "/dog/a", "--", "/dog/b"])).topics == ("/dog/a", "/dog/b")
-    assert record_config(_parser().parse_args(["-a"])).all_topics
-    assert record_config(_parser().parse_args(["--all"])).all_topics
-    assert record_config(_parser().parse_args(["--max-bag-duration", "5", "--max-bag-size", "7"])).max_bag_size == 7
     assert record_main(["-a", "/dog/a"]) == 2, "all topics or some, not both"
     assert record_main(["-s", "sqlite3"]) == 2
     assert record_main(["--chunk-size-kb", "1000000"]) == 2
@@ -533,17 +526,6 @@ def test_a_damaged_bag_plays_what_was_recovered_and_says_what_was_lost(recorded,
         assert skip.done and skip.published == later < count, "--start-offset skips the bag's first 0.2 s"
     finally:
         rclpy.try_shutdown(context=context)
-
-
-def test_the_recording_clock_ignores_a_jump_of_the_system_clock(monkeypatch):
-    from dog_tools.record_node import RecordClock
-
-    clock = RecordClock()
-    start = clock.now_ns()
-    real = time.time_ns
-    monkeypatch.setattr(time, "time_ns", lambda: real() - 3600 * 10**9)  # the wall clock set back an hour
-    later = clock.now_ns()
-    assert 0 <= later - start < 10**9, "log times follow the monotonic clock once recording has started"
 
 
 def test_the_recorders_scene_matches_joints_by_name_and_skips_unusable_states(tmp_path):

@@ -123,3 +123,65 @@ def test_video_gif(tmp_path):
     assert len(frames) == 6 and frames[0].shape == (48, 64, 3) and fps == 20
     write_video(frames, fps, tmp_path / "g.gif")
     assert (tmp_path / "g.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def test_the_command_figure_shows_commanded_and_achieved_speed_and_yaw_rate(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from dog_learning import report as report_module
+
+    drawn = {}
+    real_save = report_module.save_figure
+
+    def save(plt_, path, fig):
+        drawn.update(path=path, fig=fig, size=tuple(fig.get_size_inches()), axes=[
+            {"lines": [(line.get_xdata().tolist(), line.get_ydata().tolist(), line.get_linestyle(), line.get_color(),
+                        line.get_linewidth(), line.get_alpha(), line.get_label()) for line in ax.get_lines()],
+             "ylabel": ax.get_ylabel(), "xlabel": ax.get_xlabel(), "title": ax.get_title(),
+             "grid_alpha": [g.get_alpha() for g in ax.xaxis.get_gridlines() if g.get_visible()][:1],
+             "legend": None if ax.get_legend() is None else (ax.get_legend()._loc,
+                                                            [t.get_text() for t in ax.get_legend().get_texts()])}
+            for ax in fig.axes], shared=fig.axes[0].get_shared_x_axes().joined(fig.axes[0], fig.axes[1]))
+        real_save(plt_, path, fig)
+
+    monkeypatch.setattr(report_module, "save_figure", save)
+    rng = np.random.default_rng(0)
+    dqn, mapped = rng.normal(size=(6, 10)), rng.normal(size=(4, 10))
+    dqn[:, 0], mapped[:, 0] = np.arange(1, 7) * 0.05, np.arange(1, 5) * 0.05 + 0.01
+    path = report_module.command_figure(dqn, mapped, tmp_path)
+    assert path == drawn["path"] == tmp_path / "command_tracking.png" and path.read_bytes()[:4] == b"\x89PNG"
+    assert drawn["size"] == (10.0, 6.0) and len(drawn["axes"]) == 2 and drawn["shared"]
+    assert not plt.fignum_exists(drawn["fig"].number), "closed once written"
+    t, tm = dqn[:, 0].tolist(), mapped[:, 0].tolist()
+    for ax, cmd, got, unit in zip(drawn["axes"], (1, 2), (3, 4), ("forward speed (m/s)", "yaw rate (rad/s)")):
+        assert ax["lines"] == [(t, dqn[:, cmd].tolist(), "--", "k", 1.5, None, "commanded"),
+                               (t, dqn[:, got].tolist(), "-", ax["lines"][1][3], 1.0, None, "DQN"),
+                               (tm, mapped[:, got].tolist(), "-", ax["lines"][2][3], 1.0, 0.7, "command map (action 4)")]
+        assert ax["ylabel"] == unit and ax["grid_alpha"] == [0.3]
+    top, bottom = drawn["axes"]
+    assert top["title"] == "Command following on the fixed schedule (per decision period)" and bottom["title"] == ""
+    assert (top["xlabel"], bottom["xlabel"]) == ("", "time (s)")
+    assert top["legend"] == (1, ["commanded", "DQN", "command map (action 4)"]) and bottom["legend"] is None, \
+        "one legend, upper right (matplotlib's location code 1)"
+
+
+def test_dog_video_from_the_command_line(tmp_path, capsys):
+    pytest.importorskip("PIL")
+    from dog_learning import video
+
+    out = tmp_path / "walk.gif"
+    try:
+        code = video.main(["--policy", "trot", "--seconds", "0.2", "--width", "32", "--height", "24", "--every", "2",
+                           "--out", str(out)])
+    except RuntimeError as exc:  # no offscreen GL on this machine (mujoco.FatalError is a RuntimeError)
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    assert code == 0 and out.read_bytes()[:6] == b"GIF89a"
+    assert capsys.readouterr().out == f"2 frames at 10 fps -> {out}\n"
+    assert video.main(["--policy", str(tmp_path / "absent.safetensors"), "--out", str(tmp_path / "x.gif")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dog-video: ") and "absent.safetensors" in err and not (tmp_path / "x.gif").exists()
+    with pytest.raises(SystemExit):
+        video.main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.startswith("usage: dog-video [-h] [--policy POLICY]")
+    assert " ".join(video.__doc__.split()) + " options:" in text

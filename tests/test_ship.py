@@ -198,3 +198,151 @@ def test_command_error_counts_drift_the_stop_and_the_fast_straight_in_units_of_t
     assert ship.command_error(segs, fast) == pytest.approx(1.4)
     segs[-1]["never_stopped"] = 1
     assert ship.command_error(segs) == float("inf")
+
+
+def _norm(text: str) -> str:
+    return " ".join(text.split())
+
+
+def test_ship_help_states_each_option_and_the_rules(capsys):
+    with pytest.raises(SystemExit) as done:
+        ship.main(["--help"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.index(ship.__doc__.split("\n")[0]) < out.index("\n    python -m dog_learning.ship runs/tuned_s0"), \
+        "the docstring as written, its examples indented"
+    text = _norm(out)
+    assert text.endswith(_norm(
+        "positional arguments: run_dir run folder written by dog-train options: -h, --help show this help message and "
+        "exit --seed SEED validation seed (the reported evaluation uses seed 0) --episodes EPISODES validation episodes "
+        "per snapshot and condition --episode-s EPISODE_S validation episode length (s) --push-force-n PUSH_FORCE_N "
+        "peak push force (N) --dest DEST where the chosen policy is copied, a path or a shipped policy's name (default: "
+        "data/'s policy, or data/'s robust policy with --robust) --min-speed-mps MIN_SPEED_MPS --robust: the least mean "
+        "validation speed of a snapshot that may be shipped (default 0.5) --robust "
+        + ship.ROBUST_RULE.removeprefix("--robust: ") + " --command " + ship.COMMAND_RULE.removeprefix("--command: ")
+        + " Default --dest: data/'s command policy."))
+    assert _norm(ship.__doc__) in text
+
+
+def test_the_selection_table_and_the_log_give_each_snapshots_figures(tmp_path, fake_evaluate, capsys):
+    run = _run_folder(tmp_path)
+    dest = tmp_path / "a" / "b" / "policy.safetensors"
+    argv = [str(run), "--dest", str(dest), "--episodes", "2", "--push-force-n", "80"]
+    assert ship.main(argv) == 0
+    assert ship.main(argv) == 0, "shipping again into the same folder"
+    assert all(c.push_force_n == 80.0 for c in fake_evaluate if c.push)
+    selection = (dest.parent / "policy_selection.json").read_text()
+    table = json.loads(selection)
+    assert selection == json.dumps(table, indent=1) + "\n"
+    assert table["snapshots"][1] == {"policy": str(run / "policies" / "policy_ep000020.safetensors"), "qualifies": True,
+                                     "flat_falls": 0, "push_falls": 0, "flat_speed_mps": TROT_SPEED,
+                                     "flat_roll_p95_worst_rad": 0.05, "flat_pitch_p95_worst_rad": 0.05,
+                                     "push_roll_p95_rad": 0.03}
+    assert table["snapshots"][6]["push_falls"] == 1 and table["snapshots"][0]["flat_falls"] == 1
+    sidecar = ckpt.sidecar_path(dest).read_text()
+    meta = json.loads(sidecar)
+    assert sidecar == json.dumps(meta, indent=1) + "\n"
+    assert meta["extra"]["episodes"] == 30, "the snapshot's own extra is kept"
+    assert meta["extra"]["selection"]["push_force_n"] == 80.0
+    assert meta["extra"]["selection"]["rule"] == _norm(ship.__doc__.split("\n\n")[1])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[:2] == [
+        f"  {'policy_ep000010.safetensors':32s} flat falls 1 speed 1.000 roll p95 worst 0.0200 | pushed falls 0 roll "
+        "p95 0.0100 | -",
+        f"  {'policy_ep000020.safetensors':32s} flat falls 0 speed 0.900 roll p95 worst 0.0500 | pushed falls 0 roll "
+        "p95 0.0300 | qualifies"]
+    assert lines[7] == "  trot: flat speed 0.900, pushed falls 3/2"
+
+
+def test_each_kind_ships_to_its_data_file_by_default(tmp_path, monkeypatch, fake_evaluate):
+    from dog_learning import evaluate as evaluation, matrix
+
+    monkeypatch.setattr(policy_files, "default_policy_path", lambda: tmp_path / "pkg" / ckpt.POLICY_FILE)
+    monkeypatch.setattr(matrix, "evaluate_matrix", lambda policy, base, episodes, seeds, cells, baseline=True, log=None: [
+        {"label": c.label, "dqn": {"falls": 0, "forward_speed_mps": 1.0}} for c in cells])
+    monkeypatch.setattr(evaluation, "evaluate_commands", lambda policy, config: {"dqn": {"falls": 0, "segments": []}})
+    run = _run_folder(tmp_path, episodes={20: None, 30: None})
+    assert ship.main([str(run)]) == 0 and ship.main([str(run), "--robust"]) == 0 and ship.main([str(run), "--command"]) == 0
+    assert sorted(p.name for p in (tmp_path / "pkg").glob("*.safetensors")) == [
+        "policy.safetensors", "policy_command.safetensors", "policy_robust.safetensors"]
+
+
+def test_robust_rows_log_and_speed_floor(tmp_path, monkeypatch, capsys):
+    from dog_learning import matrix
+
+    results = {10: ((0, 1, 2, 3), 0.9), 20: ((0, 0, 0, 0), 0.49)}
+    seen = []
+
+    def evaluate_matrix(policy, base, episodes, seeds, cells, baseline=True, log=None):
+        seen.append((base, cells, baseline))
+        falls, speed = results[policy.meta["extra"]["episodes"]]
+        return [{"label": c.label, "dqn": {"falls": f, "forward_speed_mps": speed}} for c, f in zip(cells, falls)]
+
+    monkeypatch.setattr(matrix, "evaluate_matrix", evaluate_matrix)
+    run = _run_folder(tmp_path, episodes=results)
+    dest = tmp_path / "pkg" / "r.safetensors"
+    assert ship.main([str(run), "--robust", "--dest", str(dest), "--episode-s", "3", "--min-speed-mps", "0.49"]) == 0
+    table = json.loads(dest.with_name("r_selection.json").read_text())
+    assert table["chosen"] == {"policy": str(run / "policies" / "policy_ep000020.safetensors"),
+                               "falls": {"flat randomized + 50 N pushes": 0, "bumps ×1 randomized": 0,
+                                         "slope ×1 randomized": 0, "steps ×1 randomized": 0},
+                               "total_falls": 0, "mean_speed_mps": 0.49}, "exactly the floor's speed walks"
+    assert table["snapshots"][0]["total_falls"] == 6
+    base, cells, baseline = seen[0]
+    assert base.episode_s == 3.0 and base.observation == "paper" and baseline is False
+    assert [(c.terrain, c.difficulty, c.randomized, c.push_force_n) for c in cells] == [
+        ("flat", 1.0, True, 50.0), ("bumps", 1.0, True, 0.0), ("slope", 1.0, True, 0.0), ("steps", 1.0, True, 0.0)]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[:2] == [f"  {'policy_ep000010.safetensors':32s} falls [0, 1, 2, 3] (total 6), mean speed 0.900",
+                         f"  {'policy_ep000020.safetensors':32s} falls [0, 0, 0, 0] (total 0), mean speed 0.490"]
+    assert ship.main([str(run), "--robust", "--dest", str(dest), "--min-speed-mps", "0"]) == 0, "no floor"
+    assert ship.main([str(run), "--robust", "--dest", str(tmp_path / "no.safetensors"), "--min-speed-mps", "1.5"]) == 1
+    assert capsys.readouterr().out.splitlines()[-1] == "no snapshot walks at 1.5 m/s or more; nothing shipped"
+    assert not (tmp_path / "no.safetensors").exists()
+    with pytest.raises(SystemExit):
+        ship.main([str(run), "--robust", "--min-speed-mps", "-1"])
+    assert "--min-speed-mps must be a finite number >= 0, got -1.0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        ship.main([str(run), "--robust", "--command"])
+    assert "--robust and --command exclude each other" in capsys.readouterr().err
+
+
+def test_command_rows_log_and_refusal(tmp_path, monkeypatch, capsys):
+    from dog_learning import evaluate as evaluation
+
+    results = {20: (0, 0, 0), 30: (0, 1, 0), 40: (1, 0, 0), 50: (0, 0, 1)}
+    seen = []
+
+    def evaluate_commands(policy, config):
+        seen.append(config)
+        falls = results[policy.meta["extra"]["episodes"]][("fixed", "random", "straight").index(config.commands)]
+        segments = _segments((0.01, -0.06, 0.0), (0.01, 0.0)) if config.commands != "straight" else []
+        return {"dqn": {"falls": falls, "segments": segments}, "baseline": None}
+
+    monkeypatch.setattr(evaluation, "evaluate_commands", evaluate_commands)
+    run = _run_folder(tmp_path, episodes=results)
+    dest = tmp_path / "pkg" / "c.safetensors"
+    assert ship.main([str(run), "--command", "--dest", str(dest), "--episode-s", "4"]) == 0
+    assert all(c.episode_s == 4.0 and c.baseline is False and c.seed == 1 and c.episodes == 5 for c in seen)
+    rows = json.loads(dest.with_name("c_selection.json").read_text())["snapshots"]
+    assert rows[0] == {"policy": str(run / "policies" / "policy_ep000020.safetensors"), "qualifies": True,
+                       "fixed_falls": 0, "random_falls": 0, "straight_falls": 0, "worst_error": pytest.approx(0.75)}
+    assert [(r["fixed_falls"], r["random_falls"], r["straight_falls"], r["qualifies"]) for r in rows[1:]] == [
+        (0, 1, 0, False), (1, 0, 0, False), (0, 0, 1, False)]
+    assert all(r["worst_error"] == float("inf") for r in rows[1:]), "a snapshot that falls has no finite error"
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"  {'policy_ep000020.safetensors':32s} falls fixed 0 random 0 straight 0; worst error 0.75 of the target"
+    assert lines[1] == f"  {'policy_ep000030.safetensors':32s} falls fixed 0 random 1 straight 0; worst error inf of the target"
+    assert lines[3] == f"  {'policy_ep000050.safetensors':32s} falls fixed 0 random 0 straight 1; worst error inf of the target"
+    falling = _run_folder(tmp_path / "f", episodes={30: None, 40: None})
+    assert ship.main([str(falling), "--command", "--dest", str(tmp_path / "f.safetensors")]) == 1
+    assert capsys.readouterr().out.splitlines()[-1] == "no snapshot qualifies; nothing shipped"
+
+
+def test_every_fast_straight_counts_each_of_its_errors():
+    segs = _segments((0.0, 0.0, 0.0), (0.0, 0.0))
+    calm = {"speed_error_mean_mps_worst": 0.0, "roll_p95_rad_worst": 0.0, "pitch_p95_rad_worst": 0.0}
+    assert ship.command_error(segs, [calm, dict(calm, speed_error_mean_mps_worst=-0.06)]) == pytest.approx(1.2)
+    assert ship.command_error(segs, [calm, dict(calm, roll_p95_rad_worst=0.07)]) == pytest.approx(1.4)
+    assert ship.command_error(segs, [{"speed_error_mean_mps_worst": 0.04}]) == pytest.approx(0.8)
+    assert ship.command_error(segs, [{"pitch_p95_rad_worst": 0.06}]) == pytest.approx(1.2)

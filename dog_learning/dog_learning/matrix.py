@@ -35,10 +35,12 @@ class Cell:
 
 
 def cells(terrains, difficulties, push_force_n: float) -> list[Cell]:
-    """Flat (nominal, randomized, randomized with pushes), then each rough terrain × difficulty × nominal/randomized."""
+    """Flat (nominal, randomized, randomized with pushes), then each rough terrain × difficulty × nominal/randomized;
+    ValueError for a terrain or difficulty TerrainConfig refuses."""
     out = []
     for terrain in terrains:
         for difficulty in (1.0,) if terrain == "flat" else difficulties:
+            TerrainConfig(kind=terrain, difficulty=difficulty)
             out += [Cell(terrain, difficulty, False), Cell(terrain, difficulty, True)]
             if terrain == "flat" and push_force_n > 0:
                 out.append(Cell(terrain, difficulty, True, push_force_n))

@@ -2,65 +2,25 @@
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import sys
 import time
-from dataclasses import dataclass
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from dog_common.flags import add_dataclass_flags
-from dog_common.params import check_choice
 from dog_common.ros_common import CLOCK_QOS, run_node
 
-from .bag import BagError, BagReader, metadata_topics, read_metadata
+from .bag import BagError, BagReader
+from .node_config import PlayConfig, bag_topics, play_config, play_parser, replay_policy
 from .record_node import message_class
 
 
-@dataclass(frozen=True)
-class PlayConfig:
-    """What dog-play publishes and how fast."""
-
-    bag: str = ""
-    """Bag folder (or .mcap file) to play."""
-    rate: float = 1.0
-    """Playback speed: 2 plays twice as fast as recorded."""
-    loop: bool = False
-    """Start again from the beginning at the end of the bag."""
-    topics: tuple[str, ...] = ()
-    """Play only these topics (empty = all)."""
-    start_offset: float = 0.0
-    """Start this many seconds (bag time) after the bag's first message, on every pass."""
-    clock_hz: float = 0.0
-    """Publish /clock from the bag's time at this rate (0 = no; the bag's own /clock, if recorded, is played as is)."""
-    delay_s: float = 0.0
-    """Wait this long (wall s) after creating the publishers, so subscribers match before the first message."""
-    queue_depth: int = 100
-    """History depth of each publisher."""
-    executor: str = "events"
-    """rclpy executor: events or single."""
-
-    def __post_init__(self) -> None:
-        if not self.bag:
-            raise ValueError("give the bag to play")
-        if not self.rate > 0:
-            raise ValueError("rate must be > 0")
-        if self.clock_hz < 0 or self.delay_s < 0 or self.queue_depth < 1 or not self.start_offset >= 0:
-            raise ValueError("clock_hz, delay_s and start_offset must be >= 0, queue_depth >= 1")
-        check_choice("executor", self.executor, ("events", "single"))
-
-
 def recorded_qos(profiles, depth: int) -> QoSProfile:
-    """The QoS to replay a topic with (`profiles`: bag.offered_qos_profiles): reliable and transient-local when every
-    recorded publisher offered it."""
-    reliable = bool(profiles) and all(int(p.get("reliability", 0)) == int(ReliabilityPolicy.RELIABLE) for p in profiles)
-    latched = bool(profiles) and all(int(p.get("durability", 0)) == int(DurabilityPolicy.TRANSIENT_LOCAL) for p in profiles)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable or not profiles else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    """The QoS to replay a topic with (node_config.replay_policy)."""
+    reliability, durability = replay_policy(profiles)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy(reliability),
+                      durability=DurabilityPolicy(durability))
 
 
 class PlayerNode(Node):
@@ -151,24 +111,10 @@ class PlayerNode(Node):
         return max(0.0, wait)
 
 
-def bag_topics(bag) -> dict:
-    """name → bag.TopicMetadata of a bag folder's metadata.yaml ({} for a bare .mcap file); BagError if malformed."""
-    if str(bag).endswith(".mcap"):
-        return {}
-    return metadata_topics(read_metadata(bag))
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="dog-play", description=__doc__)
-    parser.add_argument("bag", help="bag folder (or .mcap file) to play")
-    add_dataclass_flags(parser, PlayConfig, skip=("bag",))
-    hands = parser.add_argument_group("ros2 bag play's spellings")
-    hands.add_argument("-r", dest="rate", type=float, default=argparse.SUPPRESS, metavar="RATE", help="= --rate")
-    hands.add_argument("-l", dest="loop", action="store_true", default=argparse.SUPPRESS, help="= --loop")
-    args = parser.parse_args(argv)
+    args = play_parser().parse_args(argv)
     try:
-        config = PlayConfig(**{f.name: tuple(getattr(args, f.name)) if f.name == "topics" else getattr(args, f.name)
-                               for f in dataclasses.fields(PlayConfig)})
+        config = play_config(args)
         BagReader(config.bag)  # a missing bag, or a malformed metadata.yaml, is refused before ROS starts
         bag_topics(config.bag)
     except (BagError, ValueError) as exc:

@@ -2,89 +2,19 @@
 
 from __future__ import annotations
 
-import argparse
-import dataclasses
 import importlib
 import os
 import sys
 import time
-from dataclasses import dataclass
 from functools import partial
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from dog_common.flags import add_dataclass_flags
-from dog_common.params import check_choice
-from dog_common.robots import DEFAULT_ROBOT, get_robot
 from dog_common.ros_common import run_node
 
-from .bag import COMPRESSIONS, MAX_CHUNK_SIZE_BYTES, BagError, BagWriter, message_definition, repair
-
-
-@dataclass(frozen=True)
-class RecordConfig:
-    """What dog-record records, where, and when it stops."""
-
-    output: str = ""
-    """Bag folder to create (must not exist or be empty); empty = dog_YYYYmmdd_HHMMSS in the working folder."""
-    topics: tuple[str, ...] = ()
-    """Topics to record (absolute names; also as positional arguments); empty = every topic under --namespace plus /clock."""
-    all_topics: bool = False
-    """Record every topic there is (ros2 bag record -a), not only those under --namespace."""
-    namespace: str = "/dog"
-    """With no --topics: record the topics under this namespace."""
-    robot: str = DEFAULT_ROBOT
-    """Robot of the scene markers: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml)."""
-    storage: str = "mcap"
-    """Storage format (ros2 bag record -s): mcap, the only one written."""
-    compression: str = "lz4"
-    """Chunk compression: none, lz4 or zstd."""
-    chunk_size_kb: int = 512
-    """A chunk is closed and written when it holds this much (and at every flush)."""
-    flush_period_s: float = 1.0
-    """Close the open chunk, put it on disk and rewrite metadata.yaml this often (wall s): the most a SIGKILL loses."""
-    max_duration_s: float = 0.0
-    """Stop after this many wall seconds of recording (0 = no limit)."""
-    max_size_mb: float = 0.0
-    """Stop before the bag's data would pass this size (MB, the open chunk counted; 0 = no limit); the summary written on close comes on top."""
-    max_bag_size: int = 0
-    """Go on in a new MCAP file (NAME_1.mcap, ...) before a file's data would pass this many bytes (ros2 bag record -b; 0 = one file)."""
-    max_bag_duration: float = 0.0
-    """Go on in a new MCAP file after this many seconds of recording in one (ros2 bag record -d; 0 = one file)."""
-    queue_depth: int = 1000
-    """Subscription history per topic: how far the recorder can fall behind before the oldest message is lost."""
-    discovery_period_s: float = 0.5
-    """Look for new topics this often (wall s)."""
-    progress_period_s: float = 1.0
-    """Print the progress line this often (wall s; 0 = never)."""
-    scene_hz: float = 0.0
-    """Also record the dog as a MarkerArray on NAMESPACE/scene_markers this often (wall Hz, from the recorded odometry and joint states; 0 = no)."""
-    nice: int = 10
-    """Lower the recorder's CPU priority by this much (os.nice): on a busy machine the recorded nodes get the CPU first."""
-    executor: str = "events"
-    """rclpy executor: events or single."""
-
-    def __post_init__(self) -> None:
-        get_robot(self.robot)
-        check_choice("compression", self.compression, COMPRESSIONS)
-        check_choice("executor", self.executor, ("events", "single"))
-        check_choice("storage", self.storage, ("mcap",))
-        if not 1 <= self.chunk_size_kb <= MAX_CHUNK_SIZE_BYTES // 1024 or self.queue_depth < 1:
-            raise ValueError(f"chunk_size_kb must be in 1..{MAX_CHUNK_SIZE_BYTES // 1024} and queue_depth >= 1")
-        if not 0 <= self.nice <= 19:
-            raise ValueError("nice must be in 0..19")
-        if not (self.flush_period_s > 0 and self.discovery_period_s > 0):
-            raise ValueError("flush_period_s and discovery_period_s must be > 0")
-        if min(self.max_duration_s, self.max_size_mb, self.max_bag_size, self.max_bag_duration, self.progress_period_s,
-               self.scene_hz) < 0:
-            raise ValueError("max_duration_s, max_size_mb, max_bag_size, max_bag_duration, progress_period_s and scene_hz "
-                             "must be >= 0")
-        if self.all_topics and self.topics:
-            raise ValueError("give topics or --all-topics (-a), not both")
-        for topic in self.topics:
-            if not topic.startswith("/"):
-                raise ValueError(f"topic {topic!r}: give absolute names (/dog/joint_states)")
+from .bag import BagError, BagWriter, message_definition, repair
+from .node_config import RecordClock, RecordConfig, offered_qos_yaml, record_config, record_parser, subscription_policy
 
 
 def message_class(type_name: str):
@@ -93,41 +23,11 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
-class RecordClock:
-    """Log times for the bag: the wall clock read once at the start, advanced by the monotonic clock (a jump of the
-    system clock while recording moves no message)."""
-
-    def __init__(self) -> None:
-        self._wall_ns, self._start_ns = time.time_ns(), time.monotonic_ns()
-
-    def now_ns(self) -> int:
-        return self._wall_ns + time.monotonic_ns() - self._start_ns
-
-
-def _duration(d) -> dict:
-    ns = d.nanoseconds
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-
-
-def offered_qos_yaml(endpoints) -> str:
-    """The publishers' QoS profiles as rosbag2 writes them into metadata.yaml."""
-    import yaml
-
-    profiles = [{"history": int(q.history), "depth": int(q.depth), "reliability": int(q.reliability),
-                 "durability": int(q.durability), "deadline": _duration(q.deadline), "lifespan": _duration(q.lifespan),
-                 "liveliness": int(q.liveliness), "liveliness_lease_duration": _duration(q.liveliness_lease_duration),
-                 "avoid_ros_namespace_conventions": bool(q.avoid_ros_namespace_conventions)}
-                for q in (e.qos_profile for e in endpoints)]
-    return yaml.safe_dump(profiles, sort_keys=False)
-
-
 def subscription_qos(endpoints, depth: int) -> QoSProfile:
-    """A QoS that matches every publisher: reliable and transient-local only when all of them offer it."""
-    reliable = all(e.qos_profile.reliability == ReliabilityPolicy.RELIABLE for e in endpoints)
-    latched = all(e.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for e in endpoints)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    """A QoS that matches every publisher (node_config.subscription_policy)."""
+    reliability, durability = subscription_policy(endpoints)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy(reliability),
+                      durability=DurabilityPolicy(durability))
 
 
 SCENE_TOPIC = "scene_markers"
@@ -306,32 +206,8 @@ class RecorderNode(Node):
                   file=sys.stderr, flush=True)
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dog-record", description=__doc__)
-    add_dataclass_flags(parser, RecordConfig)
-    hands = parser.add_argument_group("ros2 bag record's spellings")
-    hands.add_argument("positional_topics", nargs="*", metavar="TOPIC", help="topics to record (as --topics)")
-    hands.add_argument("-o", dest="output", default=argparse.SUPPRESS, metavar="NAME", help="= --output")
-    hands.add_argument("-a", "--all", dest="all_topics", action="store_true", default=argparse.SUPPRESS, help="= --all-topics")
-    hands.add_argument("-d", dest="max_bag_duration", type=float, default=argparse.SUPPRESS, metavar="S",
-                       help="= --max-bag-duration")
-    hands.add_argument("-b", dest="max_bag_size", type=int, default=argparse.SUPPRESS, metavar="BYTES",
-                       help="= --max-bag-size")
-    hands.add_argument("-s", dest="storage", default=argparse.SUPPRESS, metavar="mcap", help="= --storage")
-    parser.add_argument("--repair", metavar="BAG", help="rewrite a bag cut short or damaged (every complete message, a "
-                        "summary, a footer, metadata.yaml) so that every reader opens it, say what was lost, then exit")
-    return parser
-
-
-def record_config(args: argparse.Namespace) -> RecordConfig:
-    """The RecordConfig of parsed arguments (--topics and positional topics together)."""
-    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(RecordConfig)}
-    values["topics"] = tuple(args.topics or ()) + tuple(args.positional_topics)
-    return RecordConfig(**values)
-
-
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args = record_parser().parse_args(argv)
     try:
         if args.repair:
             report = repair(args.repair)

@@ -7,7 +7,6 @@ import dataclasses
 import math
 import sys
 import time
-from dataclasses import dataclass
 from functools import partial
 
 from nav_msgs.msg import Odometry
@@ -18,12 +17,12 @@ from std_msgs.msg import Float32, Float64MultiArray, String
 
 from dog_common.attitude import quat_to_rpy
 from dog_common.flags import add_dataclass_flags
-from dog_common.params import check_choice
-from dog_common.robots import DEFAULT_ROBOT, get_robot
+from dog_common.robots import get_robot
 from dog_common.ros_common import (DESCRIPTION_QOS, JointAngles, MessageDiagnostics, MessageGuard, deserialize,
                                    float64_array, odometry, read_imu, run_node)
 
 from .bag import message_definition
+from .node_config import ViewConfig
 from .scene import DogScene
 
 FORWARDED = {"joint_states": JointState, "imu": Imu, "odom": Odometry, "reward": Float32, "reward_terms": Float64MultiArray,
@@ -32,38 +31,6 @@ FORWARDED = {"joint_states": JointState, "imu": Imu, "odom": Odometry, "reward":
 ATTITUDE_SCHEMA = {"type": "object", "properties": {
     "roll_rad": {"type": "number"}, "pitch_rad": {"type": "number"}, "yaw_rad": {"type": "number"},
     "forward_speed_mps": {"type": "number"}, "height_m": {"type": "number"}, "sim_time_s": {"type": "number"}}}
-
-
-@dataclass(frozen=True)
-class ViewConfig:
-    """Where dog-view listens and what it shows."""
-
-    robot: str = DEFAULT_ROBOT
-    """Robot drawn: a name in dog_common.robots.ROBOTS or a robot spec file (.yaml)."""
-    host: str = "127.0.0.1"
-    """Address the WebSocket server listens on (0.0.0.0 for other computers)."""
-    port: int = 8765
-    """WebSocket port (Foxglove's default; 0 = any free port)."""
-    namespace: str = "/dog"
-    """Namespace of the dog's topics."""
-    scene_hz: float = 30.0
-    """Scene and attitude updates per wall second."""
-    terrain_period_s: float = 2.0
-    """Send the terrain again this often, so a client that connects later gets it."""
-    executor: str = "events"
-    """rclpy executor: events or single."""
-    diagnostics_period_s: float = 1.0
-    """Publish /diagnostics (rejected messages per topic and reason) every this many wall seconds (0 = never)."""
-
-    def __post_init__(self) -> None:
-        get_robot(self.robot)
-        if not 0 <= self.port <= 65535:
-            raise ValueError("port must be in 0..65535")
-        if not (self.scene_hz > 0 and self.terrain_period_s > 0):
-            raise ValueError("scene_hz and terrain_period_s must be > 0")
-        if not (math.isfinite(self.diagnostics_period_s) and self.diagnostics_period_s >= 0):
-            raise ValueError("diagnostics_period_s must be >= 0")
-        check_choice("executor", self.executor, ("events", "single"))
 
 
 class ViewerNode(Node):

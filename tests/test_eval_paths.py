@@ -1,0 +1,284 @@
+"""dog-eval --commands, dog-eval --matrix, make demo's script and dog-train's command line, by value: each figure they
+print is recomputed here from the env's own step info on the same seeds, by code that shares none of theirs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from dog_common.command import CommandLimits, VelocityCommand
+from dog_learning import checkpoint as ckpt
+from dog_learning.command_eval import SETTLE_S, SegmentMetrics, summarize_segments, trace_row
+from dog_learning.env import BionicDogEnv, EnvConfig
+from dog_learning.evaluate import EvalConfig, command_schedule, eval_seed, evaluate_commands, main
+from dog_learning.matrix import Cell, HEADER, evaluate_matrix, format_matrix, format_row, run_cell
+from dqn_decision.command import FIXED_SCHEDULE, Segment, random_schedule
+from dqn_decision.policies import OpenLoopTrot
+
+torch.set_num_threads(1)
+
+
+def _segment(label="s", **values) -> SegmentMetrics:
+    fields = {f.name: 0.0 for f in dataclasses.fields(SegmentMetrics)}
+    fields.update(label=label, **values)
+    return SegmentMetrics(**fields)
+
+
+def test_segments_are_summarized_per_label_with_the_worst_episode():
+    nan = math.nan
+    per_episode = [
+        [_segment("go", command_forward_mps=0.6, speed_mean_mps=0.5, speed_error_mean_mps=-0.1, time_to_stop_s=nan,
+                  drift_per_10m_m=0.2, roll_p95_rad=0.01),
+         _segment("stop", time_to_stop_s=0.4, standing_pitch_p95_rad=0.02)],
+        [_segment("go", command_forward_mps=0.6, speed_mean_mps=0.7, speed_error_mean_mps=0.3, time_to_stop_s=nan,
+                  drift_per_10m_m=-0.6, roll_p95_rad=0.03)],
+        [_segment("go", command_forward_mps=0.6, speed_mean_mps=0.6, speed_error_mean_mps=-0.5, time_to_stop_s=nan,
+                  drift_per_10m_m=nan, roll_p95_rad=0.02),
+         _segment("stop", time_to_stop_s=nan, standing_pitch_p95_rad=0.04)],
+    ]
+    go, stop = summarize_segments(per_episode)
+    assert (go["label"], go["episodes"], stop["label"], stop["episodes"]) == ("go", 3, "stop", 2)
+    assert go["command_forward_mps"] == 0.6 and go["command_yaw_rate_radps"] == 0.0
+    assert go["speed_mean_mps"] == pytest.approx(0.6) and go["speed_error_mean_mps"] == pytest.approx(-0.1)
+    assert go["speed_error_mean_mps_worst"] == pytest.approx(0.5), "the largest |mean error| of an episode"
+    assert go["drift_per_10m_m"] == pytest.approx(-0.2) and go["drift_per_10m_m_worst"] == pytest.approx(0.6)
+    assert go["roll_p95_rad_worst"] == pytest.approx(0.03) and go["roll_p95_rad"] == pytest.approx(0.02)
+    assert math.isnan(go["time_to_stop_s"]) and math.isnan(go["time_to_stop_s_worst"]) and go["never_stopped"] == 3
+    assert stop["time_to_stop_s"] == 0.4 == stop["time_to_stop_s_worst"] and stop["never_stopped"] == 1
+    assert stop["standing_pitch_p95_rad"] == pytest.approx(0.03) and stop["standing_pitch_p95_rad_worst"] == 0.04
+    assert set(go) == set(stop)
+    keys = ("speed_mean_mps", "speed_error_mean_mps", "speed_rmse_mps", "yaw_rate_mean_radps",
+            "yaw_rate_error_mean_radps", "yaw_rate_rmse_radps", "distance_m", "drift_per_10m_m", "time_to_stop_s",
+            "standing_roll_p95_rad", "standing_pitch_p95_rad", "roll_p95_rad", "pitch_p95_rad")
+    worst = ("speed_error_mean_mps", "yaw_rate_error_mean_radps", "drift_per_10m_m", "time_to_stop_s",
+             "standing_roll_p95_rad", "standing_pitch_p95_rad", "roll_p95_rad", "pitch_p95_rad")
+    assert set(go) == {"label", "command_forward_mps", "command_yaw_rate_radps", "episodes", "never_stopped",
+                       *keys, *(k + "_worst" for k in worst)}
+
+
+def test_a_trace_row_is_the_step_infos_fields_in_order():
+    info = {"time_s": 1.0, "command_forward_mps": 2.0, "command_yaw_rate_radps": 3.0, "forward_speed_mps": 4.0,
+            "yaw_rate_radps": 5.0, "x_m": 6.0, "y_m": 7.0, "yaw_rad": 8.0, "roll_rad": 9.0, "pitch_rad": 10.0, "z": 0}
+    assert trace_row(info) == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0)
+
+
+def test_each_command_mode_has_its_schedule():
+    limits = CommandLimits(max_forward_mps=0.8)
+    assert command_schedule("fixed", 5, 3.0, limits) is FIXED_SCHEDULE
+    assert command_schedule("straight", 5, 3.0, limits) == (Segment("straight 0.8", 3.0, VelocityCommand(0.8, 0.0)),)
+    assert command_schedule("random", 5, 3.0, limits) == random_schedule(5, 3.0)
+    assert command_schedule("random", 6, 3.0, limits) != random_schedule(5, 3.0)
+
+
+def _drive(policy_factory, env_config, seed, schedule):
+    """Step info of one command episode, driven here."""
+    infos = []
+    env = BionicDogEnv(env_config)
+    policy = policy_factory(env)
+    obs, _ = env.reset(seed=seed, options={"schedule": schedule})
+    policy.reset()
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        infos.append(info)
+        if terminated or truncated:
+            env.close()
+            return infos
+
+
+@pytest.fixture(scope="module")
+def command_policy():
+    return ckpt.load_policy(ckpt.named_policy_path("command"))
+
+
+def test_dog_eval_commands_straight_reports_what_the_episodes_did(command_policy, capsys):
+    episode_s = 2.5
+    assert main(["--policy", "command", "--commands", "straight", "--episodes", "2", "--episode-s", str(episode_s),
+                 "--seed", "3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (result,) = out["results"].values()
+    env_config = ckpt.env_config_for(command_policy.contract, "", episode_s=episode_s)
+    limits = env_config.command_limits
+    for who, factory in (("dqn", lambda env: command_policy), ("baseline", OpenLoopTrot)):
+        r = result[who]
+        assert (r["episodes"], r["falls"]) == (2, 0)
+        (seg,) = r["segments"]
+        assert seg["label"] == f"straight {limits.max_forward_mps:.1f}" and seg["episodes"] == 2
+        speeds, first = [], None
+        for i in range(2):
+            schedule = (Segment(seg["label"], episode_s, VelocityCommand(limits.max_forward_mps, 0.0)),)
+            infos = _drive(factory, env_config, eval_seed(3, i), schedule)
+            first = first or infos
+            speeds.append(np.mean([x["forward_speed_mps"] for x in infos if x["time_s"] > SETTLE_S + 1e-9]))
+        assert seg["speed_mean_mps"] == pytest.approx(np.mean(speeds), abs=1e-12)
+        assert seg["speed_error_mean_mps"] == pytest.approx(np.mean(speeds) - limits.max_forward_mps, abs=1e-12)
+        assert r["trace_first_episode"] == [list(trace_row(x)) for x in first]
+    assert result["dqn"]["segments"][0]["speed_mean_mps"] != result["baseline"]["segments"][0]["speed_mean_mps"]
+
+
+def test_dog_eval_commands_random_reports_the_rmse_of_every_decision(command_policy, capsys):
+    assert main(["--policy", "command", "--commands", "random", "--episodes", "1", "--episode-s", "2.0",
+                 "--no-baseline", "--json"]) == 0
+    (result,) = json.loads(capsys.readouterr().out)["results"].values()
+    assert result["baseline"] is None and "segments" not in result["dqn"]
+    env_config = ckpt.env_config_for(command_policy.contract, "", episode_s=2.0)
+    infos = _drive(lambda env: command_policy, env_config, eval_seed(0, 0), random_schedule(eval_seed(0, 0), 2.0))
+    speed = [x["forward_speed_mps"] - x["command_forward_mps"] for x in infos]
+    yaw = [x["yaw_rate_radps"] - x["command_yaw_rate_radps"] for x in infos]
+    assert result["dqn"]["speed_rmse_mps"] == pytest.approx(math.sqrt(np.mean(np.square(speed))), abs=1e-12)
+    assert result["dqn"]["yaw_rate_rmse_radps"] == pytest.approx(math.sqrt(np.mean(np.square(yaw))), abs=1e-12)
+    assert len(result["dqn"]["trace_first_episode"]) == len(infos) == 2.0 / env_config.decision_period_s
+
+
+def test_dog_eval_commands_table_and_refusals(command_policy, capsys):
+    assert main(["--policy", "command", "--commands", "straight", "--episodes", "1", "--episode-s", "2.0"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert "(1 episodes, straight commands, seed 0)" in lines[0]
+    assert lines[1] == "  DQN: falls 0 of 1" and lines[4] == "  command map: falls 0 of 1"
+    assert lines[2].split() == ["segment", "cmd", "v", "cmd", "w", "speed", "err", "rmse", "yaw", "err", "rmse",
+                                "drift/10m", "stop", "s", "roll", "p95", "pitch", "p95"]
+    row = lines[3].split()
+    assert row[:4] == ["straight", "1.0", "1.00", "+0.00"] and row[11] == "-", "no stop segment: no time to stop"
+    with pytest.raises(SystemExit, match="--commands needs a command-following policy"):
+        evaluate_commands(ckpt.load_policy(ckpt.named_policy_path("shipped")), EvalConfig(commands="fixed"))
+    with pytest.raises(SystemExit):
+        main(["--policy", "command", "--commands", "sideways"])
+    assert "--commands must be one of fixed, random, straight, got 'sideways'" in capsys.readouterr().err
+
+
+class _Trot:
+    """The trot action every decision: a policy that is the baseline when the roll reflex is off."""
+
+    def __init__(self, contract):
+        self.contract = contract
+
+    def reset(self):
+        pass
+
+    def __call__(self, obs):
+        return 6
+
+
+def test_a_matrix_cell_is_what_its_episodes_did():
+    from dog_learning.evaluate import run_episodes, summarize
+
+    config = EnvConfig(observation="extended", episode_s=1.0, randomize=("all",))
+    cell = run_cell(OpenLoopTrot, config, 2, lambda i: eval_seed(4, i))
+    rows = run_episodes(OpenLoopTrot, config, 2, 4)
+    s = summarize(rows)
+    assert cell["episodes"] == 2 and cell["falls"] == s["falls"] == 0
+    for key in ("forward_speed_mps", "roll_p95_rad", "pitch_p95_rad", "slip_ratio", "distance_m"):
+        assert cell[key] == pytest.approx(s[key], abs=1e-12), key
+    assert math.isnan(cell["uphill_speed_mps"]), "no uphill on flat ground"
+    assert rows[0]["distance_m"] != rows[1]["distance_m"], "two seeds, two episodes"
+
+
+def test_the_uphill_speed_of_a_slope_cell_is_measured():
+    config = EnvConfig(observation="extended", episode_s=4.0, terrain="slope")
+    cell = run_cell(OpenLoopTrot, config, 1, lambda i: eval_seed(0, i))
+    assert math.isfinite(cell["uphill_speed_mps"]) and 0.0 < cell["uphill_speed_mps"] < cell["forward_speed_mps"]
+
+
+def test_evaluate_matrix_runs_each_cell_and_its_open_loop_baseline():
+    contract = ckpt.policy_contract(EnvConfig(observation="extended"))
+    base = EnvConfig(observation="extended", episode_s=0.6)
+    cells = [Cell("flat", 1.0, False), Cell("flat", 1.0, True, 80.0)]
+    logged = []
+    rows = evaluate_matrix(_Trot(contract), base, 1, lambda i: eval_seed(0, i), cells, log=logged.append)
+    assert [r["label"] for r in rows] == ["flat nominal", "flat randomized + 80 N pushes"]
+    assert rows[1]["cell"] == {"terrain": "flat", "difficulty": 1.0, "randomized": True, "push_force_n": 80.0}
+    assert logged == [format_row(r) for r in rows]
+    nominal = run_cell(OpenLoopTrot, dataclasses.replace(
+        base, actions=dataclasses.replace(base.actions, roll_gain_m_per_rad=0.0)), 1, lambda i: eval_seed(0, i))
+    assert rows[0]["baseline"] == nominal
+    pushed = dataclasses.replace(base, randomize=("all",), push_force_n=80.0)
+    assert rows[1]["dqn"] == run_cell(_Trot, pushed, 1, lambda i: eval_seed(0, i))
+    assert rows[1]["dqn"] != rows[0]["dqn"]
+    (alone,) = evaluate_matrix(_Trot(contract), base, 1, lambda i: eval_seed(0, i), cells[:1], baseline=False)
+    assert alone["baseline"] is None and alone["dqn"] == rows[0]["dqn"]
+
+
+def test_a_matrix_row_and_table_read_as_documented():
+    row = {"label": "bumps ×2 randomized", "dqn": {"falls": 1, "episodes": 20, "forward_speed_mps": 0.81234,
+                                                   "uphill_speed_mps": math.nan, "roll_p95_rad": 0.0456,
+                                                   "pitch_p95_rad": 0.0321, "slip_ratio": 0.1},
+           "baseline": {"falls": 3, "episodes": 20, "forward_speed_mps": 0.5, "slip_ratio": 0.25}}
+    assert format_row(row) == ("| bumps ×2 randomized | 1/20 | 3/20 | 0.812 | 0.500 | – | 0.046 | 0.032 | 0.100 | "
+                               "0.250 |")
+    alone = dict(row, baseline=None)
+    assert format_row(alone) == "| bumps ×2 randomized | 1/20 | – | 0.812 | – | – | 0.046 | 0.032 | 0.100 | – |"
+    assert format_matrix([row, alone], "title") == "\n".join(["title", "", HEADER, format_row(row), format_row(alone)])
+    assert Cell("steps", 1.5, False).label == "steps ×1.5 nominal"
+
+
+def test_dog_eval_matrix_from_the_command_line(capsys, tmp_path):
+    assert main(["--matrix", "--matrix-terrains", "flat", "--episodes", "1", "--episode-s", "0.4", "--push-force-n",
+                 "60", "--no-baseline", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["label"] for r in out["matrix"]] == ["flat nominal", "flat randomized", "flat randomized + 60 N pushes"]
+    assert all(r["baseline"] is None and r["dqn"]["episodes"] == 1 for r in out["matrix"])
+    assert out["title"].endswith("1 episodes of 0.4 s per cell, seed 0; baseline = the policy's gait generator played "
+                                 "open-loop")
+    assert main(["--matrix", "--matrix-terrains", "bumps", "--matrix-difficulties", "0.5", "2", "--episodes", "1",
+                 "--episode-s", "0.4", "--no-baseline"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[2:4] == HEADER.splitlines()
+    assert [line.split(" | ")[0] for line in lines[4:]] == ["| bumps ×0.5 nominal", "| bumps ×0.5 randomized",
+                                                            "| bumps ×2 nominal", "| bumps ×2 randomized"]
+    (tmp_path / "policies").mkdir()
+    for name in ("policy_ep000001.safetensors", "policy_ep000002.safetensors"):
+        (tmp_path / "policies" / name).write_bytes(ckpt.named_policy_path("shipped").read_bytes())
+    assert main(["--matrix", "--policy", str(tmp_path)]) == 2
+    assert "dog-eval --matrix takes one policy file" in capsys.readouterr().err
+    assert main(["--matrix", "--matrix-terrains", "lava", "--episodes", "1"]) == 2
+    assert "dog-eval: terrain must be one of ('flat', 'bumps', 'slope', 'steps', 'mixed'), got 'lava'" in (
+        capsys.readouterr().err), "refused before any cell runs"
+    assert main(["--matrix", "--matrix-terrains", "flat", "steps", "--matrix-difficulties", "9", "--episodes", "1"]) == 2
+    assert "dog-eval: " in capsys.readouterr().err
+
+
+def test_make_demos_script_prints_the_trots_episode(capsys):
+    from dog_learning import demo
+
+    assert demo.main(["--seconds", "2.5", "--seed", "2"]) == 0
+    out = capsys.readouterr().out
+    env = BionicDogEnv(record=True, episode_s=2.5)
+    policy = OpenLoopTrot(env)
+    obs, _ = env.reset(seed=2)
+    total, printed = 0.0, []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        total += reward
+        if env.decision % 20 == 0:
+            printed.append(f"t={info['time_s']:5.2f} s  x={info['x_m']:6.3f} m  reward={reward:6.3f}  "
+                           f"height={info['torso_height_m']:.3f} m")
+        if terminated or truncated:
+            break
+    env.close()
+    lines = out.splitlines()
+    assert lines[:len(printed)] == printed and len(printed) == 2
+    assert lines[len(printed) + 1] == f"open-loop trot, 2.5 s, return {total:.2f}"
+    metrics = dict(line.split() for line in lines[len(printed) + 2:])
+    assert metrics["fell"] == "False" and float(metrics["distance_m"]) == pytest.approx(info["x_m"], abs=0.05)
+    assert float(metrics["duration_s"]) == pytest.approx(2.5)
+
+
+def test_dog_train_from_the_command_line(tmp_path, capsys):
+    from dog_learning.train import main as train_main
+
+    out = tmp_path / "run"
+    assert train_main(["--out", str(out), "--episodes", "2", "--episode-s", "0.2", "--learning-starts", "5",
+                       "--learning-rate", "0.01", "--no-progress", "--no-tensorboard", "--checkpoint-every", "1"]) == 0
+    assert (out / ckpt.POLICY_FILE).exists() and len((out / "metrics.csv").read_text().splitlines()) == 3
+    assert json.loads((out / "config.json").read_text())["dqn"]["learning_rate"] == 0.01
+    assert train_main(["--out", str(tmp_path / "part"), "--episodes", "3", "--episode-s", "0.2", "--no-progress",
+                       "--no-tensorboard", "--stop-after-episodes", "1"]) == 0, "stopping early on purpose is no failure"
+    with pytest.raises(SystemExit, match="dog-train: unknown preset 'fast'; choose one of"):
+        train_main(["--preset", "fast"])
+    with pytest.raises(SystemExit, match="dog-train: unknown task 'dance'; choose one of"):
+        train_main(["--task", "dance"])
