@@ -354,3 +354,27 @@ def test_vectors_pass_between_numpy_and_messages_without_copies():
 def test_a_rejection_names_its_reason():
     exc = MessageRejected("length", "3 values for 12 joint names")
     assert isinstance(exc, ValueError) and exc.reason == "length" and str(exc) == "3 values for 12 joint names"
+
+
+def test_rejections_are_counted_per_topic_and_reason_and_warned_of_once_a_throttle_period():
+    from dog_common.messages import Rejections
+
+    r = Rejections(throttle_s=1.0)
+    short, nan = MessageRejected("length", "3 values for 12 joint names"), MessageRejected("non_finite", "a NaN")
+    assert r.add("joint_states", short, 10.0) == "3 values for 12 joint names; ignored (1 rejected so far: length 1)"
+    assert r.add("joint_states", nan, 10.5) is None, "within a second of the topic's last warning"
+    assert r.add("imu", nan, 10.6) == "a NaN; ignored (1 rejected so far: non_finite 1)", "each topic has its own"
+    assert r.add("joint_states", nan, 10.99) is None
+    assert r.add("joint_states", short, 11.0) == ("3 values for 12 joint names; ignored (4 rejected so far: length 2, "
+                                                   "non_finite 2, 3 since the last warning)"), "a second after the last"
+    assert r.add("joint_states", nan, 11.5) is None
+    assert r.add("joint_states", nan, 13.0).endswith("(6 rejected so far: length 2, non_finite 4, 2 since the last warning)")
+    assert (r.total, r.topic_total("joint_states"), r.topic_total("imu"), r.topic_total("odom")) == (7, 6, 1, 0)
+    assert r.by_reason("joint_states") == {"length": 2, "non_finite": 4} and r.by_reason("odom") == {}
+    assert r.diagnostic_values() == {"rejected_messages": 7, "rejected/imu/non_finite": 1,
+                                     "rejected/joint_states/length": 2, "rejected/joint_states/non_finite": 4}
+    assert Rejections().throttle_s == 1.0
+    quiet = Rejections(throttle_s=0.0)
+    assert all(quiet.add("/dog/cmd_vel", nan, 5.0) is not None for _ in range(3)), "no throttle: every one is warned of"
+    assert list(Rejections().diagnostic_values()) == ["rejected_messages"]
+    assert Rejections(throttle_s=2.0).add("t", nan, -1e9) is not None, "the first is warned of at any clock reading"

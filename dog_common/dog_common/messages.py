@@ -4,7 +4,9 @@ odometry validation (the nodes deserialize with rclpy only what these leave to i
 from __future__ import annotations
 
 import array
+import math
 import struct
+from collections import Counter
 
 import numpy as np
 
@@ -342,3 +344,43 @@ def check_odometry(odom):
     if not 0.5 < float(np.linalg.norm(values[3:7])) < 1.5:
         raise MessageRejected("not_a_rotation", "an orientation that is not a unit quaternion")
     return odom
+
+
+class Rejections:
+    """Messages refused per topic and reason, and when to warn of them: at most once per throttle_s per topic."""
+
+    def __init__(self, throttle_s: float = 1.0) -> None:
+        self.throttle_s = throttle_s
+        self.counts: Counter[tuple[str, str]] = Counter()
+        """(topic as subscribed, reason) → messages rejected."""
+        self._warned: dict[str, tuple[float, int]] = {}
+        """topic → (time of its last warning, its total then)."""
+
+    def add(self, topic: str, exc: MessageRejected, now_s: float) -> str | None:
+        """Count a refused message at `now_s` (monotonic s); the warning to log, or None within throttle_s of the
+        topic's last one."""
+        self.counts[topic, exc.reason] += 1
+        total = self.topic_total(topic)
+        last_s, last_total = self._warned.get(topic, (-math.inf, 0))
+        if now_s - last_s < self.throttle_s:
+            return None
+        self._warned[topic] = (now_s, total)
+        reasons = ", ".join(f"{reason} {n}" for reason, n in sorted(self.by_reason(topic).items()))
+        since = f", {total - last_total} since the last warning" if last_total else ""
+        return f"{exc}; ignored ({total} rejected so far: {reasons}{since})"
+
+    def topic_total(self, topic: str) -> int:
+        return sum(n for (t, _), n in self.counts.items() if t == topic)
+
+    def by_reason(self, topic: str) -> dict[str, int]:
+        return {reason: n for (t, reason), n in self.counts.items() if t == topic}
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def diagnostic_values(self) -> dict:
+        """rejected_messages and rejected/TOPIC/REASON counts, for a DiagnosticStatus."""
+        values = {"rejected_messages": self.total}
+        values.update({f"rejected/{topic.lstrip('/')}/{reason}": n for (topic, reason), n in sorted(self.counts.items())})
+        return values

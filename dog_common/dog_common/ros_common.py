@@ -4,12 +4,10 @@ guarded subscriptions, parameter declaration, diagnostics, the Jazzy main()."""
 from __future__ import annotations
 
 import array
-import math
 import os
 import signal
 import sys
 import time
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +25,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .messages import (_JOINT_LIMIT_SQUARED, CDR_LE, JOINT_VALUE_LIMIT, POSITION_LIMIT_M, JointOrder,  # noqa: F401
-                       JointStateReader, MessageRejected, _type_name, as_doubles, as_vector, cdr_complete,
+                       JointStateReader, MessageRejected, Rejections, _type_name, as_doubles, as_vector, cdr_complete,
                        cdr_string_sequence, check_joint_values, check_odometry, read_float64_array, read_imu, read_odom,
                        stamp_step)
 from .params import ParamSpec
@@ -234,17 +232,14 @@ class ResubscribingSubscription:
 
 
 
-class MessageGuard:
+class MessageGuard(Rejections):
     """The subscriptions of a node, each callback guarded: a message that does not deserialize or that its handler
     refuses (MessageRejected) is counted per topic and reason and warned of at most once per throttle_s per topic,
     and the node goes on."""
 
     def __init__(self, node: Node, throttle_s: float = 1.0) -> None:
-        self.node, self.throttle_s = node, throttle_s
-        self.counts: Counter[tuple[str, str]] = Counter()
-        """(topic as subscribed, reason) → messages rejected."""
-        self._warned: dict[str, tuple[float, int]] = {}
-        """topic → (monotonic time of its last warning, its total then)."""
+        super().__init__(throttle_s)
+        self.node = node
 
     def subscribe(self, msg_type, topic: str, handler, qos, raw_handler: bool = False, resubscribe_after_s: float | None = None):
         """A raw subscription whose bytes reach `handler` deserialized (or as bytes with raw_handler), guarded; with
@@ -268,33 +263,9 @@ class MessageGuard:
 
     def reject(self, topic: str, exc: MessageRejected) -> None:
         """Count a refused message; warn unless this topic was warned of less than throttle_s ago."""
-        self.counts[topic, exc.reason] += 1
-        total = self.topic_total(topic)
-        now = time.monotonic()
-        last_s, last_total = self._warned.get(topic, (-math.inf, 0))
-        if now - last_s < self.throttle_s:
-            return
-        self._warned[topic] = (now, total)
-        reasons = ", ".join(f"{reason} {n}" for reason, n in sorted(self.by_reason(topic).items()))
-        since = f", {total - last_total} since the last warning" if last_total else ""
-        self.node.get_logger().warning(f"{self.node.resolve_topic_name(topic)}: {exc}; ignored "
-                                       f"({total} rejected so far: {reasons}{since})")
-
-    def topic_total(self, topic: str) -> int:
-        return sum(n for (t, _), n in self.counts.items() if t == topic)
-
-    def by_reason(self, topic: str) -> dict[str, int]:
-        return {reason: n for (t, reason), n in self.counts.items() if t == topic}
-
-    @property
-    def total(self) -> int:
-        return sum(self.counts.values())
-
-    def diagnostic_values(self) -> dict:
-        """rejected_messages and rejected/TOPIC/REASON counts, for a DiagnosticStatus."""
-        values = {"rejected_messages": self.total}
-        values.update({f"rejected/{topic.lstrip('/')}/{reason}": n for (topic, reason), n in sorted(self.counts.items())})
-        return values
+        warning = self.add(topic, exc, time.monotonic())
+        if warning is not None:
+            self.node.get_logger().warning(f"{self.node.resolve_topic_name(topic)}: {warning}")
 
 
 class MessageDiagnostics:
