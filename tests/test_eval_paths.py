@@ -282,3 +282,57 @@ def test_dog_train_from_the_command_line(tmp_path, capsys):
         train_main(["--preset", "fast"])
     with pytest.raises(SystemExit, match="dog-train: unknown task 'dance'; choose one of"):
         train_main(["--task", "dance"])
+
+
+def test_dog_eval_forward_table_json_and_refusals(tmp_path, capsys, monkeypatch):
+    shipped = ckpt.named_policy_path("shipped")
+    monkeypatch.chdir(tmp_path)
+    assert main(["--policy", "shipped", "--episodes", "1", "--episode-s", "0.5", "--push", "--push-force-n", "30"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"{shipped} (1 episodes of 0.5 s, seed 0, pushes up to 30 N)"
+    assert lines[1].split() == ["metric", "DQN", "open-loop", "trot"] and lines[2].split()[0] == "falls"
+    assert main(["--policy", "shipped", "--episodes", "1", "--episode-s", "0.5", "--seed", "4"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == f"{shipped} (1 episodes of 0.5 s, seed 4)"
+    (tmp_path / "run" / "policies").mkdir(parents=True)
+    for name in ("policies/policy_ep000001.safetensors", "policies/policy_ep000002.safetensors", "policy.safetensors"):
+        for suffix in (".safetensors", ".json"):
+            (tmp_path / "run" / name).with_suffix(suffix).write_bytes(shipped.with_suffix(suffix).read_bytes())
+    assert main(["--policy", "run", "--episodes", "1", "--episode-s", "0.5", "--json"]) == 0
+    results = json.loads(capsys.readouterr().out)["results"]
+    assert list(results) == ["run/policies/policy_ep000001.safetensors", "run/policies/policy_ep000002.safetensors",
+                             "run/policy.safetensors"], "shown relative to the working folder"
+    trots = [r["trot"] for r in results.values()]
+    assert trots[0] is not None and trots[0] == trots[1] == trots[2], "the trot is run once and shown beside each"
+    assert results["run/policy.safetensors"]["dqn"] == results["run/policies/policy_ep000001.safetensors"]["dqn"]
+    assert main(["--policy", "run", "--episodes", "1", "--episode-s", "0.5", "--no-baseline", "--json"]) == 0
+    assert all(r["trot"] is None for r in json.loads(capsys.readouterr().out)["results"].values())
+    assert main(["--policy", "run", "--episodes", "1", "--episode-s", "0.5"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "1 episodes of 0.5 s, seed 0" and lines[2].startswith("  open-loop trot")
+    assert [line.split()[0] for line in lines[3:]] == ["policy_ep000001.safetensors", "policy_ep000002.safetensors",
+                                                       "policy.safetensors"]
+    assert main(["--policy", "shipped", "--robot", "go1", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"dog-eval: {shipped}: ") and "go1" in err
+    assert main(["--policy", "command", "--robot", "go2", "--commands", "straight", "--episodes", "1"]) == 2
+    assert "go2" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.startswith("usage: dog-eval [-h] [--policy POLICY]")
+    from dog_learning import evaluate as evaluation
+
+    assert " ".join(evaluation.__doc__.split()) + " options:" in text
+
+
+def test_dog_eval_commands_takes_each_snapshot_of_a_run(tmp_path, capsys):
+    command = ckpt.named_policy_path("command")
+    (tmp_path / "policies").mkdir()
+    for name in ("policies/policy_ep000001", "policy"):
+        for suffix in (".safetensors", ".json"):
+            (tmp_path / (name + suffix)).write_bytes(command.with_suffix(suffix).read_bytes())
+    assert main(["--policy", str(tmp_path), "--commands", "straight", "--episodes", "1", "--episode-s", "2.0",
+                 "--no-baseline"]) == 0
+    titles = [line for line in capsys.readouterr().out.splitlines() if not line.startswith(" ")]
+    assert titles == [f"{tmp_path / 'policies' / 'policy_ep000001.safetensors'} (1 episodes, straight commands, seed 0)",
+                      f"{tmp_path / 'policy.safetensors'} (1 episodes, straight commands, seed 0)"]
