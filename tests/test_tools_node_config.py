@@ -33,6 +33,9 @@ def test_record_takes_ros2_bag_record_spellings():
     assert _record("--max-bag-duration", "5", "--max-bag-size", "7").max_bag_size == 7
     assert _record("--chunk-size-kb", "64", "--nice", "0", "--scene-hz", "5").chunk_size_kb == 64
     assert _record() == RecordConfig(), "no arguments: the documented defaults"
+    with pytest.raises(ValueError) as refused:
+        _record("-s", "sqlite3")
+    assert str(refused.value) == "storage must be one of ('mcap',), got 'sqlite3'", "-s is --storage"
 
 
 def test_record_defaults_are_the_documented_ones():
