@@ -1,0 +1,50 @@
+"""Small dog_learning helpers by value: the matrix's uphill speed on a made-up ground, the replay buffer's minibatch
+on the device asked for."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from dog_learning.agent import ReplayBuffer
+from dog_learning.matrix import UPHILL_GRADE, uphill_speed_mps
+
+
+class _Ground:
+    """A ground whose grade along x is given per sample x (the torso's x is the sample's index)."""
+
+    def __init__(self, grades):
+        self.grades = grades
+
+    def slope_along_x(self, x: float, y: float) -> float:
+        return self.grades[int(round(x))]
+
+
+def test_the_uphill_speed_counts_the_samples_where_the_ground_rises_past_half_the_grade():
+    slope_deg = 8.0
+    threshold = UPHILL_GRADE * math.tan(math.radians(slope_deg))
+    t = np.array([0.0, 1.0, 3.0, 4.0, 8.0])
+    torso = np.zeros((5, 3))
+    torso[:, 0] = [0.0, 1.0, 2.0, 3.0, 4.0]  # one metre per sample: 1 m/s, then 0.5 m/s, 1 m/s, 0.25 m/s
+    grades = [2 * threshold, threshold, 3 * threshold, np.nextafter(threshold, math.inf), 0.0]
+    # Uphill: samples 0, 2 and 3 (sample 1 lies exactly at the threshold): 3 m over 1 + 1 + 4 s.
+    assert uphill_speed_mps({"torso_m": torso, "time_s": t}, _Ground(grades), slope_deg) == pytest.approx(3.0 / 6.0)
+    two = {"torso_m": torso[:2], "time_s": t[:2]}
+    assert uphill_speed_mps(two, _Ground(grades), slope_deg) == 1.0, "two samples are one step"
+    assert math.isnan(uphill_speed_mps({"torso_m": torso[:1], "time_s": t[:1]}, _Ground(grades), slope_deg))
+    assert math.isnan(uphill_speed_mps({"torso_m": torso, "time_s": t}, _Ground([0.0] * 5), slope_deg)), "no uphill"
+    assert math.isnan(uphill_speed_mps({"torso_m": torso, "time_s": t}, _Ground(grades), 45.0)), "steeper slope"
+
+
+def test_a_minibatch_lands_on_the_device_asked_for():
+    buffer = ReplayBuffer(8, 3)
+    for i in range(5):
+        buffer.add(np.full(3, i, np.float32), i % 2, float(i), np.full(3, i + 1, np.float32), 0.5)
+    batch = buffer.sample(4, np.random.default_rng(0), torch.device("meta"))
+    assert all(t.device.type == "meta" for t in batch)
+    cpu = buffer.sample(4, np.random.default_rng(0), torch.device("cpu"))
+    idx = np.random.default_rng(0).integers(0, 5, size=4)
+    assert cpu.observations.tolist() == [[float(i)] * 3 for i in idx] and cpu.rewards[:, 0].tolist() == idx.tolist()
