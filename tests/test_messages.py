@@ -49,10 +49,19 @@ def _joint_state(names=NAMES, frame="", efforts=(), sec=3, nanosec=500):
     return msg
 
 
+@pytest.fixture(autouse=True)
+def fresh_layouts(monkeypatch):
+    """Each test compiles the message layouts the CDR walk uses anew (the module caches them per type)."""
+    from dog_common import messages
+
+    monkeypatch.setattr(messages, "_LAYOUTS", {})
+
+
 def _rejected(reason: str, match: str = ""):
+    """MessageRejected with `reason` and, when given, a message that `match` matches in full."""
     class _Check:
         def __enter__(self):
-            self.raises = pytest.raises(MessageRejected, match=match or None)
+            self.raises = pytest.raises(MessageRejected, match=f"^{match}$" if match else None)
             self.info = self.raises.__enter__()
             return self
 
@@ -139,7 +148,7 @@ def test_read_imu_gives_orientation_wxyz_and_the_gyro(frame):
 
 
 @pytest.mark.parametrize("frame", FRAMES)
-@pytest.mark.parametrize("child", ["", "base", "base_link"])
+@pytest.mark.parametrize("child", ["", "abc", "base", "basexyz", "base_link"])
 def test_read_odom_gives_the_pose_and_twist(frame, child):
     msg = Odometry()
     msg.header.frame_id, msg.child_frame_id, msg.header.stamp.sec, msg.header.stamp.nanosec = frame, child, 9, 13
@@ -227,6 +236,10 @@ def test_the_cdr_walk_refuses_bad_booleans_and_hostile_counts_and_answers_none_o
     assert cdr_complete(bytes(big), String) is False
     big[4:8] = struct.pack(">I", 4)
     assert cdr_complete(bytes(big), String) is True, "big-endian CDR is walked with big-endian counts"
+    assert cdr_complete(CDR_LE + b"\0\0" + b"\0" * 4, String) is True, "a length of 0 the deserializer reads as ''"
+    assert deserialize_message(CDR_LE + b"\0\0" + b"\0" * 4, String) == String(data="")
+    hostile_be = b"\x00\x00\x00\x00" + struct.pack(">I", 2**31 + 1) + b"abc\0"
+    assert cdr_complete(hostile_be, String) is False, "a big-endian length past 2**31 is a length, not a negative"
     assert cdr_complete(b"\x00\x02\x00\x00hello", String) is None, "another encapsulation: left to the deserializer"
     assert cdr_complete(b"\x01\x01\x00\x00hello", String) is None
     assert cdr_complete(b"\x00\x01\x00", String) is None, "shorter than an encapsulation"
@@ -331,6 +344,8 @@ def test_odometry_is_refused_when_it_is_no_pose_of_the_dog():
     for i in range(8):
         with _rejected("non_finite", "a pose or forward speed that is not finite"):
             check_odometry(_odom(**{f"i{i}": math.nan}))
+    with _rejected("not_a_rotation", "an orientation that is not a unit quaternion"):
+        check_odometry(_odom(i3=2e6))  # not a position beyond the limit: qx is checked as a rotation
     for i in range(3):
         with _rejected("out_of_range", r"a position beyond 1e\+06 m"):
             check_odometry(_odom(**{f"i{i}": -np.nextafter(POSITION_LIMIT_M, math.inf)}))
@@ -373,8 +388,17 @@ def test_rejections_are_counted_per_topic_and_reason_and_warned_of_once_a_thrott
     assert r.by_reason("joint_states") == {"length": 2, "non_finite": 4} and r.by_reason("odom") == {}
     assert r.diagnostic_values() == {"rejected_messages": 7, "rejected/imu/non_finite": 1,
                                      "rejected/joint_states/length": 2, "rejected/joint_states/non_finite": 4}
+    r.add("/dog/cmd_vel/", nan, 20.0)
+    assert r.diagnostic_values()["rejected/dog/cmd_vel//non_finite"] == 1, "the leading slash only is dropped"
     assert Rejections().throttle_s == 1.0
     quiet = Rejections(throttle_s=0.0)
     assert all(quiet.add("/dog/cmd_vel", nan, 5.0) is not None for _ in range(3)), "no throttle: every one is warned of"
     assert list(Rejections().diagnostic_values()) == ["rejected_messages"]
     assert Rejections(throttle_s=2.0).add("t", nan, -1e9) is not None, "the first is warned of at any clock reading"
+
+
+def test_a_type_is_named_as_ros_names_it():
+    from dog_common.messages import _type_name
+
+    assert (_type_name(JointState), _type_name(Float64MultiArray), _type_name(Odometry)) == (
+        "sensor_msgs/JointState", "std_msgs/Float64MultiArray", "nav_msgs/Odometry")
