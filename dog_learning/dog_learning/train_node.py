@@ -8,22 +8,19 @@ from pathlib import Path
 import numpy as np
 from std_srvs.srv import Trigger
 
-from dog_common.ros_common import MessageRejected, float64_array, run_node
+from dog_common.ros_common import float64_array, run_node
 from dqn_decision.node import DecisionNode
 from dqn_decision.observation import observation_size
-from sim_bridge.reward import TASKS
 
 from . import checkpoint as ckpt
 from .agent import DQNAgent, preset
+from .online import Transition, TransitionMatcher, period_reward
 
 
 class OnlineTrainer:
     """mode:=train: transitions from joint states + reward_terms over DDS into the core DQN agent."""
 
     def __init__(self, node: DecisionNode) -> None:
-        self.term_index = {name: TASKS["forward"].term_labels.index(name) for name in ("r_total", "fell", "truncated")}
-        """Positions in reward_terms."""
-
         self.node = node
         cfg = node.config
         self.out = Path(cfg.train_output_dir)
@@ -39,20 +36,11 @@ class OnlineTrainer:
         self.started = False
         """Training starts with a reset of the sim (whatever it did before this node came up)."""
         self._start_future = None
-        self.open: dict[int, tuple[np.ndarray, int]] = {}
-        """Decisions waiting for their period's end: end step → (observation, action)."""
-        self.obs_at: dict[int, np.ndarray] = {}
-        self.reward_at: dict[int, tuple[float, bool, bool]] = {}
-        self.episode_return = 0.0
+        self.transitions = TransitionMatcher(node.steps_per_decision)
         self.done = self.agent.episodes >= cfg.train_episodes
-        self.ended = False
 
     def new_episode(self) -> None:
-        self.open.clear()
-        self.obs_at.clear()
-        self.reward_at.clear()
-        self.episode_return = 0.0
-        self.ended = False
+        self.transitions.new_episode()
 
     def poll(self) -> None:
         """Ask the sim for a fresh episode once its reset service is there; training begins with its first state."""
@@ -71,49 +59,37 @@ class OnlineTrainer:
     def act(self, step: int, obs: np.ndarray) -> int | None:
         if not self.started:
             return None
-        self.obs_at[step] = obs
-        self._complete(step)
+        self._learn(self.transitions.state(step, obs))
         action = self.agent.act(obs, epsilon=0.0 if self.done else None)
-        if not self.ended:
-            self.open[step + self.node.steps_per_decision] = (obs, action)
+        self.transitions.decided(step, obs, action)
         return action
 
     def on_reward_terms(self, serialized: bytes) -> None:
         """A serialized std_msgs/Float64MultiArray of reward_terms; MessageRejected unless 7 finite terms."""
         step, data = float64_array(serialized)
-        if data.shape != (7,):
-            raise MessageRejected("length", f"reward_terms with {data.size} terms, not 7")
-        if not np.all(np.isfinite(data)):
-            raise MessageRejected("non_finite", "reward_terms with a term that is not finite")
+        reward, fell, truncated = period_reward(data)
         if not self.started:
             return
-        step = int(step)
-        index = self.term_index
-        self.reward_at[step] = (float(data[index["r_total"]]), bool(data[index["fell"]]), bool(data[index["truncated"]]))
-        self._complete(step)
+        self._learn(self.transitions.reward(int(step), reward, fell, truncated))
 
-    def _complete(self, step: int) -> None:
-        if step not in self.open or step not in self.obs_at or step not in self.reward_at:
+    def _learn(self, t: Transition | None) -> None:
+        if t is None:
             return
-        obs, action = self.open.pop(step)
-        next_obs = self.obs_at.pop(step)
-        reward, fell, truncated = self.reward_at.pop(step)
-        self.episode_return += reward
         if not self.done:
-            self.agent.remember(obs, action, reward, next_obs, fell, truncated)
+            self.agent.remember(t.obs, t.action, t.reward, t.next_obs, t.fell, t.truncated)
             self.agent.update()
-        if fell or truncated:
-            self._end_episode(fell)
+        if t.fell or t.truncated:
+            self._end_episode(t.fell)
 
     def _end_episode(self, fell: bool) -> None:
-        self.ended = True
         agent, cfg, log = self.agent, self.node.config, self.node.get_logger()
+        episode_return = self.transitions.episode_return
         if self.done:
-            log.info(f"greedy episode: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}")
+            log.info(f"greedy episode: return {episode_return:.2f}, {'fell' if fell else 'time limit'}")
             self._reset_sim()
             return
         agent.end_episode()
-        log.info(f"train episode {agent.episodes}: return {self.episode_return:.2f}, {'fell' if fell else 'time limit'}, "
+        log.info(f"train episode {agent.episodes}: return {episode_return:.2f}, {'fell' if fell else 'time limit'}, "
                  f"epsilon {agent.epsilon:.2f}, {agent.steps} steps, {agent.updates} updates")
         if agent.episodes % cfg.train_checkpoint_every == 0 or agent.episodes >= cfg.train_episodes:
             agent.save(self.out / "checkpoints" / ckpt.checkpoint_name(agent.episodes), self.contract,
