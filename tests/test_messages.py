@@ -262,6 +262,13 @@ def test_the_cdr_walk_leaves_unsupported_fields_to_the_deserializer():
                       idl.UnboundedSequence(idl.BasicType("boolean")), idl.Array(idl.UnboundedString(), 2),
                       idl.UnboundedSequence(idl.UnboundedString()))
 
+    class Flags:
+        SLOT_TYPES = (idl.Array(idl.BasicType("boolean"), 3), idl.BasicType("uint8"))
+
+    flags = CDR_LE + b"\0\0" + b"\x01\x00\x01" + b"\x07"
+    assert cdr_complete(flags, Flags) is True and cdr_complete(flags[:7], Flags) is False
+    assert cdr_complete(flags[:4] + b"\x01\x02\x01\x07", Flags) is False, "each boolean of an array is 0 or 1"
+
     for kind in (Bounded, Wide, LongDouble):
         assert cdr_complete(CDR_LE + b"\0\0" + b"\0" * 16, kind) is None
     # Offsets from the body's start (CDR aligns from there): int8 at 0, pad to 8, int64 8..16, 3 uint16 16..22, pad,
@@ -390,6 +397,8 @@ def test_rejections_are_counted_per_topic_and_reason_and_warned_of_once_a_thrott
                                      "rejected/joint_states/length": 2, "rejected/joint_states/non_finite": 4}
     r.add("/dog/cmd_vel/", nan, 20.0)
     assert r.diagnostic_values()["rejected/dog/cmd_vel//non_finite"] == 1, "the leading slash only is dropped"
+    r.add("/XYZ/odom", nan, 21.0)
+    assert r.diagnostic_values()["rejected/XYZ/odom/non_finite"] == 1
     assert Rejections().throttle_s == 1.0
     quiet = Rejections(throttle_s=0.0)
     assert all(quiet.add("/dog/cmd_vel", nan, 5.0) is not None for _ in range(3)), "no throttle: every one is warned of"
