@@ -144,6 +144,16 @@ def test_dog_eval_commands_table_and_refusals(command_policy, capsys):
                                 "drift/10m", "stop", "s", "roll", "p95", "pitch", "p95"]
     row = lines[3].split()
     assert row[:4] == ["straight", "1.0", "1.00", "+0.00"] and row[11] == "-", "no stop segment: no time to stop"
+    assert main(["--policy", "command", "--commands", "straight", "--episodes", "1", "--episode-s", "2.0", "--json"]) == 0
+    (seg,) = next(iter(json.loads(capsys.readouterr().out)["results"].values()))["dqn"]["segments"]
+    assert row[4:7] == [f"{seg['speed_mean_mps']:.3f}", f"{seg['speed_error_mean_mps']:+.3f}", f"{seg['speed_rmse_mps']:.3f}"]
+    assert main(["--policy", "command", "--commands", "random", "--episodes", "1", "--episode-s", "1.0"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert main(["--policy", "command", "--commands", "random", "--episodes", "1", "--episode-s", "1.0", "--json"]) == 0
+    r = next(iter(json.loads(capsys.readouterr().out)["results"].values()))
+    for who, at in (("dqn", 2), ("baseline", 4)):
+        assert lines[at] == (f"    speed RMSE {r[who]['speed_rmse_mps']:.3f} m/s, yaw-rate RMSE "
+                             f"{r[who]['yaw_rate_rmse_radps']:.3f} rad/s")
     with pytest.raises(SystemExit, match="--commands needs a command-following policy"):
         evaluate_commands(ckpt.load_policy(ckpt.named_policy_path("shipped")), EvalConfig(commands="fixed"))
     with pytest.raises(SystemExit):
@@ -266,6 +276,23 @@ def test_make_demos_script_prints_the_trots_episode(capsys):
     metrics = dict(line.split() for line in lines[len(printed) + 2:])
     assert metrics["fell"] == "False" and float(metrics["distance_m"]) == pytest.approx(info["x_m"], abs=0.05)
     assert float(metrics["duration_s"]) == pytest.approx(2.5)
+
+
+def test_make_demos_script_defaults_and_help(capsys):
+    from dog_learning import demo
+
+    assert demo.main([]) == 0
+    default = capsys.readouterr().out
+    lines = default.splitlines()
+    assert [line[:5] for line in lines[:10]] == [f"t={t:5.2f}"[:5] for t in range(1, 11)] and lines[10] == ""
+    assert lines[11].startswith("open-loop trot, 10.0 s, return ")
+    assert demo.main(["--seed", "0", "--seconds", "10"]) == 0 and capsys.readouterr().out == default
+    assert demo.main(["--seed", "1", "--seconds", "10"]) == 0 and capsys.readouterr().out != default, "seeds differ"
+    with pytest.raises(SystemExit):
+        demo.main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert " ".join(demo.__doc__.split()) in text
+    assert "--seconds SECONDS episode length (s) --seed SEED reset seed" in text
 
 
 def test_dog_train_from_the_command_line(tmp_path, capsys):

@@ -91,7 +91,7 @@ def test_nothing_is_shipped_when_no_snapshot_qualifies(tmp_path, fake_evaluate, 
     run = _run_folder(tmp_path, episodes={10: None, 40: None, 70: None})
     dest = tmp_path / "pkg" / "policy.safetensors"
     assert ship.main([str(run), "--dest", str(dest)]) == 1
-    assert "no snapshot qualifies; nothing shipped" in capsys.readouterr().out
+    assert capsys.readouterr().out.splitlines()[-1] == "no snapshot qualifies; nothing shipped"
     assert not dest.exists() and not (dest.parent / "policy_selection.json").exists()
     assert all(c.seed == 1 and c.episodes == 5 and c.episode_s == 20.0 for c in fake_evaluate), "the documented defaults"
 
@@ -304,7 +304,7 @@ def test_robust_rows_log_and_speed_floor(tmp_path, monkeypatch, capsys):
     assert "--min-speed-mps must be a finite number >= 0, got -1.0" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         ship.main([str(run), "--robust", "--command"])
-    assert "--robust and --command exclude each other" in capsys.readouterr().err
+    assert capsys.readouterr().err.splitlines()[-1].endswith(": error: --robust and --command exclude each other")
 
 
 def test_command_rows_log_and_refusal(tmp_path, monkeypatch, capsys):
@@ -346,3 +346,12 @@ def test_every_fast_straight_counts_each_of_its_errors():
     assert ship.command_error(segs, [calm, dict(calm, roll_p95_rad_worst=0.07)]) == pytest.approx(1.4)
     assert ship.command_error(segs, [{"speed_error_mean_mps_worst": 0.04}]) == pytest.approx(0.8)
     assert ship.command_error(segs, [{"pitch_p95_rad_worst": 0.06}]) == pytest.approx(1.2)
+
+
+def test_a_stop_is_scored_and_the_segments_after_it_too():
+    stop = {"command_forward_mps": 0.0, "command_yaw_rate_radps": 0.0, "speed_error_mean_mps": 0.0,
+            "yaw_rate_error_mean_radps": 0.0, "time_to_stop_s_worst": 0.3}
+    late = {"command_forward_mps": 0.6, "command_yaw_rate_radps": 0.0, "speed_error_mean_mps": -0.12,
+            "yaw_rate_error_mean_radps": 0.0}
+    assert ship.command_error([stop, late]) == pytest.approx(1.5), "the straight after the stop: 0.12 / 0.08"
+    assert ship.command_error([stop]) == pytest.approx(0.2)
