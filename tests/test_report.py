@@ -1,5 +1,8 @@
 """dog-report figures and summary on a tiny run; dog-video writes an animated GIF."""
 
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -185,3 +188,147 @@ def test_dog_video_from_the_command_line(tmp_path, capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert text.startswith("usage: dog-video [-h] [--policy POLICY]")
     assert " ".join(video.__doc__.split()) + " options:" in text
+
+
+def _trailing_mean(values, window):
+    out = []
+    for i in range(len(values)):
+        chunk = [v for v in values[max(0, i - window + 1): i + 1] if math.isfinite(v)]
+        out.append(sum(chunk) / len(chunk) if chunk else math.nan)
+    return out
+
+
+def _same(a, b):
+    return len(a) == len(b) and all((math.isnan(x) and math.isnan(y)) or x == pytest.approx(y, abs=1e-12) for x, y in zip(a, b))
+
+
+def test_the_learning_figures_show_each_curve_and_its_rolling_mean(tmp_path, monkeypatch):
+    from dog_learning import report as report_module
+    from figure_spec import capture_figures
+
+    drawn = capture_figures(monkeypatch, report_module)
+    rng = np.random.default_rng(1)
+    n = 12
+    metrics = {"episode": np.arange(n, dtype=float), "mean_loss": np.r_[math.nan, rng.uniform(0.1, 1.0, n - 1)]}
+    for key in ("return", "r_forward", "r_roll", "r_pitch", "r_step"):
+        metrics[key] = rng.normal(size=n)
+    paths = report_module.learning_figures(metrics, tmp_path, window=3)
+    assert [p.name for p in paths] == ["loss.png", "reward.png"] and all(p.exists() for p in paths)
+    ep = metrics["episode"].tolist()
+    loss = drawn["loss.png"]
+    assert loss["size"] == (7.0, 3.5) and loss["closed"] and len(loss["axes"]) == 1
+    (ax,) = loss["axes"]
+    raw, smooth = ax["lines"]
+    assert raw["x"] == ep and _same(raw["y"], metrics["mean_loss"].tolist()) and (raw["lw"], raw["alpha"]) == (0.6, 0.5)
+    assert smooth["x"] == ep and _same(smooth["y"], _trailing_mean(metrics["mean_loss"].tolist(), 3))
+    assert (smooth["lw"], smooth["alpha"]) == (1.8, None)
+    assert (raw["label"], smooth["label"]) == ("mean loss per episode", "rolling mean (3)")
+    assert (ax["xlabel"], ax["ylabel"], ax["title"], ax["yscale"]) == ("episode", "TD loss", "Loss per episode", "log")
+    assert ax["legend"]["texts"] == ["mean loss per episode", "rolling mean (3)"]
+    reward = drawn["reward.png"]
+    assert reward["size"] == (7.0, 9.0) and reward["sharex"] and reward["closed"]
+    labels = ["total reward", "r_forward (sum)", "r_roll (sum)", "r_pitch (sum)", "r_step (sum)"]
+    for ax, key, label in zip(reward["axes"], ("return", "r_forward", "r_roll", "r_pitch", "r_step"), labels, strict=True):
+        raw, smooth = ax["lines"]
+        assert raw["y"] == metrics[key].tolist() and (raw["lw"], raw["alpha"]) == (0.6, 0.5) and raw["x"] == ep
+        assert _same(smooth["y"], _trailing_mean(metrics[key].tolist(), 3)) and smooth["lw"] == 1.8
+        assert ax["ylabel"] == label and ax["ylabel_size"] == 8 and ax["legend"] is None
+    assert reward["axes"][0]["title"] == "Reward per episode (total and each term, unweighted sums)"
+    assert [a["title"] for a in reward["axes"][1:]] == [""] * 4
+    assert [a["xlabel"] for a in reward["axes"]] == [""] * 4 + ["episode"]
+
+
+def _recording(n, speed, seed):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.002
+    torso = np.c_[0.3 + speed * t, rng.normal(size=n) * 0.01, 0.69 + 0.01 * np.sin(t)]
+    rpy = rng.normal(size=(n, 3)) * 0.02
+    hips = np.zeros((n, 4, 3))
+    hips[:, :, 0], hips[:, :, 2] = torso[:, :1], 0.69
+    feet = hips + rng.normal(size=(n, 4, 3)) * 0.05
+    feet[:, :, 2] = 0.02 + np.abs(rng.normal(size=(n, 4))) * 0.03
+    return {"time_s": t, "torso_m": torso, "rpy_rad": rpy, "hips_m": hips, "feet_m": feet}
+
+
+def test_the_gait_figures_show_the_policy_beside_the_trot(tmp_path, monkeypatch):
+    from dog_common.robots import BIONIC_DOG
+    from dog_learning import report as report_module
+    from dog_learning.figures import LEG, foot_relative
+    from figure_spec import capture_figures
+
+    drawn = capture_figures(monkeypatch, report_module)
+    dqn, trot = _recording(50, 0.8, 1), _recording(40, 0.5, 2)
+    paths = report_module.gait_figures(dqn, trot, tmp_path)
+    assert [p.name for p in paths] == ["displacement.png", "height.png", "foot_trajectory.png", "attitude.png"]
+    for name in ("displacement.png", "height.png", "foot_trajectory.png", "attitude.png"):
+        assert drawn[name]["size"] == (7.0, 3.5) and drawn[name]["closed"] and len(drawn[name]["axes"]) == 1
+    t, tt = dqn["time_s"].tolist(), trot["time_s"].tolist()
+    (disp,) = drawn["displacement.png"]["axes"]
+    a, b = disp["lines"]
+    assert (a["x"], a["y"], a["style"], a["label"]) == (t, (dqn["torso_m"][:, 0] - 0.3).tolist(), "-", "DQN (greedy)")
+    assert (b["x"], b["style"], b["lw"], b["label"]) == (tt, "--", 1.0, "open-loop trot")
+    assert b["y"] == pytest.approx((trot["torso_m"][:, 0] - 0.3).tolist(), abs=1e-15)
+    assert (disp["xlabel"], disp["ylabel"], disp["title"]) == ("time (s)", "x (m)", "Forward displacement")
+    assert disp["legend"]["texts"] == ["DQN (greedy)", "open-loop trot"]
+    (height,) = drawn["height.png"]["axes"]
+    a, b, home = height["lines"]
+    assert a["y"] == dqn["torso_m"][:, 2].tolist() and b["y"] == trot["torso_m"][:, 2].tolist() and b["style"] == "--"
+    assert home["y"] == [BIONIC_DOG.geometry.home_torso_height_m] * 2 and (home["color"], home["lw"], home["style"]) == (
+        "k", 0.6, ":") and home["label"] == "home height"
+    assert (height["xlabel"], height["ylabel"], height["title"]) == ("time (s)", "z (m)", "Torso height")
+    assert height["legend"]["texts"] == ["DQN (greedy)", "open-loop trot", "home height"]
+    (foot,) = drawn["foot_trajectory.png"]["axes"]
+    for line, rec, label, style in zip(foot["lines"], (dqn, trot), ("DQN (greedy)", "open-loop trot"), ("-", "--"),
+                                       strict=True):
+        x, z = foot_relative(rec, LEG)
+        assert (line["x"], line["y"], line["style"], line["lw"], line["label"]) == (x.tolist(), z.tolist(), style, 0.8, label)
+    assert (foot["xlabel"], foot["ylabel"]) == ("toe x relative to hip (m)", "toe height (m)")
+    assert foot["title"] == f"Foot trajectory ({BIONIC_DOG.leg_names[LEG]} leg, x–z)" and foot["legend"] is not None
+    (att,) = drawn["attitude.png"]["axes"]
+    expected = [(t, dqn["rpy_rad"][:, 0], "-", "roll (DQN)"), (t, dqn["rpy_rad"][:, 1], "-", "pitch (DQN)"),
+                (tt, trot["rpy_rad"][:, 0], "--", "roll (trot)"), (tt, trot["rpy_rad"][:, 1], "--", "pitch (trot)")]
+    for line, (x, y, style, label) in zip(att["lines"], expected, strict=True):
+        assert (line["x"], line["y"], line["style"], line["label"]) == (x, y.tolist(), style, label)
+    assert [line["lw"] for line in att["lines"][2:]] == [0.8, 0.8]
+    assert (att["xlabel"], att["ylabel"], att["title"]) == ("time (s)", "angle (rad)", "Roll and pitch")
+    assert (att["legend"]["ncol"], att["legend"]["fontsize"]) == (2, 8)
+
+
+def test_the_summary_compares_each_figure_with_the_papers():
+    from dog_learning.report import summary_markdown
+
+    n = 200
+    metrics = {"episode": np.arange(n), "mean_loss": np.where(np.arange(n) < 120, 10.0, 1.0),
+               "return": np.where(np.arange(n) < 150, 0.0, 10.0), "fell": (np.arange(n) % 20 == 0).astype(float)}
+    gait = {"height_mean_m": 0.72, "stride_length_m": 0.36, "foot_clearance_m": 0.05, "roll_p95_rad": 0.05,
+            "roll_max_rad": 0.09, "pitch_p95_rad": 0.0501, "pitch_max_rad": 0.1, "forward_speed_mps": 0.8123, "falls": 0}
+    text = summary_markdown(Path("runs/x"), metrics, gait, {"forward_speed_mps": 0.6}, (-0.12, 0.2), 1, "policy.safetensors")
+    assert text == "\n".join([
+        "# Run report: `runs/x`", "",
+        "200 episodes. Gait figures: one greedy episode of `policy.safetensors` beside the open-loop trot (same seed).",
+        "Loss 'settles' = first episode after which the 1-episode rolling mean stays within ±25 % of its last value;",
+        "reward 'plateau' = first episode where the rolling mean covers 90 % of its rise to the last-50-episode mean.", "",
+        "| quantity | this run | paper | comparison |", "|---|---|---|---|",
+        "| loss settles (episode) | 120 | ~80 | close |",
+        "| total reward plateaus (episode) | 150 | ~100 | close |",
+        "| torso height (m) | 0.720 | ~0.7 | close |",
+        "| stride, lift-off to touchdown (m) | 0.360 | ~0.3 | **differs** (higher) |",
+        "| foot x range rel. hip, p5..p95 (m) | -0.120 .. +0.200 | −0.15 .. +0.15 | close |",
+        "| foot clearance (m) | 0.050 | ~0.05 | close |",
+        "| |roll| p95 / max (rad) | 0.050 / 0.090 | small band | small (p95 ≤ 0.05) |",
+        "| |pitch| p95 / max (rad) | 0.050 / 0.100 | small band | **differs**: p95 > 0.05 rad |",
+        "| forward speed (m/s) | 0.812 | not reported | trot 0.600 |",
+        "| falls in the drawn episode | 0 | none implied |  |",
+        "| training falls, last 50 episodes | 2/50 | not reported | with exploration ε |",
+        "",
+        "Height relative to home (0.70 m): +2.9 %.", "",
+        "Figures: loss.png, reward.png, displacement.png, height.png, foot_trajectory.png, attitude.png."]) + "\n"
+    late = dict(metrics, mean_loss=np.where(np.arange(n) < 121, 10.0, 1.0), **{"return": np.full(n, 3.0)})
+    rows = summary_markdown(Path("r"), late, dict(gait, stride_length_m=0.24, height_mean_m=math.nan), {"forward_speed_mps": 0.6},
+                            (0.0, 0.1), 1).splitlines()
+    assert rows[8] == "| loss settles (episode) | 121 | ~80 | **differs** (higher) |"
+    assert rows[9] == "| total reward plateaus (episode) | n/a | ~100 | **differs**: not reached in this run |"
+    assert rows[10] == "| torso height (m) | n/a | ~0.7 | **differs**: not reached in this run |"
+    assert rows[11] == "| stride, lift-off to touchdown (m) | 0.240 | ~0.3 | **differs** (lower) |"
+    assert rows[12] == "| foot x range rel. hip, p5..p95 (m) | +0.000 .. +0.100 | −0.15 .. +0.15 | **differs** (lower) |"
+    assert "of `` beside" in rows[2], "no policy named"
