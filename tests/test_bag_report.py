@@ -178,3 +178,48 @@ def test_messages_that_do_not_decode_are_skipped_and_counted(tmp_path, capsys):
     assert report_main(["--bag", str(tmp_path / "garbage")]) == 2
     err = capsys.readouterr().err
     assert "10 messages that do not decode skipped" in err and "no /dog/odom with matching" in err
+
+
+def test_the_bag_figures_show_the_recorded_episode(tmp_path, monkeypatch):
+    import numpy as np
+
+    from dog_common.robots import BIONIC_DOG
+    from dog_learning import bag_report as module
+    from dog_learning.figures import LEG, foot_relative
+    from figure_spec import capture_figures
+
+    drawn = capture_figures(monkeypatch, module)
+    rng = np.random.default_rng(3)
+    n = 30
+    t = np.arange(n) * 0.002 + 4.0
+    torso = np.c_[1.0 + 0.6 * (t - 4.0), rng.normal(size=n) * 0.01, 0.7 + 0.01 * rng.normal(size=n)]
+    hips = np.repeat(torso[:, None, :], 4, axis=1)
+    feet = hips + rng.normal(size=(n, 4, 3)) * 0.05
+    rec = {"time_s": t, "torso_m": torso, "rpy_rad": rng.normal(size=(n, 3)) * 0.02, "hips_m": hips, "feet_m": feet}
+    paths = module.bag_figures(rec, tmp_path, "episode 2")
+    assert [p.name for p in paths] == ["displacement.png", "height.png", "foot_trajectory.png", "attitude.png"]
+    assert all(drawn[p.name]["size"] == (7.0, 3.5) and drawn[p.name]["closed"] and p.exists() for p in paths)
+    (disp,) = drawn["displacement.png"]["axes"]
+    (line,) = disp["lines"]
+    assert line["x"] == t.tolist() and line["y"] == (torso[:, 0] - 1.0).tolist() and line["label"] == "episode 2"
+    assert (disp["xlabel"], disp["ylabel"], disp["title"]) == ("sim time (s)", "x (m)", "Forward displacement")
+    assert disp["legend"]["texts"] == ["episode 2"]
+    (height,) = drawn["height.png"]["axes"]
+    line, home = height["lines"]
+    assert line["y"] == torso[:, 2].tolist() and home["y"] == [BIONIC_DOG.geometry.home_torso_height_m] * 2
+    assert (home["color"], home["lw"], home["style"], home["label"]) == ("k", 0.6, ":", "home height")
+    assert (height["xlabel"], height["ylabel"], height["title"]) == ("sim time (s)", "z (m)", "Torso height")
+    assert height["legend"]["texts"] == ["episode 2", "home height"]
+    (foot,) = drawn["foot_trajectory.png"]["axes"]
+    (line,) = foot["lines"]
+    x, z = foot_relative(rec, LEG)
+    assert (line["x"], line["y"], line["lw"], line["label"]) == (x.tolist(), z.tolist(), 0.8, "episode 2")
+    assert (foot["xlabel"], foot["ylabel"], foot["title"]) == (
+        "toe x relative to hip (m)", "toe height (m)", f"Foot trajectory ({BIONIC_DOG.leg_names[LEG]} leg, x–z)")
+    assert foot["legend"]["texts"] == ["episode 2"]
+    (att,) = drawn["attitude.png"]["axes"]
+    roll, pitch = att["lines"]
+    assert (roll["x"], roll["y"], roll["label"]) == (t.tolist(), rec["rpy_rad"][:, 0].tolist(), "roll")
+    assert (pitch["y"], pitch["label"]) == (rec["rpy_rad"][:, 1].tolist(), "pitch")
+    assert (att["xlabel"], att["ylabel"], att["title"]) == ("sim time (s)", "angle (rad)", "Roll and pitch (episode 2)")
+    assert att["legend"]["texts"] == ["roll", "pitch"]
