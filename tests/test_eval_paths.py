@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -363,3 +364,90 @@ def test_dog_eval_commands_takes_each_snapshot_of_a_run(tmp_path, capsys):
     titles = [line for line in capsys.readouterr().out.splitlines() if not line.startswith(" ")]
     assert titles == [f"{tmp_path / 'policies' / 'policy_ep000001.safetensors'} (1 episodes, straight commands, seed 0)",
                       f"{tmp_path / 'policy.safetensors'} (1 episodes, straight commands, seed 0)"]
+
+
+def test_the_matrix_cells_are_the_documented_grid():
+    from dog_learning.matrix import cells
+
+    assert cells(("flat", "bumps"), (0.5, 2.0), 50.0) == [
+        Cell("flat", 1.0, False), Cell("flat", 1.0, True), Cell("flat", 1.0, True, 50.0),
+        Cell("bumps", 0.5, False), Cell("bumps", 0.5, True), Cell("bumps", 2.0, False), Cell("bumps", 2.0, True)]
+    assert [c.randomized for c in cells(("flat",), (1.0,), 0.0)] == [False, True], "no push cell without a push force"
+    assert cells(("slope",), (1.0,), 1.0) == [Cell("slope", 1.0, False), Cell("slope", 1.0, True)], "pushes on flat only"
+    assert cells(("flat",), (3.0,), 1.0)[-1] == Cell("flat", 1.0, True, 1.0)
+    assert all(type(c.randomized) is bool for c in cells(("flat", "steps"), (1.0,), 5.0))
+
+
+def test_each_matrix_cell_runs_on_its_own_ground_dynamics_and_pushes():
+    contract = ckpt.policy_contract(EnvConfig(observation="extended"))
+    base = EnvConfig(observation="extended", episode_s=3.0, push_interval_s=0.2, push_duration_s=0.1)
+    base = dataclasses.replace(base, actions=dataclasses.replace(base.actions, roll_gain_m_per_rad=0.5))
+    seeds = lambda i: eval_seed(2, i)  # noqa: E731
+    cells = [Cell("bumps", 2.0, False), Cell("flat", 1.0, True, 300.0)]
+    rows = evaluate_matrix(_Trot(contract), base, 1, seeds, cells)
+    bumps = dataclasses.replace(base, terrain="bumps", terrain_difficulty=2.0)
+    pushed = dataclasses.replace(base, randomize=("all",), push_force_n=300.0)
+    assert rows[0]["dqn"] == run_cell(_Trot, bumps, 1, seeds)
+    assert rows[1]["dqn"] == run_cell(_Trot, pushed, 1, seeds)
+    for row, config in zip(rows, (bumps, pushed)):
+        open_loop = dataclasses.replace(config, actions=dataclasses.replace(config.actions, roll_gain_m_per_rad=0.0))
+        assert row["baseline"] == run_cell(OpenLoopTrot, open_loop, 1, seeds), "the gait open-loop: no roll reflex"
+        assert row["baseline"] != run_cell(OpenLoopTrot, config, 1, seeds)
+    assert rows[0]["dqn"] != run_cell(_Trot, dataclasses.replace(bumps, terrain_difficulty=1.0), 1, seeds)
+    assert rows[1]["dqn"] != run_cell(_Trot, dataclasses.replace(pushed, push_force_n=0.0), 1, seeds)
+
+
+def test_dog_eval_matrix_json_is_the_cells_run_with_the_flags_given(capsys):
+    command = ckpt.load_policy(ckpt.named_policy_path("command"))
+    argv = ["--matrix", "--policy", "command", "--matrix-terrains", "flat", "--episodes", "1", "--episode-s", "0.4",
+            "--push-force-n", "200", "--push-interval-s", "0.15", "--push-duration-s", "0.05", "--seed", "3", "--json"]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    out = json.loads(text)
+    from dog_common import strict_json
+
+    assert text == strict_json.dumps(out, indent=1) + "\n"
+    assert out["config"]["episodes"] == 1 and out["config"]["push_interval_s"] == 0.15
+    push_row = out["matrix"][2]
+    assert push_row["label"] == "flat randomized + 200 N pushes" and push_row["baseline"] is not None
+    base = ckpt.env_config_for(command.contract, "", episode_s=0.4, push_duration_s=0.05, push_interval_s=0.15)
+    config = dataclasses.replace(base, randomize=("all",), push_force_n=200.0)
+    expected = run_cell(lambda env: command, config, 1, lambda i: eval_seed(3, i))
+    assert push_row["dqn"] == json.loads(strict_json.dumps(expected))
+    assert all(r["dqn"]["distance_m"] < 0.6 for r in out["matrix"]), "0.4 s episodes"
+    assert main(["--matrix", "--robot", "go1", "--episodes", "1", "--episode-s", "0.2"]) == 2
+    assert capsys.readouterr().err.startswith("dog-eval: ")
+    assert main(["--matrix", "--policy", str(Path(ckpt.named_policy_path("shipped")).parent / "nope"), "--episodes", "1"]) == 2
+
+
+def test_commands_follow_the_fixed_schedule_to_its_end_and_count_falls(command_policy):
+    from dog_learning.command_eval import schedule_metrics
+    from dqn_decision.command import schedule_duration_s
+
+    result = evaluate_commands(command_policy, EvalConfig(commands="fixed", episodes=1, episode_s=1.0, baseline=False))
+    trace = np.array(result["dqn"]["trace_first_episode"])
+    assert len(trace) == round(schedule_duration_s(FIXED_SCHEDULE) / 0.05), "the whole 40 s schedule, not episode_s"
+    per_episode = [schedule_metrics(trace, FIXED_SCHEDULE, 0.05)]
+    assert json.dumps(result["dqn"]["segments"]) == json.dumps(summarize_segments(per_episode))
+    assert [s["label"] for s in result["dqn"]["segments"]] == [s.label for s in FIXED_SCHEDULE]
+    with pytest.raises(ckpt.CheckpointError):
+        evaluate_commands(command_policy, EvalConfig(commands="straight", robot="go1", episodes=1, episode_s=0.2))
+    with pytest.raises(SystemExit) as refused:
+        evaluate_commands(ckpt.load_policy(ckpt.named_policy_path("shipped")), EvalConfig(commands="fixed"))
+    assert str(refused.value) == ("dog-eval: --commands needs a command-following policy (task command); this one walks "
+                                  "forward only")
+    pushed = EvalConfig(commands="straight", episodes=3, episode_s=2.0, baseline=False, push=True, push_force_n=1500.0,
+                        push_interval_s=0.3)
+    falls = evaluate_commands(command_policy, pushed)["dqn"]["falls"]
+    env_config = ckpt.env_config_for(command_policy.contract, "", episode_s=2.0, push_force_n=1500.0,
+                                     push_duration_s=pushed.push_duration_s, push_interval_s=0.3)
+    limits = env_config.command_limits
+    schedule = (Segment(f"straight {limits.max_forward_mps:.1f}", 2.0, VelocityCommand(limits.max_forward_mps, 0.0)),)
+    fell = [bool(_drive(lambda env: command_policy, env_config, eval_seed(0, i), schedule)[-1]["fell"]) for i in range(3)]
+    assert falls == sum(fell) and falls >= 1, "1500 N pushes every 0.3 s"
+
+
+def test_the_forward_table_shows_a_dash_without_the_trot(capsys):
+    assert main(["--policy", "shipped", "--episodes", "1", "--episode-s", "0.3", "--no-baseline"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert all(line.split()[-1] == "-" for line in lines[2:]) and len(lines) == 2 + 20

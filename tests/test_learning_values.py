@@ -26,11 +26,11 @@ class _Ground:
 def test_the_uphill_speed_counts_the_samples_where_the_ground_rises_past_half_the_grade():
     slope_deg = 8.0
     threshold = UPHILL_GRADE * math.tan(math.radians(slope_deg))
-    t = np.array([0.0, 1.0, 3.0, 4.0, 8.0])
+    t = np.array([0.0, 1.0, 4.0, 5.0, 9.0])
     torso = np.zeros((5, 3))
     torso[:, 0] = [0.0, 1.0, 2.0, 3.0, 4.0]  # one metre per sample: 1 m/s, then 0.5 m/s, 1 m/s, 0.25 m/s
     grades = [2 * threshold, threshold, 3 * threshold, np.nextafter(threshold, math.inf), 0.0]
-    # Uphill: samples 0, 2 and 3 (sample 1 lies exactly at the threshold): 3 m over 1 + 1 + 4 s.
+    # Uphill: samples 0, 2 and 3 (sample 1, 3 s long, lies exactly at the threshold): 3 m over 1 + 1 + 4 s.
     assert uphill_speed_mps({"torso_m": torso, "time_s": t}, _Ground(grades), slope_deg) == pytest.approx(3.0 / 6.0)
     two = {"torso_m": torso[:2], "time_s": t[:2]}
     assert uphill_speed_mps(two, _Ground(grades), slope_deg) == 1.0, "two samples are one step"
