@@ -216,13 +216,13 @@ def test_evaluate_matrix_runs_each_cell_and_its_open_loop_baseline():
 
 def test_a_matrix_row_and_table_read_as_documented():
     row = {"label": "bumps ×2 randomized", "dqn": {"falls": 1, "episodes": 20, "forward_speed_mps": 0.81234,
-                                                   "uphill_speed_mps": math.nan, "roll_p95_rad": 0.0456,
+                                                   "uphill_speed_mps": 0.4567, "roll_p95_rad": 0.0456,
                                                    "pitch_p95_rad": 0.0321, "slip_ratio": 0.1},
            "baseline": {"falls": 3, "episodes": 20, "forward_speed_mps": 0.5, "slip_ratio": 0.25}}
-    assert format_row(row) == ("| bumps ×2 randomized | 1/20 | 3/20 | 0.812 | 0.500 | – | 0.046 | 0.032 | 0.100 | "
+    assert format_row(row) == ("| bumps ×2 randomized | 1/20 | 3/20 | 0.812 | 0.500 | 0.457 | 0.046 | 0.032 | 0.100 | "
                                "0.250 |")
-    alone = dict(row, baseline=None)
-    assert format_row(alone) == "| bumps ×2 randomized | 1/20 | – | 0.812 | – | – | 0.046 | 0.032 | 0.100 | – |"
+    alone = dict(row, baseline=None, dqn=dict(row["dqn"], uphill_speed_mps=math.nan, slip_ratio=math.inf))
+    assert format_row(alone) == "| bumps ×2 randomized | 1/20 | – | 0.812 | – | – | 0.046 | 0.032 | – | – |"
     assert format_matrix([row, alone], "title") == "\n".join(["title", "", HEADER, format_row(row), format_row(alone)])
     assert Cell("steps", 1.5, False).label == "steps ×1.5 nominal"
 
@@ -245,7 +245,7 @@ def test_dog_eval_matrix_from_the_command_line(capsys, tmp_path):
     for name in ("policy_ep000001.safetensors", "policy_ep000002.safetensors"):
         (tmp_path / "policies" / name).write_bytes(ckpt.named_policy_path("shipped").read_bytes())
     assert main(["--matrix", "--policy", str(tmp_path)]) == 2
-    assert "dog-eval --matrix takes one policy file" in capsys.readouterr().err
+    assert capsys.readouterr().err == "dog-eval --matrix takes one policy file\n"
     assert main(["--matrix", "--matrix-terrains", "lava", "--episodes", "1"]) == 2
     assert "dog-eval: terrain must be one of ('flat', 'bumps', 'slope', 'steps', 'mixed'), got 'lava'" in (
         capsys.readouterr().err), "refused before any cell runs"
@@ -319,6 +319,7 @@ def test_dog_eval_forward_table_json_and_refusals(tmp_path, capsys, monkeypatch)
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f"{shipped} (1 episodes of 0.5 s, seed 0, pushes up to 30 N)"
     assert lines[1].split() == ["metric", "DQN", "open-loop", "trot"] and lines[2].split()[0] == "falls"
+    assert lines[2].split()[1:] == ["0", "0"] and float(lines[3].split()[-1]) > 0.0, "the trot's column beside"
     assert main(["--policy", "shipped", "--episodes", "1", "--episode-s", "0.5", "--seed", "4"]) == 0
     assert capsys.readouterr().out.splitlines()[0] == f"{shipped} (1 episodes of 0.5 s, seed 4)"
     (tmp_path / "run" / "policies").mkdir(parents=True)

@@ -138,3 +138,12 @@ def test_decision_node_acts_with_an_onnx_policy_as_with_the_tensors_file(exporte
         done = terminated or truncated
         rows.append([info["r_forward"], info["r_roll"], info["r_pitch"], info["r_step"], reward])
     np.testing.assert_allclose(ros_terms[:, :5], np.array(rows), rtol=0, atol=1e-9)
+
+
+def test_dog_export_help(capsys):
+    from dog_learning import export
+
+    with pytest.raises(SystemExit):
+        export.main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.startswith("usage: dog-export [-h] ") and " ".join(export.__doc__.split()) + " options:" in text

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,9 +43,6 @@ class SegmentMetrics:
     roll_p95_rad: float
     pitch_p95_rad: float
     """|roll|, |pitch| p95 over the segment after its first SETTLE_S."""
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 def segment_bounds(schedule) -> list[tuple[float, float]]:
