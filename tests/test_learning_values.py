@@ -48,3 +48,42 @@ def test_a_minibatch_lands_on_the_device_asked_for():
     cpu = buffer.sample(4, np.random.default_rng(0), torch.device("cpu"))
     idx = np.random.default_rng(0).integers(0, 5, size=4)
     assert cpu.observations.tolist() == [[float(i)] * 3 for i in idx] and cpu.rewards[:, 0].tolist() == idx.tolist()
+
+
+def test_each_training_flag_reaches_its_env_setting():
+    from dog_learning.agent import preset
+    from dog_learning.env import EnvConfig
+    from dog_learning.train import WALK_ACTIONS, WALK_TROT, TrainConfig, env_config_for_training
+    from dqn_decision.actions import ActionSetConfig
+
+    dqn = preset("tuned")
+    ground = dict(robot="go1", terrain="bumps", terrain_difficulty=1.5, randomize=["friction", "payload"], episode_s=7.0)
+    command = env_config_for_training(TrainConfig(task="command", turn_gait="bound", **ground), dqn)
+    assert (command.robot, command.terrain, command.terrain_difficulty, command.randomize, command.episode_s) == (
+        "go1", "bumps", 1.5, ("friction", "payload"), 7.0)
+    assert (command.task, command.action_set, command.observation, command.steering.turn_gait) == (
+        "command", "steering", "command", "bound")
+    assert command.decision_period_s == EnvConfig.for_robot("go1").decision_period_s, "the robot's own defaults"
+    forward = env_config_for_training(TrainConfig(action_set="paper", **ground), dqn)
+    assert (forward.robot, forward.terrain, forward.terrain_difficulty, forward.randomize, forward.episode_s) == (
+        "go1", "bumps", 1.5, ("friction", "payload"), 7.0)
+    assert (forward.task, forward.action_set, forward.observation) == ("forward", "paper", dqn.observation)
+    assert forward.actions == EnvConfig.for_robot("go1").actions and forward.trot == EnvConfig.for_robot("go1").trot
+    walk = env_config_for_training(TrainConfig(gait="walk"), dqn)
+    assert (walk.trot, walk.actions) == (WALK_TROT, WALK_ACTIONS)
+    reflex = env_config_for_training(TrainConfig(gait="walk", roll_reflex_m_per_rad=0.3), dqn)
+    assert reflex.actions == ActionSetConfig(phase_rates=WALK_ACTIONS.phase_rates, roll_gain_m_per_rad=0.3)
+    assert env_config_for_training(TrainConfig(roll_reflex_m_per_rad=0.2), dqn).actions == ActionSetConfig(
+        roll_gain_m_per_rad=0.2), "on the trot's own action settings"
+    both = env_config_for_training(TrainConfig(roll_reflex_m_per_rad=0.1, phase_rates=[0.5, 1.0, 2.0]), dqn)
+    assert both.actions == ActionSetConfig(roll_gain_m_per_rad=0.1, phase_rates=(0.5, 1.0, 2.0))
+    assert type(both.actions.phase_rates) is tuple
+    band = env_config_for_training(TrainConfig(stride_band_m=(0.1, 0.2)), dqn).reward
+    assert (band.stride_min_m, band.stride_max_m) == (0.1, 0.2)
+    for bad, message in [(dict(gait="gallop"), "gait must be trot or walk, got 'gallop'"),
+                         (dict(stride_band_m=(0.1,)), "stride_band_m must be MIN MAX, got (0.1,)"),
+                         (dict(task="command", stride_band_m=(0.1, 0.2)),
+                          "stride_band_m belongs to the forward task's reward; the command task has its own")]:
+        with pytest.raises(ValueError) as refused:
+            env_config_for_training(TrainConfig(**bad), dqn)
+        assert str(refused.value) == message
