@@ -27,12 +27,20 @@ WALL_CLOCK_FILES = frozenset({
 node processes (the decision node's imports)."""
 
 
+MUTATION_RUN = os.environ.get("DOG_MUTATION") == "1"
+"""Set by tools/mutation/run.sh: mutmut runs each mutant's tests in a process forked from one that ran them all."""
+
+
 def pytest_collection_modifyitems(config, items):
     """Groups for `pytest -n N --dist loadgroup` (make test): the wall-clock tests run one at a time on one worker,
-    beside the others (each file on one worker)."""
+    beside the others (each file on one worker). In a mutation run, the tests that start ROS nodes are skipped: DDS
+    in a forked process hangs."""
+    skip = pytest.mark.skip(reason="starts ROS nodes, which hang in mutmut's forked processes")
     for item in items:
         name = Path(str(item.fspath)).name
         item.add_marker(pytest.mark.xdist_group("wall_clock" if name in WALL_CLOCK_FILES else name))
+        if MUTATION_RUN and item.get_closest_marker("starts_nodes"):
+            item.add_marker(skip)
 
 
 @pytest.fixture(autouse=True)

@@ -120,6 +120,7 @@ def test_dog_export_refuses_bad_arguments_clearly(tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.starts_nodes
 def test_decision_node_acts_with_an_onnx_policy_as_with_the_tensors_file(exported):
     from dog_learning.env import BionicDogEnv
     from test_ros_harness import InProcessDog

@@ -130,6 +130,7 @@ def test_the_commands_turn_a_bad_sidecar_into_one_line_and_exit_2(cli, tmp_path,
     assert "Traceback" not in captured.out
 
 
+@pytest.mark.starts_nodes
 def test_the_decision_node_refuses_a_bad_sidecar_as_a_bad_parameter(tmp_path):
     """run_node turns a ValueError into exit 2 (run_dog.sh does not restart it); a TypeError would be exit 1."""
     from test_ros_harness import InProcessDog

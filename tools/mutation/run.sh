@@ -43,7 +43,9 @@ run_package() {
   local start end
   start=$(date +%s)
   # mutmut exits non-zero when mutants survive; the summary below is the verdict.
-  (cd "$stage" && env -u PYTHONPATH MUJOCO_GL="${MUJOCO_GL:-osmesa}" OMP_NUM_THREADS=1 \
+  # Each mutant's tests run in a process forked from one that ran them all: llvmpipe's render threads (OSMesa) and DDS
+  # do not survive a fork, so offscreen rendering runs without threads and the tests that start nodes are skipped.
+  (cd "$stage" && env -u PYTHONPATH MUJOCO_GL="${MUJOCO_GL:-osmesa}" OMP_NUM_THREADS=1 LP_NUM_THREADS=0 DOG_MUTATION=1 \
     nice -n 19 "$VENV/bin/mutmut" run --max-children 1 ${MUTATION_ARGS:-} > mutmut.log 2>&1) || true
   end=$(date +%s)
   tail -n 5 "$stage/mutmut.log" | tr '\r' '\n' | tail -n 3
