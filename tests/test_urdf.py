@@ -136,6 +136,7 @@ def test_dog_urdf_help(capsys):
            "robot's model) --robot ROBOT" in text
 
 
+@pytest.mark.starts_nodes
 def test_sim_node_latches_the_robot_description():
     from rclpy.node import Node
     from std_msgs.msg import String
