@@ -2,6 +2,7 @@
 kinematics put the toes where MuJoCo puts them; the sim node publishes it on robot_description."""
 
 import io
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -155,3 +156,49 @@ def test_sim_node_latches_the_robot_description():
         finally:
             late.destroy_node()
     assert got[0] == robot_description() and len(got) == 1
+
+
+TINY = Path(__file__).parent / "data" / "urdf_tiny.xml"
+"""tests/data/urdf_tiny.urdf was checked by hand against it: masses (the plate's from its box at 1000 kg/m³),
+inertias, box sizes doubled from MuJoCo's half sizes, capsules as their cylinder part, the plane left out (its colour
+still counted), colours shared by value, the hinge range in radians from the MJCF's degrees, ±π for an unlimited
+hinge, the effort limit as the sum of |ctrlrange| × |gear| of the joint's two motors (3 × 2 + 2 × 1.5 = 9 N·m), a
+quarter turn about z as rpy 0 0 π/2, the free body and a static world body hanging from base_link."""
+
+
+def _tiny_robot():
+    from types import SimpleNamespace
+
+    return SimpleNamespace(legs=[SimpleNamespace(foot_site="toe", name="fl")], imu_site="imu")
+
+
+def test_each_part_of_a_model_in_the_urdf():
+    model = mujoco.MjModel.from_xml_path(str(TINY))
+    text = urdf_from_model(model, UrdfConfig(joint_velocity_limit_radps=12.5), _tiny_robot())
+    assert text == (TINY.parent / "urdf_tiny.urdf").read_text()
+    named = urdf_from_model(model, UrdfConfig(base_link="base", imu_link="imu_frame", toe_suffix="_foot"), _tiny_robot())
+    assert '<joint name="base_to_torso" type="fixed">' in named and '<link name="imu_frame" />' in named
+    assert '<link name="fl_foot" />' in named and '<joint name="fl_foot_joint" type="fixed">' in named
+    assert 'velocity="30"' in named, "the default velocity limit"
+    unnamed = mujoco.MjModel.from_xml_string(TINY.read_text().replace('<mujoco model="tiny">', '<mujoco model="">'))
+    assert '<robot name="robot">' in urdf_from_model(unnamed, UrdfConfig(), _tiny_robot())
+    assert yourdfpy.URDF.load(io.StringIO(text), load_meshes=False, build_collision_scene_graph=False).robot.name == "tiny"
+
+
+@pytest.mark.parametrize("change, message", [
+    (('<geom type="plane" size="1 1 0.1" rgba="0 0 1 1"/>', '<joint name="spin" type="hinge"/>'),
+     "body 'plate' on the world must be free or fixed"),
+    (('<joint name="knee" type="hinge" axis="1 0 0" limited="false"/>',
+      '<joint name="knee" type="hinge" axis="1 0 0" limited="false"/><joint name="knee2" type="hinge"/>'),
+     "body 'shin': only one hinge joint per body maps to a URDF joint"),
+    (('<joint name="knee" type="hinge" axis="1 0 0" limited="false"/>', '<joint name="knee" type="ball"/>'),
+     "body 'shin': only one hinge joint per body maps to a URDF joint"),
+    (('<joint name="knee" type="hinge" axis="1 0 0" limited="false"/>',
+      '<joint name="knee" type="hinge" axis="1 0 0" limited="false" pos="0 0 0.01"/>'),
+     "joint 'knee': the joint must sit at its body's origin"),
+])
+def test_a_model_the_urdf_cannot_carry_is_refused_with_the_reason(change, message):
+    model = mujoco.MjModel.from_xml_string(TINY.read_text().replace(*change))
+    with pytest.raises(UrdfError) as refused:
+        urdf_from_model(model, UrdfConfig(), _tiny_robot())
+    assert str(refused.value) == message
