@@ -164,3 +164,44 @@ def test_the_watchdog_counts_from_the_start_and_damping_steps_carry_no_age():
     assert p.due(5.6, 0) == (DAMPED, 0.0)
     assert p.offer(0, 0, 5.6) is True and p.offer(0, 0, 5.61) is False, "only the first fresh efforts end damping"
     assert p.due(6.2, 5)[0] == DAMPED and p.stats.watchdog_trips == 2, "0.5 s without fresh efforts again"
+
+
+def test_a_new_pacer_waits_for_its_first_efforts_and_a_new_episode_forgets_the_last_ones():
+    p = RealtimePacer(dt_s=0.002, realtime_factor=1.0, max_catch_up_steps=5, max_effort_age_steps=1, effort_timeout_s=0.5)
+    assert not p.running and not p.damping
+    assert p.due(0.2, 0) == (LATE, pytest.approx(0.3)), "no efforts yet: late, the watchdog counted from wall time 0"
+    assert p.offer(0, 0, 0.25) is False and p.due(0.25, 0) == (STEP, 0.0)
+    p.new_episode()
+    assert p.due(0.26, 0)[0] == LATE, "the last episode's efforts are not this one's"
+    assert p.offer(0, 0, 0.27) is False and p.due(0.27, 0) == (STEP, 0.0), "the first efforts of the new episode"
+    p.start(1.0)
+    assert p.running and p.due(0.999, 0) == (WAIT, pytest.approx(0.001))
+    p.stop(1.5)
+    assert not p.running
+
+
+def test_the_running_wall_time_adds_up_the_segments_the_clock_ran():
+    stats = RealtimeStats(window_s=1.0)
+    assert (stats.running_wall_s, stats.window_max_age_steps, stats.windows) == (0.0, 0, 0)
+    p = RealtimePacer(dt_s=0.002, realtime_factor=1.0, max_catch_up_steps=5, max_effort_age_steps=1, effort_timeout_s=0.5)
+    p.start(1.0)
+    p.stop(3.5)
+    p.stop(4.0)
+    assert p.stats.running_wall_s == 2.5, "a second stop adds nothing"
+    p.start(10.0)
+    p.stop(11.25)
+    assert p.stats.running_wall_s == 3.75
+
+
+def test_each_window_reports_the_largest_effort_age_within_it():
+    stats = RealtimeStats(window_s=1.0)
+    stats.resume(0.0)
+    for i in range(1, 5):
+        stats.stepped(0.2 * i, 0.002, 0)
+    stats.stepped(1.0, 0.002, 0)
+    assert stats.windows == 1 and stats.window_max_age_steps == 0, "ages of 0 only"
+    stats.stepped(1.5, 0.002, 3)
+    stats.stepped(2.0, 0.002, 0)
+    assert stats.windows == 2 and stats.window_max_age_steps == 3
+    stats.stepped(3.0, 0.002, 0)
+    assert stats.windows == 3 and stats.window_max_age_steps == 0, "each window starts again from 0"

@@ -1,0 +1,76 @@
+"""Small sim_bridge pieces by value: the reward sample's read-outs, the heading a straight holds from a fresh
+reference, the episode seeds, a reset's terrain from its seed, the fall height against the robot's standing height."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from dog_common.command import VelocityCommand
+from dog_common.robots import BIONIC_DOG, get_robot
+from sim_bridge.node_config import EpisodeConfig, draw_episode_seeds
+from sim_bridge.physics import DogPhysics
+from sim_bridge.reward import CommandRewardConfig, HeadingReference, sample_physics
+from sim_bridge.terrain import TerrainConfig
+
+
+def test_the_reward_sample_reads_the_torso_where_it_is():
+    physics = DogPhysics()
+    physics.reset(seed=0)
+    physics.data.qpos[0:3] = (1.25, -0.5, 0.6)
+    physics.data.qpos[3:7] = (math.cos(0.2), 0.0, 0.0, math.sin(0.2))  # 0.4 rad about z
+    mujoco.mj_forward(physics.model, physics.data)
+    s = sample_physics(physics)
+    assert (s.torso_x_m, s.torso_y_m) == (1.25, -0.5) and s.yaw_rad == pytest.approx(0.4)
+    assert s.yaw_rad == physics.yaw_rad and (s.roll_rad, s.pitch_rad) == tuple(physics.rpy_rad[:2])
+    assert np.array_equal(s.foot_x_m, physics.foot_positions_world_m[:, 0])
+
+
+def test_a_fresh_heading_reference_holds_the_heading_it_started_with():
+    straight, turn = VelocityCommand(0.5, 0.0), VelocityCommand(0.3, 0.4)
+    h = HeadingReference()
+    assert h.update(straight, 0.3, 0.05) == pytest.approx(0.3), "the first straight holds heading 0"
+    assert h.error(0.1) == pytest.approx(0.1)
+    h.reset(1.0)
+    assert h.update(straight, 1.2, 0.05) == pytest.approx(0.2)
+    assert h.update(turn, 2.0, 0.05) == 0.0 and h.update(straight, 2.1, 0.05) == pytest.approx(0.1)
+
+
+def test_the_tracking_sigmas_are_refused_word_for_word():
+    for bad in (dict(forward_sigma_mps=0.0), dict(yaw_sigma_radps=0.0)):
+        with pytest.raises(ValueError) as refused:
+            CommandRewardConfig(**bad)
+        assert str(refused.value) == "the tracking sigmas must be > 0"
+
+
+def test_the_episode_seeds_of_a_generator():
+    assert draw_episode_seeds(np.random.default_rng(7)) == (2029167941, 1342382292), "pinned: env and sim node draw these"
+    rng = np.random.default_rng(11)
+    seeds = [draw_episode_seeds(rng) for _ in range(200)]
+    assert all(0 <= a < 2**31 and 0 <= b < 2**31 for a, b in seeds)
+    assert max(max(a, b) for a, b in seeds) > 2**30, "the whole range is drawn"
+
+
+def test_a_reset_builds_the_ground_of_its_seed():
+    physics = DogPhysics(terrain=TerrainConfig(kind="bumps"))
+    physics.reset(seed=5)
+    first = physics.terrain.heights_m.copy()
+    physics.reset(seed=6)
+    assert not np.array_equal(physics.terrain.heights_m, first)
+    physics.reset(seed=5)
+    assert np.array_equal(physics.terrain.heights_m, first) and not physics.diverged
+
+
+def test_the_fall_height_must_lie_below_the_standing_torso():
+    standing = BIONIC_DOG.geometry.home_torso_height_m
+    EpisodeConfig(fall_height_m=standing - 1e-6).check_robot(BIONIC_DOG)
+    with pytest.raises(ValueError) as refused:
+        EpisodeConfig(fall_height_m=standing).check_robot(BIONIC_DOG)
+    assert str(refused.value) == (f"fall_height_m={standing!r} is not below bionic_dog's standing torso height {standing} m "
+                                  f"(its spec's fall height: {BIONIC_DOG.fall_height_m} m)")
+    go1 = get_robot("go1")
+    with pytest.raises(ValueError, match="go1's standing torso height"):
+        EpisodeConfig(fall_height_m=go1.geometry.home_torso_height_m + 0.1).check_robot(go1)
