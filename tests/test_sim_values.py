@@ -74,3 +74,20 @@ def test_the_fall_height_must_lie_below_the_standing_torso():
     go1 = get_robot("go1")
     with pytest.raises(ValueError, match="go1's standing torso height"):
         EpisodeConfig(fall_height_m=go1.geometry.home_torso_height_m + 0.1).check_robot(go1)
+
+
+def test_an_unseeded_reset_draws_its_ground_seed_over_the_whole_range(monkeypatch):
+    from sim_bridge import physics as physics_module
+    from sim_bridge.terrain import Terrain, grid_shape
+
+    seeds = []
+    generate = Terrain.generate.__func__
+    monkeypatch.setattr(physics_module.Terrain, "generate",
+                        classmethod(lambda cls, config, seed: seeds.append(seed) or generate(cls, config, seed)))
+    physics = DogPhysics(terrain=TerrainConfig(kind="bumps", difficulty=0.5))
+    for _ in range(64):
+        physics.reset()
+    physics.reset(seed=12)
+    assert seeds[-1] == 12, "a seeded reset builds the ground of its own seed"
+    assert all(0 <= s < 2**31 for s in seeds) and max(seeds) > 2**30 and len(set(seeds)) == len(seeds)
+    assert np.array_equal(Terrain(TerrainConfig()).heights_m, np.zeros(grid_shape())), "flat ground"
