@@ -91,3 +91,30 @@ def test_an_unseeded_reset_draws_its_ground_seed_over_the_whole_range(monkeypatc
     assert seeds[-1] == 12, "a seeded reset builds the ground of its own seed"
     assert all(0 <= s < 2**31 for s in seeds) and max(seeds) > 2**30 and len(set(seeds)) == len(seeds)
     assert np.array_equal(Terrain(TerrainConfig()).heights_m, np.zeros(grid_shape())), "flat ground"
+
+
+def _refused(make, message, **values):
+    with pytest.raises(ValueError) as refused:
+        make(**values)
+    assert str(refused.value) == message
+
+
+def test_terrain_settings_are_refused_at_their_edges_word_for_word():
+    TerrainConfig(difficulty=0.0)
+    TerrainConfig(difficulty=3.0, steps_per_flight=1, slope_deg=29.9, start_flat_m=-2.9)
+    TerrainConfig(slope_deg=1e-3, start_flat_m=55.9)
+    _refused(TerrainConfig, "terrain_difficulty must lie in [0, 3], got 3.0000001", difficulty=3.0000001)
+    _refused(TerrainConfig, "terrain_difficulty must lie in [0, 3], got nan", difficulty=math.nan)
+    for name in ("bump_height_m", "bump_spacing_m", "slope_length_m", "step_rise_m", "step_run_m", "mixed_segment_m"):
+        _refused(TerrainConfig, f"{name} must be a finite number > 0, got 0.0", **{name: 0.0})
+        _refused(TerrainConfig, f"{name} must be a finite number > 0, got inf", **{name: math.inf})
+        TerrainConfig(**{name: 1e-3})
+    for slope in (0.0, 30.0, math.nan, -1.0):
+        _refused(TerrainConfig, f"slope_deg must lie in (0, 30), got {slope!r}", slope_deg=slope)
+    _refused(TerrainConfig, "steps_per_flight must be >= 1, got 0", steps_per_flight=0)
+    for start in (-3.0, 56.0, math.inf):
+        _refused(TerrainConfig, f"start_flat_m must lie in (-3.0, 56.0), got {start!r}", start_flat_m=start)
+
+
+def test_the_command_reward_settings_are_refused_word_for_word():
+    _refused(CommandRewardConfig, "CommandRewardConfig.k_track_yaw must be finite and >= 0, got -1.0", k_track_yaw=-1.0)

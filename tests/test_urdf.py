@@ -2,6 +2,7 @@
 kinematics put the toes where MuJoCo puts them; the sim node publishes it on robot_description."""
 
 import io
+import math
 from pathlib import Path
 
 import mujoco
@@ -159,7 +160,8 @@ def test_sim_node_latches_the_robot_description():
 
 
 TINY = Path(__file__).parent / "data" / "urdf_tiny.xml"
-"""tests/data/urdf_tiny.urdf was checked by hand against it: masses (the plate's from its box at 1000 kg/m³),
+"""tests/data/urdf_tiny.urdf was checked by hand against it (a site that is neither the IMU nor a toe gets no link; a
+float32 colour is written to 4 digits): masses (the plate's from its box at 1000 kg/m³),
 inertias, box sizes doubled from MuJoCo's half sizes, capsules as their cylinder part, the plane left out (its colour
 still counted), colours shared by value, the hinge range in radians from the MJCF's degrees, ±π for an unlimited
 hinge, the effort limit as the sum of |ctrlrange| × |gear| of the joint's two motors (3 × 2 + 2 × 1.5 = 9 N·m), a
@@ -202,3 +204,10 @@ def test_a_model_the_urdf_cannot_carry_is_refused_with_the_reason(change, messag
     with pytest.raises(UrdfError) as refused:
         urdf_from_model(model, UrdfConfig(), _tiny_robot())
     assert str(refused.value) == message
+
+
+def test_a_quarter_turn_in_pitch_is_read_despite_rounding():
+    half = math.sqrt(0.5)
+    assert 2 * half * half > 1.0, "the sine of the pitch rounds past 1"
+    assert quat_to_rpy((half, 0.0, half, 0.0))[1] == pytest.approx(math.pi / 2)
+    assert quat_to_rpy((half, 0.0, -half, 0.0))[1] == pytest.approx(-math.pi / 2)

@@ -14,7 +14,7 @@
         <box size="0.2 0.4 0.02" />
       </geometry>
       <material name="colour0">
-        <color rgba="0.5 0.5 0.5 1" />
+        <color rgba="0.1235 0.5 0.5 1" />
       </material>
     </visual>
     <collision>
@@ -127,7 +127,7 @@
       <geometry>
         <cylinder radius="0.01" length="0.04" />
       </geometry>
-      <material name="colour0">
+      <material name="colour4">
         <color rgba="0.5 0.5 0.5 1" />
       </material>
     </visual>

@@ -4,7 +4,7 @@
 <mujoco model="tiny">
   <worldbody>
     <body name="plate" pos="1 2 0">
-      <geom type="box" size="0.1 0.2 0.01" rgba="0.5 0.5 0.5 1"/>
+      <geom type="box" size="0.1 0.2 0.01" rgba="0.123456 0.5 0.5 1"/>
       <geom type="plane" size="1 1 0.1" rgba="0 0 1 1"/>
     </body>
     <body name="torso" pos="0 0 0.5">
@@ -13,6 +13,7 @@
       <geom type="box" size="0.2 0.1 0.05" rgba="1 0 0 1"/>
 
       <site name="imu" pos="0 0 0.02"/>
+      <site name="marker" pos="0.1 0 0"/>
       <body name="thigh" pos="0.1 0.05 0" euler="0 0 90">
         <joint name="hip" type="hinge" axis="0 1 0" range="-1 1" damping="0.5" frictionloss="0.25"/>
         <inertial pos="0 0 -0.1" mass="0.5" diaginertia="0.01 0.02 0.03"/>
