@@ -276,6 +276,7 @@ def test_make_demos_script_prints_the_trots_episode(capsys):
     assert lines[len(printed) + 1] == f"open-loop trot, 2.5 s, return {total:.2f}"
     metrics = dict(line.split() for line in lines[len(printed) + 2:])
     assert metrics["fell"] == "False" and float(metrics["distance_m"]) == pytest.approx(info["x_m"], abs=0.05)
+    assert all(len(v.split(".")[1]) == 4 for v in metrics.values() if "." in v), "floats to 4 decimals"
     assert float(metrics["duration_s"]) == pytest.approx(2.5)
 
 
@@ -327,7 +328,12 @@ def test_dog_eval_forward_table_json_and_refusals(tmp_path, capsys, monkeypatch)
         for suffix in (".safetensors", ".json"):
             (tmp_path / "run" / name).with_suffix(suffix).write_bytes(shipped.with_suffix(suffix).read_bytes())
     assert main(["--policy", "run", "--episodes", "1", "--episode-s", "0.5", "--json"]) == 0
-    results = json.loads(capsys.readouterr().out)["results"]
+    text = capsys.readouterr().out
+    from dog_common import strict_json
+
+    assert text == strict_json.dumps(json.loads(text), indent=1) + "\n"
+    assert json.loads(text)["config"]["episode_s"] == 0.5
+    results = json.loads(text)["results"]
     assert list(results) == ["run/policies/policy_ep000001.safetensors", "run/policies/policy_ep000002.safetensors",
                              "run/policy.safetensors"], "shown relative to the working folder"
     trots = [r["trot"] for r in results.values()]
@@ -338,8 +344,14 @@ def test_dog_eval_forward_table_json_and_refusals(tmp_path, capsys, monkeypatch)
     assert main(["--policy", "run", "--episodes", "1", "--episode-s", "0.5"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == "1 episodes of 0.5 s, seed 0" and lines[2].startswith("  open-loop trot")
+    assert lines[1].split() == ["policy", "falls", "speed", "roll_p95", "pitch_p95", "height", "stride", "slip"]
+    assert len({line.split()[1] for line in lines[3:]}) >= 1 and lines[2].split()[2] != "nan"
     assert [line.split()[0] for line in lines[3:]] == ["policy_ep000001.safetensors", "policy_ep000002.safetensors",
                                                        "policy.safetensors"]
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit) as refused:
+        main(["--policy", "empty"])
+    assert str(refused.value) == f"dog-eval: no policy files in empty"
     assert main(["--policy", "shipped", "--robot", "go1", "--episodes", "1"]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"dog-eval: {shipped}: ") and "go1" in err

@@ -148,3 +148,11 @@ def test_dog_export_help(capsys):
         export.main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert text.startswith("usage: dog-export [-h] ") and " ".join(export.__doc__.split()) + " options:" in text
+
+
+def test_dog_export_says_what_it_wrote(tmp_path, capsys):
+    from dog_learning import export
+
+    out = tmp_path / "p.onnx"
+    assert export.main(["--policy", "shipped", "--out", str(out)]) == 0
+    assert capsys.readouterr().out == f"dog-export: wrote {out} and {tmp_path / 'p.contract.json'}\n"

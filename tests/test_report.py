@@ -332,3 +332,33 @@ def test_the_summary_compares_each_figure_with_the_papers():
     assert rows[11] == "| stride, lift-off to touchdown (m) | 0.240 | ~0.3 | **differs** (lower) |"
     assert rows[12] == "| foot x range rel. hip, p5..p95 (m) | +0.000 .. +0.100 | −0.15 .. +0.15 | **differs** (lower) |"
     assert "of `` beside" in rows[2], "no policy named"
+
+
+def test_settle_and_plateau_episodes_at_their_edges():
+    from dog_learning.report import plateau_episode, settle_episode
+
+    assert settle_episode(np.array([10.0, 10.0, 2.0, 2.5, 2.0]), 1) == 2, "|2.5 − 2| is exactly 25 % of 2: settled"
+    assert settle_episode(np.array([1.0, 1.0, 1.0, 1.0, 3.0]), 1) == 4, "the last value is the reference"
+    assert settle_episode(np.array([1.0, 1.0, 1.0]), 1) == 0, "settled from the start"
+    assert settle_episode(np.array([1.0, 1.3, 1.0]), 1) == 2, "30 % away is not settled at the default 25 %"
+    assert settle_episode(np.array([math.nan, math.nan]), 1) is None
+    assert plateau_episode(np.array([0.0, 0.0, 9.0] + [10.0] * 50), 1) == 2, "reaching exactly 90 % of the rise"
+    assert plateau_episode(np.array([2.0, 2.0, 11.0] + [12.0] * 50), 1) == 2, "90 % of the rise from a start of 2"
+    assert plateau_episode(np.array([0.0] * 49 + [-1000.0] + [10.0] * 50), 1) == 50, "the final mean is the last 50's"
+    assert plateau_episode(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 10.0]), 5) is None, "a window as long as the run"
+
+
+def test_the_summary_says_how_far_from_the_paper():
+    from dog_learning.report import summary_markdown
+
+    n = 200
+    metrics = {"episode": np.arange(n), "mean_loss": np.where(np.arange(n) < 120, 10.0, 1.0),
+               "return": np.where(np.arange(n) < 151, 0.0, 10.0), "fell": (np.arange(n) % 20 == 9).astype(float)}
+    gait = {"height_mean_m": 0.8, "stride_length_m": 0.3, "foot_clearance_m": 0.1, "roll_p95_rad": 0.01,
+            "roll_max_rad": 0.02, "pitch_p95_rad": 0.01, "pitch_max_rad": 0.02, "forward_speed_mps": 0.5, "falls": 1}
+    rows = summary_markdown(Path("r"), metrics, gait, {"forward_speed_mps": 0.6}, (-0.15, 0.15), 1).splitlines()
+    assert rows[9] == "| total reward plateaus (episode) | 151 | ~100 | **differs** (higher) |"
+    assert rows[10] == "| torso height (m) | 0.800 | ~0.7 | **differs** (higher) |"
+    assert rows[13] == "| foot clearance (m) | 0.100 | ~0.05 | **differs** (higher) |"
+    assert rows[18] == "| training falls, last 50 episodes | 2/50 | not reported | with exploration ε |"
+    assert rows[20] == "Height relative to home (0.70 m): +14.3 %."

@@ -111,9 +111,9 @@ def test_a_gif_plays_at_the_frames_rate_and_loops(tmp_path):
     from PIL import Image
 
     out = tmp_path / "a" / "b" / "walk.GIF"
-    write_video(_frames(), 5.0, out)
+    write_video(_frames(), 1000 / 109.4, out)  # 109.4 ms a frame: rounded to 109, which GIF stores as 10 cs
     with Image.open(out) as gif:
-        assert (gif.n_frames, gif.info["duration"], gif.info["loop"], gif.size) == (3, 200, 0, (W, H))
+        assert (gif.n_frames, gif.info["duration"], gif.info["loop"], gif.size) == (3, 100, 0, (W, H))
         gif.seek(2)
         assert np.array(gif.convert("RGB"))[0, 0].tolist() == [80, 80, 80]
 
@@ -145,6 +145,8 @@ def test_an_mp4_goes_through_ffmpeg(tmp_path, monkeypatch):
     assert argv == ["-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{W}x{H}", "-r", "12.5",
                     "-i", "-", "-pix_fmt", "yuv420p", "-vcodec", "libx264", str(out)]
     assert sent == 3 * W * H * 3 and head == "010203" and out.parent.is_dir()
+    write_video(frames[:1], 12.5, out)
+    assert json.loads((bin_dir / "call.json").read_text())[1] == W * H * 3, "a single frame"
     _stand_in_ffmpeg(bin_dir, code=1)
     with pytest.raises(subprocess.CalledProcessError):
         write_video(frames, 12.5, out)
