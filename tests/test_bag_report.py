@@ -223,3 +223,28 @@ def test_the_bag_figures_show_the_recorded_episode(tmp_path, monkeypatch):
     assert (pitch["y"], pitch["label"]) == (rec["rpy_rad"][:, 1].tolist(), "pitch")
     assert (att["xlabel"], att["ylabel"], att["title"]) == ("sim time (s)", "angle (rad)", "Roll and pitch (episode 2)")
     assert att["legend"]["texts"] == ["roll", "pitch"]
+
+
+def test_a_recording_from_hand_made_samples():
+    import numpy as np
+
+    from dog_common.robots import BIONIC_DOG
+    from dog_learning.bag_report import CONTACT_MARGIN_M
+    from sim_bridge.physics import DogPhysics
+
+    physics = DogPhysics()
+    physics.reset(seed=0)
+    home_q = physics.data.qpos[7:].copy()
+    toe_z = physics.foot_positions_world_m[:, 2].min()
+    torso_z = physics.data.qpos[2]
+    radius = BIONIC_DOG.geometry.foot_radius_m
+    touching = torso_z - toe_z + radius + 0.5 * CONTACT_MARGIN_M  # toes within the margin above touching
+    lifted = touching + 0.2
+    pose = lambda z: np.array([0.0, 0.0, z, 1.0, 0.0, 0.0, 0.0])  # noqa: E731
+    stamps = [1_500_000_000, 2_000_000_000, 3_000_000_000]
+    episode = {"stamps_ns": stamps, "poses": {stamps[0]: pose(touching), stamps[1]: pose(1.0), stamps[2]: pose(lifted)},
+               "joints": {stamps[0]: home_q, stamps[1]: home_q[:11], stamps[2]: home_q}}
+    rec = recording(episode)
+    assert rec["time_s"].tolist() == [1.5, 3.0], "the sample without 12 joint angles is skipped, the next one kept"
+    assert rec["torso_m"][:, 2].tolist() == [touching, lifted]
+    assert rec["contacts"].tolist() == [[True] * 4, [False] * 4]
