@@ -220,7 +220,7 @@ def test_the_bag_figures_show_the_recorded_episode(tmp_path, monkeypatch):
     (att,) = drawn["attitude.png"]["axes"]
     roll, pitch = att["lines"]
     assert (roll["x"], roll["y"], roll["label"]) == (t.tolist(), rec["rpy_rad"][:, 0].tolist(), "roll")
-    assert (pitch["y"], pitch["label"]) == (rec["rpy_rad"][:, 1].tolist(), "pitch")
+    assert (pitch["x"], pitch["y"], pitch["label"]) == (t.tolist(), rec["rpy_rad"][:, 1].tolist(), "pitch")
     assert (att["xlabel"], att["ylabel"], att["title"]) == ("sim time (s)", "angle (rad)", "Roll and pitch (episode 2)")
     assert att["legend"]["texts"] == ["roll", "pitch"]
 

@@ -87,3 +87,62 @@ def test_each_training_flag_reaches_its_env_setting():
         with pytest.raises(ValueError) as refused:
             env_config_for_training(TrainConfig(**bad), dqn)
         assert str(refused.value) == message
+
+
+def _adam_state(**group):
+    g = {"lr": 0.01, "betas": [0.8, 0.9], "eps": 1e-6, "weight_decay": 0, "amsgrad": False, "maximize": False,
+         "params": [0]}
+    g.update(group)
+    return {"param_groups": [g], "state": {0: {"step": torch.tensor(7.0, dtype=torch.float64),
+                                               "exp_avg": torch.arange(6, dtype=torch.float64),
+                                               "exp_avg_sq": torch.full((6,), 0.5, dtype=torch.float64)}}}
+
+
+def test_flat_adam_takes_back_a_saved_state_and_refuses_another_optimizers():
+    from dog_learning.agent import FlatAdam
+
+    param = torch.zeros(6, dtype=torch.float32)
+    adam = FlatAdam(param, lr=1.0)
+    adam.load_state_dict(_adam_state())
+    group = adam.param_groups[0]
+    assert (group["lr"], group["betas"], group["eps"]) == (0.01, (0.8, 0.9), 1e-6) and type(group["betas"]) is tuple
+    state = adam.state[param]
+    assert state["step"].dtype == torch.float32 and state["step"].shape == () and float(state["step"]) == 7.0
+    assert state["exp_avg"].dtype == state["exp_avg_sq"].dtype == torch.float32
+    assert state["exp_avg"].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0] and state["exp_avg_sq"].tolist() == [0.5] * 6
+    empty = _adam_state()
+    empty["state"] = {}
+    adam.load_state_dict(empty)
+    assert adam.state == {}, "no moments saved yet: none kept"
+    flat = "optimizer state is not that of one flat parameter"
+    options = "optimizer state uses Adam options FlatAdam does not have (amsgrad, weight decay, maximize)"
+    two = _adam_state()
+    two["param_groups"].append(dict(two["param_groups"][0]))
+    other = _adam_state()
+    other["state"][1] = other["state"][0]
+    for bad, message in [(two, flat), (_adam_state(params=[0, 1]), flat), (_adam_state(params=[]), flat), (other, flat),
+                         (_adam_state(amsgrad=True), options), (_adam_state(weight_decay=0.1), options),
+                         (_adam_state(maximize=True), options)]:
+        with pytest.raises(ValueError) as refused:
+            adam.load_state_dict(bad)
+        assert str(refused.value) == message
+    missing = _adam_state()
+    del missing["param_groups"][0]["params"]
+    with pytest.raises(ValueError, match=flat):
+        adam.load_state_dict(missing)
+
+
+def test_a_replay_buffer_takes_back_what_fits_it():
+    buffer = ReplayBuffer(4, 2)
+    arrays = {"observations": np.ones((4, 2), np.float32), "next_observations": np.ones((4, 2), np.float32),
+              "actions": np.arange(4), "rewards": np.ones(4, np.float32), "discounts": np.ones(4, np.float32)}
+    buffer.restore(arrays, 0)
+    assert (buffer.size, buffer.pos) == (4, 0), "full, at its capacity"
+    buffer.restore({k: v[:2] for k, v in arrays.items()}, 2)
+    assert (buffer.size, buffer.pos) == (2, 2)
+    buffer.restore({k: v[:3] for k, v in arrays.items()}, 3)
+    for n, pos in ((5, 0), (2, 4), (2, -1)):
+        too_many = {k: np.concatenate([v, v])[:n] for k, v in arrays.items()}
+        with pytest.raises(ValueError) as refused:
+            buffer.restore(too_many, pos)
+        assert str(refused.value) == f"replay state of {n} transitions / pos {pos} does not fit capacity 4"
