@@ -464,3 +464,31 @@ def test_the_forward_table_shows_a_dash_without_the_trot(capsys):
     assert main(["--policy", "shipped", "--episodes", "1", "--episode-s", "0.3", "--no-baseline"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert all(line.split()[-1] == "-" for line in lines[2:]) and len(lines) == 2 + 20
+
+
+def test_each_episodes_return_falls_and_toe_clearance_are_its_own():
+    from dog_learning.evaluate import run_episodes, summarize
+    from dog_learning.metrics import gait_metrics
+
+    pushed = dataclasses.replace(EnvConfig.for_robot("go1", episode_s=1.5), push_force_n=900.0, push_interval_s=0.3)
+    rows = run_episodes(OpenLoopTrot, pushed, 2, 3, keep_recordings=True)
+    for i, row in enumerate(rows):
+        env = BionicDogEnv(pushed)
+        policy = OpenLoopTrot(env)
+        obs, _ = env.reset(seed=eval_seed(3, i))
+        total = 0.0
+        while True:
+            obs, reward, terminated, truncated, info = env.step(policy(obs))
+            total += reward
+            if terminated or truncated:
+                break
+        radius = env.physics.geometry.foot_radius_m
+        env.close()
+        assert row["return"] == pytest.approx(total, abs=1e-12) and row["fell"] == bool(info["fell"])
+        expected = gait_metrics(row["recording"], info["fell"], foot_radius_m=radius).as_dict()
+        assert row["foot_clearance_m"] == expected["foot_clearance_m"], "measured from go1's own foot radius"
+    assert any(r["fell"] for r in rows), "900 N pushes every 0.3 s topple go1"
+    assert "recording" not in run_episodes(OpenLoopTrot, EnvConfig(episode_s=0.2), 1, 0)[0]
+    s = summarize([dict(r, height_mean_m=h) for r, h in zip(rows, (0.25, 0.31))])
+    assert (s["height_mean_min_m"], s["height_mean_max_m"]) == (0.25, 0.31) and "fell" not in s
+    assert s["falls"] == sum(r["fell"] for r in rows) and s["height_mean_m"] == pytest.approx(0.28)

@@ -83,3 +83,10 @@ def test_format_config_lines_up_the_values():
         "  imu_link                   = 'imu_link'\n"
         "  toe_suffix                 = '_foot'\n"
         "  joint_velocity_limit_radps = 30.0")
+
+
+def test_dog_train_help_names_the_command():
+    import dog_learning.train as train_module
+
+    text = " ".join(build_parser().format_help().split())
+    assert text.startswith("usage: dog-train [-h] ") and " ".join(train_module.__doc__.split()) in text
