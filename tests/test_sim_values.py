@@ -118,3 +118,19 @@ def test_terrain_settings_are_refused_at_their_edges_word_for_word():
 
 def test_the_command_reward_settings_are_refused_word_for_word():
     _refused(CommandRewardConfig, "CommandRewardConfig.k_track_yaw must be finite and >= 0, got -1.0", k_track_yaw=-1.0)
+
+
+
+def test_a_model_with_text_beyond_ascii_is_read_in_an_ascii_locale():
+    import locale
+
+    previous = locale.setlocale(locale.LC_CTYPE)
+    try:
+        locale.setlocale(locale.LC_CTYPE, "C")
+        assert locale.getpreferredencoding(False) in ("ANSI_X3.4-1968", "ASCII", "US-ASCII")
+        assert get_robot("go1").model_file.read_bytes().decode("utf-8") != get_robot("go1").model_file.read_bytes().decode(
+            "ascii", "replace"), "go1.xml cites its figures with characters beyond ASCII"
+        physics = DogPhysics(terrain=TerrainConfig(kind="bumps"), robot="go1")
+        assert physics.terrain_config.kind == "bumps"
+    finally:
+        locale.setlocale(locale.LC_CTYPE, previous)
