@@ -2,6 +2,7 @@
 states are those of the run itself."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -248,3 +249,54 @@ def test_a_recording_from_hand_made_samples():
     assert rec["time_s"].tolist() == [1.5, 3.0], "the sample without 12 joint angles is skipped, the next one kept"
     assert rec["torso_m"][:, 2].tolist() == [touching, lifted]
     assert rec["contacts"].tolist() == [[True] * 4, [False] * 4]
+
+
+def test_the_bag_summary_gives_the_episodes_figures(run_bag, tmp_path):
+    import shutil
+
+    from dog_common import strict_json
+    from dog_learning.bag_report import CONTACT_MARGIN_M, BagReportConfig, bag_report
+    from dog_learning.metrics import gait_metrics
+    from dog_tools.bag import BagError
+
+    folder, _ = run_bag
+    episodes = episodes_from_bag(folder, NS)
+    out = bag_report(BagReportConfig(bag=str(folder), episode=0, out=str(tmp_path / "a" / "b")))
+    assert out == tmp_path / "a" / "b"
+    summary = json.loads((out / "summary.json").read_text())
+    rec = recording(episodes[0])
+    gait = json.loads(strict_json.dumps(gait_metrics(rec, episodes[0]["fell"]).as_dict()))
+    assert summary == {"bag": str(folder), "episode": 0, "episodes_in_bag": 2, "samples": len(rec["time_s"]),
+                       "sim_time_s": [float(rec["time_s"][0]), float(rec["time_s"][-1])], "gait": gait,
+                       "contacts": f"estimated: toe centre within {CONTACT_MARGIN_M} m of its radius above the ground"}
+    md = (out / "summary.md").read_text().splitlines()
+    assert md[0] == f"# Recorded run: `{folder}`, episode 0 of 2"
+    assert md[2].startswith(f"{len(rec['time_s'])} samples from {rec['time_s'][0]:.3f} to {rec['time_s'][-1]:.3f} s")
+    assert f"| forward speed (m/s) | {gait['forward_speed_mps']:.3f} |" in md
+    longest = int(np.argmax([len(e["stamps_ns"]) for e in episodes]))
+    assert json.loads((bag_report(BagReportConfig(bag=str(folder), out=str(out))) / "summary.json").read_text())[
+        "episode"] == longest, "the longest episode by default"
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    assert bag_report(BagReportConfig(bag=str(copy), episode=1)) == copy / "report", "beside the bag by default"
+    mcap = next(copy.glob("*.mcap"))
+    assert bag_report(BagReportConfig(bag=str(mcap), episode=1)) == copy / "report", "a bare .mcap: its folder"
+    for bad in (2, -2):
+        with pytest.raises(BagError) as refused:
+            bag_report(BagReportConfig(bag=str(folder), episode=bad))
+        assert str(refused.value) == f"{folder}: episode {bad} asked for, the bag holds 2 (0..1)"
+
+
+def test_the_foot_is_drawn_relative_to_its_hip_in_the_heading_frame():
+    from dog_common.robots import BIONIC_DOG
+    from dog_learning.figures import foot_relative
+
+    yaw = np.array([0.0, math.pi / 2])
+    feet = np.zeros((2, 4, 3))
+    hips = np.zeros((2, 4, 3))
+    feet[:, 1] = [[0.3, 0.1, 0.05], [0.2, 0.4, 0.06]]
+    hips[:, 1] = [[0.1, 0.0, 0.5], [0.1, 0.1, 0.5]]
+    rec = {"rpy_rad": np.c_[np.zeros((2, 2)), yaw], "feet_m": feet, "hips_m": hips}
+    x, z = foot_relative(rec, 1)
+    assert x.tolist() == pytest.approx([0.2, 0.3]), "0.2 m ahead; then 0.3 m ahead of a hip facing +y"
+    assert z.tolist() == pytest.approx([0.05 - BIONIC_DOG.geometry.foot_radius_m, 0.06 - BIONIC_DOG.geometry.foot_radius_m])
