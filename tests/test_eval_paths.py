@@ -492,3 +492,16 @@ def test_each_episodes_return_falls_and_toe_clearance_are_its_own():
     s = summarize([dict(r, height_mean_m=h) for r, h in zip(rows, (0.25, 0.31))])
     assert (s["height_mean_min_m"], s["height_mean_max_m"]) == (0.25, 0.31) and "fell" not in s
     assert s["falls"] == sum(r["fell"] for r in rows) and s["height_mean_m"] == pytest.approx(0.28)
+
+
+def test_a_matrix_cell_counts_its_falls_and_takes_uphill_speed_on_slopes_only():
+    from dog_learning.evaluate import run_episodes, summarize
+
+    pushed = dataclasses.replace(EnvConfig.for_robot("go1", episode_s=1.5), push_force_n=900.0, push_interval_s=0.3)
+    cell = run_cell(OpenLoopTrot, pushed, 2, lambda i: eval_seed(3, i))
+    s = summarize(run_episodes(OpenLoopTrot, pushed, 2, 3))
+    assert cell["falls"] == s["falls"] >= 1
+    for key in ("forward_speed_mps", "slip_ratio", "roll_p95_rad", "distance_m"):
+        assert cell[key] == pytest.approx(s[key], abs=1e-12), key
+    bumps = run_cell(OpenLoopTrot, EnvConfig(episode_s=3.0, terrain="bumps", terrain_difficulty=2.0), 1, lambda i: 5)
+    assert math.isnan(bumps["uphill_speed_mps"]), "uphill speed is a slope's figure"
