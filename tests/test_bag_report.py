@@ -300,3 +300,17 @@ def test_the_foot_is_drawn_relative_to_its_hip_in_the_heading_frame():
     x, z = foot_relative(rec, 1)
     assert x.tolist() == pytest.approx([0.2, 0.3]), "0.2 m ahead; then 0.3 m ahead of a hip facing +y"
     assert z.tolist() == pytest.approx([0.05 - BIONIC_DOG.geometry.foot_radius_m, 0.06 - BIONIC_DOG.geometry.foot_radius_m])
+
+
+def test_dog_report_bag_prints_the_summary_and_where_the_figures_are(run_bag, tmp_path, capsys):
+    from dog_learning import bag_report as module
+
+    folder, _ = run_bag
+    out = tmp_path / "rep"
+    assert module.main(["--bag", str(folder), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert printed == (out / "summary.md").read_text() + "\n" + f"figures in {out}\n"
+    with pytest.raises(SystemExit):
+        module.main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert text.startswith("usage: dog-report --bag [-h] ") and " ".join(module.__doc__.split()) in text

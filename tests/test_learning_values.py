@@ -146,3 +146,13 @@ def test_a_replay_buffer_takes_back_what_fits_it():
         with pytest.raises(ValueError) as refused:
             buffer.restore(too_many, pos)
         assert str(refused.value) == f"replay state of {n} transitions / pos {pos} does not fit capacity 4"
+
+
+def test_the_ring_buffers_latest_writes():
+    from dog_learning.train import _overwritten
+
+    idx = np.array([5])
+    assert not _overwritten(idx, 2, 0, 10), "nothing written"
+    assert not _overwritten(idx, 2, 3, 10), "slots 2, 3, 4 written; 5 not"
+    assert _overwritten(idx, 2, 4, 10) and _overwritten(np.array([1]), 8, 4, 10), "across the ring's end"
+    assert _overwritten(np.array([7]), 8, 10, 10), "a whole lap"

@@ -362,3 +362,9 @@ def test_the_summary_says_how_far_from_the_paper():
     assert rows[13] == "| foot clearance (m) | 0.100 | ~0.05 | **differs** (higher) |"
     assert rows[18] == "| training falls, last 50 episodes | 2/50 | not reported | with exploration ε |"
     assert rows[20] == "Height relative to home (0.70 m): +14.3 %."
+
+
+def test_the_report_goes_where_it_is_asked_or_into_the_run(tiny_run, tmp_path):
+    assert report(tiny_run, ReportConfig(episode_s=0.3)) == tiny_run / "report"
+    assert report(tiny_run, ReportConfig(episode_s=0.3, out=str(tmp_path / "r"))) == tmp_path / "r"
+    assert (tmp_path / "r" / "summary.md").exists()
