@@ -20,6 +20,7 @@ from dog_learning.evaluate import EvalConfig, command_schedule, eval_seed, evalu
 from dog_learning.matrix import Cell, HEADER, evaluate_matrix, format_matrix, format_row, run_cell
 from dqn_decision.command import FIXED_SCHEDULE, Segment, random_schedule
 from dqn_decision.policies import OpenLoopTrot
+from test_eval import TrotAsPolicy as _Trot  # the trot action every decision: the baseline without the roll reflex
 
 torch.set_num_threads(1)
 
@@ -160,19 +161,6 @@ def test_dog_eval_commands_table_and_refusals(command_policy, capsys):
     with pytest.raises(SystemExit):
         main(["--policy", "command", "--commands", "sideways"])
     assert "--commands must be one of fixed, random, straight, got 'sideways'" in capsys.readouterr().err
-
-
-class _Trot:
-    """The trot action every decision: a policy that is the baseline when the roll reflex is off."""
-
-    def __init__(self, contract):
-        self.contract = contract
-
-    def reset(self):
-        pass
-
-    def __call__(self, obs):
-        return 6
 
 
 def test_a_matrix_cell_is_what_its_episodes_did():
@@ -351,7 +339,7 @@ def test_dog_eval_forward_table_json_and_refusals(tmp_path, capsys, monkeypatch)
     (tmp_path / "empty").mkdir()
     with pytest.raises(SystemExit) as refused:
         main(["--policy", "empty"])
-    assert str(refused.value) == f"dog-eval: no policy files in empty"
+    assert str(refused.value) == "dog-eval: no policy files in empty"
     assert main(["--policy", "shipped", "--robot", "go1", "--episodes", "1"]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"dog-eval: {shipped}: ") and "go1" in err
