@@ -24,10 +24,9 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from .messages import (_JOINT_LIMIT_SQUARED, CDR_LE, JOINT_VALUE_LIMIT, POSITION_LIMIT_M, JointOrder,  # noqa: F401
+from .messages import (_JOINT_LIMIT_SQUARED, JOINT_VALUE_LIMIT, POSITION_LIMIT_M, JointOrder,  # noqa: F401
                        JointStateReader, MessageRejected, Rejections, _type_name, as_doubles, as_vector, cdr_complete,
-                       cdr_string_sequence, check_joint_values, check_odometry, read_float64_array, read_imu, read_odom,
-                       stamp_step)
+                       check_joint_values, check_odometry, read_float64_array, read_imu, read_odom, stamp_step)
 from .params import ParamSpec
 
 _RMWError = rclpy_implementation.RMWError
